@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.25)
+project(depth_service VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# OFF builds only model/ and its benchmark, e.g. against an official (CUDA)
+# LibTorch distribution on a GPU host: -DDEPTH_BUILD_SERVICE=OFF -DCMAKE_PREFIX_PATH=<libtorch>.
+option(DEPTH_BUILD_SERVICE "Build the server, client and tests" ON)
+option(DEPTH_BUILD_TESTS "Build the tests" ON)
+
+find_package(Torch REQUIRED)
+
+add_subdirectory(model)
+
+if(DEPTH_BUILD_SERVICE)
+  find_package(Threads REQUIRED)
+  find_package(Protobuf REQUIRED)
+  find_package(gRPC CONFIG REQUIRED)
+  find_package(absl CONFIG REQUIRED)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
+  find_package(prometheus-cpp CONFIG REQUIRED)
+  add_subdirectory(proto)
+  add_subdirectory(client)
+  add_subdirectory(server)
+endif()
+
+add_subdirectory(bench)
+
+if(DEPTH_BUILD_SERVICE AND DEPTH_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

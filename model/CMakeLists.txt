@@ -1,0 +1,8 @@
+# Native networks and checkpoint reading. Links LibTorch alone (no gRPC, no
+# OpenCV), so it also builds against an official LibTorch 2.x distribution.
+add_subdirectory(checkpoint)
+add_subdirectory(stereoanywhere)
+add_subdirectory(depth_anything_v2)
+
+add_library(depth_model INTERFACE)
+target_link_libraries(depth_model INTERFACE depth_checkpoint depth_stereoanywhere depth_vfm)

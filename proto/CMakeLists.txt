@@ -1,0 +1,27 @@
+# Generates C++ for the API and the standard health protocol into the build tree.
+set(DEPTH_PROTO_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${DEPTH_PROTO_GEN_DIR})
+find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+
+set(protos depth/v1/depth_service grpc/health/v1/health)
+set(generated)
+foreach(p IN LISTS protos)
+  set(out ${DEPTH_PROTO_GEN_DIR}/${p}.pb.cc ${DEPTH_PROTO_GEN_DIR}/${p}.pb.h
+          ${DEPTH_PROTO_GEN_DIR}/${p}.grpc.pb.cc ${DEPTH_PROTO_GEN_DIR}/${p}.grpc.pb.h)
+  add_custom_command(
+    OUTPUT ${out}
+    COMMAND protobuf::protoc
+      --proto_path=${CMAKE_CURRENT_SOURCE_DIR}
+      --cpp_out=${DEPTH_PROTO_GEN_DIR}
+      --grpc_out=${DEPTH_PROTO_GEN_DIR}
+      --plugin=protoc-gen-grpc=${GRPC_CPP_PLUGIN}
+      ${CMAKE_CURRENT_SOURCE_DIR}/${p}.proto
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${p}.proto
+    COMMENT "protoc ${p}.proto")
+  list(APPEND generated ${out})
+endforeach()
+
+add_library(depth_proto STATIC ${generated})
+target_include_directories(depth_proto PUBLIC ${DEPTH_PROTO_GEN_DIR})
+target_link_libraries(depth_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+set_target_properties(depth_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)

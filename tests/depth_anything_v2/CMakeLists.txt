@@ -1,0 +1,1 @@
+# Tests for model/depth_anything_v2.
