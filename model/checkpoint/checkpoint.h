@@ -1,0 +1,63 @@
+// Reading model weights without Python: PyTorch's torch.save zip archives (a
+// restricted pickle subset, never executing anything) and .safetensors files.
+//
+// Every function throws CheckpointError with a message naming the file and the
+// problem; none of them crash on malformed input.
+#ifndef DEPTH_MODEL_CHECKPOINT_CHECKPOINT_H_
+#define DEPTH_MODEL_CHECKPOINT_CHECKPOINT_H_
+
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include <torch/types.h>
+
+namespace torch::nn {
+class Module;
+}
+
+namespace depth::model {
+
+class CheckpointError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Tensors by state-dict key.
+using NamedTensors = std::map<std::string, torch::Tensor>;
+
+// All tensors of a torch.save zip archive whose pickle holds (nested) dicts /
+// OrderedDicts of tensors; nested keys are joined with '.' only below a
+// {'state_dict': ...} / {'model': ...} wrapper, which is unwrapped.
+NamedTensors ReadTorchCheckpoint(const std::string& path);
+NamedTensors ReadTorchCheckpointFromBuffer(std::string_view bytes,
+                                           const std::string& name = "<buffer>");
+
+struct SafetensorsContents {
+  NamedTensors tensors;
+  std::map<std::string, std::string> metadata;  // "__metadata__" entries
+};
+SafetensorsContents ReadSafetensors(const std::string& path);
+SafetensorsContents ReadSafetensorsFromBuffer(std::string_view bytes,
+                                              const std::string& name = "<buffer>");
+
+// Either format, chosen by the file's magic bytes.
+NamedTensors ReadCheckpoint(const std::string& path);
+
+struct LoadStateDictOptions {
+  // Prefix removed from every key when present (DataParallel's "module.").
+  std::string strip_prefix = "module.";
+  // Keys of the file that are expected to have no module counterpart.
+  bool allow_unexpected = false;
+};
+
+// Copies tensors into the module's parameters and buffers by name, converting
+// dtype to the module's (fp16 files compute in fp32). Throws CheckpointError
+// listing every missing key, unexpected key and shape mismatch by name.
+void LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors,
+                   const LoadStateDictOptions& options = {});
+
+}  // namespace depth::model
+
+#endif  // DEPTH_MODEL_CHECKPOINT_CHECKPOINT_H_
