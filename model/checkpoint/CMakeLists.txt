@@ -1,4 +1,10 @@
-# Placeholder until the sources land.
-add_library(depth_checkpoint INTERFACE)
-target_link_libraries(depth_checkpoint INTERFACE ${TORCH_LIBRARIES})
-target_include_directories(depth_checkpoint INTERFACE ${PROJECT_SOURCE_DIR})
+# Checkpoint reading: torch.save archives, safetensors, state-dict loading.
+add_library(depth_checkpoint STATIC
+  json.cc
+  read_file.cc
+  safetensors.cc
+  tensor_bytes.cc
+)
+target_link_libraries(depth_checkpoint PUBLIC ${TORCH_LIBRARIES})
+target_include_directories(depth_checkpoint PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(depth_checkpoint PROPERTIES POSITION_INDEPENDENT_CODE ON)

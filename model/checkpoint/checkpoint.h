@@ -7,22 +7,18 @@
 #define DEPTH_MODEL_CHECKPOINT_CHECKPOINT_H_
 
 #include <map>
-#include <stdexcept>
 #include <string>
 #include <string_view>
 
 #include <torch/types.h>
+
+#include "model/checkpoint/checkpoint_error.h"
 
 namespace torch::nn {
 class Module;
 }
 
 namespace depth::model {
-
-class CheckpointError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 // Tensors by state-dict key.
 using NamedTensors = std::map<std::string, torch::Tensor>;
