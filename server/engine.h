@@ -1,0 +1,90 @@
+// The compute seam of the server: a stereo engine turns batches of rectified
+// pairs into disparity maps; a mono engine (the VFM) turns batches of images
+// into relative inverse depth. The worker pools own engine instances, one per
+// worker thread, so an instance is never called from two threads at once; the
+// instances of one factory may share read-only state (network weights).
+#ifndef DEPTH_SERVER_ENGINE_H_
+#define DEPTH_SERVER_ENGINE_H_
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/status/statusor.h"
+#include "absl/types/span.h"
+
+namespace depth::server {
+
+struct EngineIdentity {
+  std::string engine;  // "sgbm", "stereoanywhere", "depth_anything_v2", ...
+  std::string model;   // file name or configuration summary
+  std::string device = "cpu";
+  std::string dtype = "float32";
+  std::string encoder;  // VFM encoder ("vits"...), "" otherwise
+};
+
+// One rectified pair. Images are CV_8UC3 RGB of the same size; mono maps are
+// CV_32FC1 of that size in [0, 1], present only for engines that need them.
+struct StereoInput {
+  cv::Mat left_rgb;
+  cv::Mat right_rgb;
+  cv::Mat mono_left;
+  cv::Mat mono_right;
+  int iterations = 0;  // refinement iterations (neural engines)
+};
+
+// CV_32FC1 maps at the input size. Maps an engine does not produce are empty.
+struct StereoOutput {
+  cv::Mat disparity;     // left view, pixels, >= 0; 0 where unknown
+  cv::Mat confidence;    // [0, 1]; 0 on holes
+  cv::Mat scaled_mono_left;
+  cv::Mat scaled_mono_right;
+  int iterations_run = 0;
+};
+
+class StereoEngine {
+ public:
+  virtual ~StereoEngine() = default;
+
+  // Computes every pair of the batch; all pairs have the same size. The
+  // result has one entry per input, in order; an error fails the whole batch
+  // (INTERNAL for compute failures).
+  virtual absl::StatusOr<std::vector<StereoOutput>> Run(
+      absl::Span<const StereoInput* const> batch) = 0;
+};
+
+// Creates the per-worker engine instances of one configured engine.
+class StereoEngineFactory {
+ public:
+  virtual ~StereoEngineFactory() = default;
+  virtual absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() = 0;
+  virtual EngineIdentity Identity() const = 0;
+  // True when inputs must carry mono maps (from the client or the VFM pool).
+  virtual bool NeedsMono() const = 0;
+  // Called once on each worker thread before its first batch (thread counts).
+  virtual void InitWorkerThread(int threads_per_worker) const {}
+};
+
+// A monocular model: CV_8UC3 RGB images of one size in, raw relative inverse
+// depth (CV_32FC1, unnormalised, same size) out.
+class MonoEngine {
+ public:
+  virtual ~MonoEngine() = default;
+  virtual absl::StatusOr<std::vector<cv::Mat>> Run(
+      absl::Span<const cv::Mat* const> images) = 0;
+};
+
+class MonoEngineFactory {
+ public:
+  virtual ~MonoEngineFactory() = default;
+  virtual absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() = 0;
+  virtual EngineIdentity Identity() const = 0;
+  virtual void InitWorkerThread(int threads_per_worker) const {}
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_ENGINE_H_
