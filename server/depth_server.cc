@@ -1,0 +1,175 @@
+#include "server/depth_server.h"
+
+#include <future>
+#include <utility>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <opencv2/core.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "server/sgbm_engine.h"
+
+namespace depth::server {
+namespace {
+
+constexpr char kServiceName[] = "depth.v1.DepthService";
+constexpr char kVersion[] = "0.1.0";
+
+absl::StatusOr<std::unique_ptr<StereoEngineFactory>> MakeStereoEngine(
+    const DepthServerOptions& options, ServerMetrics* metrics) {
+  std::string engine = options.stereo_engine;
+  if (engine == "auto") engine = options.stereo_weights.empty() ? "sgbm" : "stereoanywhere";
+  if (engine == "sgbm") {
+    SgbmOptions sgbm;
+    sgbm.on_cache_event = [metrics](CacheEvent e) { metrics->RecordCacheEvent("sgbm", e); };
+    auto factory = SgbmEngineFactory::Create(sgbm);
+    if (!factory.ok()) return factory.status();
+    return std::unique_ptr<StereoEngineFactory>(std::move(*factory));
+  }
+  if (engine == "stereoanywhere") {
+    return absl::UnimplementedError("--stereo_engine=stereoanywhere is not available in this build yet");
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("--stereo_engine: unknown engine '", engine, "' (auto, sgbm, stereoanywhere)"));
+}
+
+absl::StatusOr<std::unique_ptr<MonoEngineFactory>> MakeMonoEngine(const DepthServerOptions& options) {
+  if (!options.vfm_weights.empty() && !options.vfm_torchscript.empty()) {
+    return absl::InvalidArgumentError("give --vfm_weights or --vfm_torchscript, not both");
+  }
+  if (options.vfm_weights.empty() && options.vfm_torchscript.empty()) {
+    return std::unique_ptr<MonoEngineFactory>();
+  }
+  return absl::UnimplementedError("monocular models are not available in this build yet");
+}
+
+void FillIdentity(const EngineIdentity& id, depth::v1::ModelIdentity* out) {
+  out->set_engine(id.engine);
+  out->set_model(id.model);
+  out->set_device(id.device);
+  out->set_dtype(id.dtype);
+}
+
+void FillPoolInfo(const WorkerPoolOptions& pool, depth::v1::PoolInfo* out) {
+  out->set_name(pool.name);
+  out->set_workers(uint32_t(pool.workers));
+  out->set_threads_per_worker(uint32_t(pool.threads_per_worker));
+  out->set_max_batch_size(uint32_t(pool.batching.max_batch_size));
+  out->set_max_queue_delay_us(uint64_t(pool.batching.max_queue_delay_us));
+  out->set_max_queue(uint32_t(pool.batching.max_queue));
+}
+
+// Runs one small pair through the pipeline so that first requests do not pay
+// for lazy initialisation.
+absl::Status WarmUp(DepthPipeline& pipeline, const ServiceOptions& service) {
+  StereoJob job;
+  cv::Mat left(64, 128, CV_8UC3), right;
+  cv::randu(left, 0, 255);
+  right = left.clone();
+  job.input.left_rgb = left;
+  job.input.right_rgb = right;
+  job.input.iterations = int(service.limits.default_iterations);
+  std::promise<absl::Status> done;
+  absl::Status submitted = pipeline.SubmitStereo(
+      std::move(job), [&done](absl::StatusOr<StereoJobResult> r) { done.set_value(r.status()); });
+  if (!submitted.ok()) return submitted;
+  absl::Status status = done.get_future().get();
+  if (status.code() == absl::StatusCode::kFailedPrecondition) return absl::OkStatus();  // mono-only
+  return status;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptions options) {
+  std::unique_ptr<DepthServer> server(new DepthServer());
+  server->metrics_ = std::make_unique<ServerMetrics>();
+  if (options.metrics_port != 0) {
+    absl::StatusOr<int> port =
+        server->metrics_->StartExposer(absl::StrCat(options.host, ":", options.metrics_port));
+    if (!port.ok()) return port.status();
+    server->metrics_port_ = *port;
+  }
+
+  // Listen first, NOT_SERVING, so that probes see the server while it loads.
+  server->service_ = std::make_unique<DepthServiceImpl>(options.service, server->metrics_.get());
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(absl::StrCat(options.host, ":", options.port),
+                           grpc::InsecureServerCredentials(), &server->port_);
+  builder.SetMaxReceiveMessageSize(int(options.max_message_bytes));
+  builder.SetMaxSendMessageSize(int(options.max_message_bytes));
+  builder.RegisterService(server->service_.get());
+  server->server_ = builder.BuildAndStart();
+  if (!server->server_ || server->port_ == 0) {
+    return absl::UnavailableError(
+        absl::StrCat("cannot listen on ", options.host, ":", options.port));
+  }
+  grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
+  health->SetServingStatus(false);
+
+  if (options.stereo_factory) {
+    server->stereo_factory_ = std::move(options.stereo_factory);
+  } else {
+    auto stereo = MakeStereoEngine(options, server->metrics_.get());
+    if (!stereo.ok()) return stereo.status();
+    server->stereo_factory_ = std::move(*stereo);
+  }
+  if (options.mono_factory) {
+    server->mono_factory_ = std::move(options.mono_factory);
+  } else {
+    auto mono = MakeMonoEngine(options);
+    if (!mono.ok()) return mono.status();
+    server->mono_factory_ = std::move(*mono);
+  }
+  auto pipeline = DepthPipeline::Create(options.pipeline, server->stereo_factory_.get(),
+                                        server->mono_factory_.get(), server->metrics_.get());
+  if (!pipeline.ok()) return pipeline.status();
+  if (absl::Status s = WarmUp(**pipeline, options.service); !s.ok()) {
+    return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
+  }
+
+  depth::v1::ServerInfo& info = server->info_;
+  info.set_version(kVersion);
+  const EngineIdentity stereo_id = server->stereo_factory_->Identity();
+  FillIdentity(stereo_id, info.mutable_stereo_model());
+  server->metrics_->SetModelInfo("stereo", stereo_id);
+  if (server->mono_factory_) {
+    const EngineIdentity vfm_id = server->mono_factory_->Identity();
+    FillIdentity(vfm_id, info.mutable_vfm_model());
+    info.set_vfm_encoder(vfm_id.encoder);
+    server->metrics_->SetModelInfo("vfm", vfm_id);
+  }
+  info.set_vfm_input_size(uint32_t(options.vfm_input_size));
+  info.set_default_iterations(options.service.limits.default_iterations);
+  info.set_max_iterations(options.service.limits.max_iterations);
+  info.set_max_pixels(options.service.limits.image.max_pixels);
+  info.set_max_message_bytes(uint64_t(options.max_message_bytes));
+  info.set_stream_window(options.service.stream_window);
+  FillPoolInfo(options.pipeline.stereo_pool, info.add_pools());
+  if (server->mono_factory_) FillPoolInfo(options.pipeline.vfm_pool, info.add_pools());
+
+  server->service_->SetReady(std::move(*pipeline), info);
+  health->SetServingStatus(true);
+  health->SetServingStatus(kServiceName, true);
+  return server;
+}
+
+void DepthServer::Shutdown(absl::Duration drain_timeout) {
+  if (shut_down_) return;
+  shut_down_ = true;
+  if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
+    health->SetServingStatus(false);
+  }
+  service_->StartDraining();
+  server_->Shutdown(absl::ToChronoTime(absl::Now() + drain_timeout));
+  service_->Stop();
+}
+
+DepthServer::~DepthServer() {
+  if (server_) Shutdown(absl::Seconds(5));
+}
+
+}  // namespace depth::server

@@ -1,0 +1,70 @@
+// Every Prometheus metric family of the server, built in one place, plus the
+// HTTP exposer serving them on /metrics. Thread-safe; counters and histograms
+// are created on first use of a label set.
+#ifndef DEPTH_SERVER_SERVER_METRICS_H_
+#define DEPTH_SERVER_SERVER_METRICS_H_
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "server/engine.h"
+#include "server/resolution_cache.h"
+#include "server/worker_pool.h"
+
+namespace prometheus {
+class Registry;
+class Exposer;
+template <typename T>
+class Family;
+class Counter;
+class Gauge;
+class Histogram;
+}  // namespace prometheus
+
+namespace depth::server {
+
+class ServerMetrics final : public PoolObserver {
+ public:
+  ServerMetrics();
+  ~ServerMetrics() override;
+
+  // Serves /metrics on `bind_address` ("127.0.0.1:9464"; port 0 picks one).
+  // Returns the bound port.
+  absl::StatusOr<int> StartExposer(const std::string& bind_address);
+
+  void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds);
+  void RecordStage(const std::string& stage, double seconds);
+  void RecordCacheEvent(const std::string& engine, CacheEvent event);
+  void RecordStreamFramesDropped(uint64_t frames);
+  void StreamOpened();
+  void StreamClosed();
+  // A gauge set to 1 labelled with a loaded model's identity.
+  void SetModelInfo(const std::string& role, const EngineIdentity& identity);
+
+  // PoolObserver.
+  void OnBatch(const std::string& pool, size_t batch_size) override;
+  void OnQueueDepth(const std::string& pool, size_t depth) override;
+  void OnDropped(const std::string& pool, absl::StatusCode code) override;
+
+  // The text exposition of every family (tests, debugging).
+  std::string Serialize() const;
+
+ private:
+  std::shared_ptr<prometheus::Registry> registry_;
+  std::unique_ptr<prometheus::Exposer> exposer_;
+  prometheus::Family<prometheus::Counter>* requests_;
+  prometheus::Family<prometheus::Histogram>* request_latency_;
+  prometheus::Family<prometheus::Histogram>* stage_latency_;
+  prometheus::Family<prometheus::Histogram>* batch_size_;
+  prometheus::Family<prometheus::Gauge>* queue_depth_;
+  prometheus::Family<prometheus::Counter>* dropped_;
+  prometheus::Family<prometheus::Counter>* cache_events_;
+  prometheus::Family<prometheus::Gauge>* model_info_;
+  prometheus::Gauge* inflight_streams_;
+  prometheus::Counter* stream_frames_dropped_;
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_SERVER_METRICS_H_

@@ -1,0 +1,62 @@
+// Converting between API messages and pipeline jobs: validating and decoding a
+// StereoRequest / MonoRequest, and building the response from a job result.
+// Shared by the unary and streaming calls. Errors are INVALID_ARGUMENT naming
+// the offending field.
+#ifndef DEPTH_SERVER_STEREO_REQUEST_H_
+#define DEPTH_SERVER_STEREO_REQUEST_H_
+
+#include <cstdint>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/status/statusor.h"
+#include "depth/v1/depth_service.pb.h"
+#include "server/depth_pipeline.h"
+#include "server/image_decoding.h"
+
+namespace depth::server {
+
+struct RequestLimits {
+  ImageLimits image;
+  // Used when a request leaves iterations at 0.
+  uint32_t default_iterations = 32;
+  uint32_t max_iterations = 256;
+};
+
+// Which maps to return and how.
+struct ResponsePlan {
+  bool disparity = false;
+  bool confidence = false;
+  bool scaled_mono_left = false;
+  bool scaled_mono_right = false;
+  bool mono_left = false;
+  bool mono_right = false;
+  bool depth = false;
+  depth::v1::MapEncoding encoding = depth::v1::MAP_ENCODING_FLOAT32;
+  float png16_scale = 0;
+  double focal_baseline = 0;
+};
+
+struct PreparedStereo {
+  StereoJob job;
+  ResponsePlan plan;
+};
+
+// Validates `options` alone (shared by stream settings and per-frame ones).
+absl::StatusOr<ResponsePlan> PlanResponse(const depth::v1::StereoOptions& options);
+
+absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& request,
+                                             const depth::v1::StereoOptions& options,
+                                             const RequestLimits& limits);
+
+// Fills the maps of `response` per `plan`; timings and identities are the
+// caller's. Returns INTERNAL when encoding fails.
+absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePlan& plan,
+                                depth::v1::StereoResponse* response);
+
+// Disparity to metric depth: focal_baseline / d, 0 where d <= 0.
+cv::Mat DepthFromDisparity(const cv::Mat& disparity, double focal_baseline);
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_STEREO_REQUEST_H_
