@@ -1,1 +1,63 @@
-# client/
+# client/: the C++ client library (depth::client) and the depthctl CLI.
+add_library(depth_client STATIC
+  channel.cc
+  depth_client.cc
+  file_bytes.cc
+  grpc_status.cc
+  map_io.cc
+  messages.cc
+  stereo_stream.cc
+  wire_format.cc)
+add_library(depth::client ALIAS depth_client)
+target_include_directories(depth_client PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(depth_client PUBLIC
+  depth_proto gRPC::grpc++ absl::status absl::statusor absl::strings
+  opencv_core opencv_imgproc opencv_imgcodecs)
+set_target_properties(depth_client PROPERTIES EXPORT_NAME client)
+
+add_library(depthctl_commands STATIC
+  cli/bench_command.cc
+  cli/frame_source.cc
+  cli/gt_metrics.cc
+  cli/mono_command.cc
+  cli/progress.cc
+  cli/server_commands.cc
+  cli/stereo_command.cc
+  cli/stereo_outputs.cc
+  cli/stream_command.cc)
+target_link_libraries(depthctl_commands PUBLIC depth_client opencv_videoio absl::str_format)
+
+add_executable(depthctl depthctl_main.cc)
+target_link_libraries(depthctl PRIVATE depthctl_commands absl::flags absl::flags_parse
+  absl::flags_reflection absl::flags_usage)
+
+# Installation: the library, its headers and the generated API headers, and a
+# package config so that `find_package(DepthClient CONFIG)` gives depth::client.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(DEPTH_CLIENT_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/DepthClient)
+# depth_proto (proto/) publishes its generated-code folder, a build-tree path
+# an exported target must not carry: keep it for the build tree only.
+get_target_property(depth_proto_includes depth_proto INTERFACE_INCLUDE_DIRECTORIES)
+set_target_properties(depth_proto PROPERTIES EXPORT_NAME proto
+  INTERFACE_INCLUDE_DIRECTORIES
+  "$<BUILD_INTERFACE:${depth_proto_includes}>;$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>")
+install(TARGETS depth_client depth_proto EXPORT DepthClientTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES channel.h client_options.h depth_client.h file_bytes.h grpc_status.h
+  map_io.h messages.h stereo_stream.h wire_format.h
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client)
+install(DIRECTORY ${depth_proto_includes}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+  FILES_MATCHING PATTERN "*.h")
+install(EXPORT DepthClientTargets NAMESPACE depth:: DESTINATION ${DEPTH_CLIENT_CMAKE_DIR})
+configure_package_config_file(cmake/DepthClientConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfig.cmake
+  INSTALL_DESTINATION ${DEPTH_CLIENT_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfigVersion.cmake
+  DESTINATION ${DEPTH_CLIENT_CMAKE_DIR})

@@ -1,0 +1,62 @@
+#include "client/cli/stereo_command.h"
+
+#include <cstdio>
+
+#include "absl/strings/str_format.h"
+#include "client/cli/gt_metrics.h"
+#include "client/cli/stereo_outputs.h"
+#include "client/depth_client.h"
+#include "client/map_io.h"
+
+namespace depth::client::cli {
+namespace {
+
+absl::StatusOr<StereoFrame> LoadFrame(const StereoCommandOptions& options) {
+  absl::StatusOr<StereoFrame> frame =
+      StereoFrameFromFiles(options.left_path, options.right_path);
+  if (!frame.ok()) return frame.status();
+  if (options.mono_left_path.empty() != options.mono_right_path.empty()) {
+    return absl::InvalidArgumentError("give both --mono_left and --mono_right, or neither");
+  }
+  if (!options.mono_left_path.empty()) {
+    absl::StatusOr<cv::Mat> mono_left = ReadPfm(options.mono_left_path);
+    if (!mono_left.ok()) return mono_left.status();
+    absl::StatusOr<cv::Mat> mono_right = ReadPfm(options.mono_right_path);
+    if (!mono_right.ok()) return mono_right.status();
+    frame->mono_left = *std::move(mono_left);
+    frame->mono_right = *std::move(mono_right);
+  }
+  frame->tag = "stereo";
+  return frame;
+}
+
+}  // namespace
+
+absl::Status RunStereo(const StereoCommandOptions& options) {
+  absl::StatusOr<StereoFrame> frame = LoadFrame(options);
+  if (!frame.ok()) return frame.status();
+  absl::StatusOr<cv::Mat> gt;
+  if (!options.gt_path.empty()) {
+    gt = ReadGroundTruth(options.gt_path, options.gt_scale);
+    if (!gt.ok()) return gt.status();
+  }
+  absl::StatusOr<std::unique_ptr<DepthClient>> client = DepthClient::Create(options.client);
+  if (!client.ok()) return client.status();
+  StereoCallOptions call = options.call;
+  call.outputs = AllStereoOutputs();
+  if (call.focal_baseline > 0) call.outputs.push_back(v1::OUTPUT_DEPTH);
+  absl::StatusOr<StereoResult> result = (*client)->EstimateStereo(*frame, call);
+  if (!result.ok()) return result.status();
+  if (absl::Status s = WriteStereoOutputs(*result, options.out_dir); !s.ok()) return s;
+  std::printf("%s\n", StereoSummary(*result).c_str());
+  if (!options.gt_path.empty()) {
+    absl::StatusOr<BadPixelMetrics> m = BadPixels(result->disparity, result->confidence, *gt);
+    if (!m.ok()) return m.status();
+    std::printf("gt_pixels=%lld bad2=%.2f%% bad2_confident=%.2f%% confident_coverage=%.2f%%\n",
+                static_cast<long long>(m->gt_pixels), m->bad_percent,
+                m->confident_bad_percent, m->confident_coverage_percent);
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace depth::client::cli

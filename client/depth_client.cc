@@ -1,0 +1,157 @@
+#include "client/depth_client.h"
+
+#include <chrono>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "client/channel.h"
+#include "client/grpc_status.h"
+#include "client/wire_format.h"
+
+namespace depth::client {
+
+absl::StatusOr<std::unique_ptr<DepthClient>> DepthClient::Create(const ClientOptions& options) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = CreateChannel(options);
+  if (!channel.ok()) return channel.status();
+  return std::unique_ptr<DepthClient>(new DepthClient(options, *std::move(channel)));
+}
+
+DepthClient::DepthClient(ClientOptions options, std::shared_ptr<grpc::Channel> channel)
+    : options_(std::move(options)),
+      channel_(std::move(channel)),
+      stub_(v1::DepthService::NewStub(channel_)),
+      health_stub_(grpc::health::v1::Health::NewStub(channel_)) {}
+
+DepthClient::~DepthClient() {
+  std::unique_lock<std::mutex> lock(mu_);
+  idle_.wait(lock, [this] { return async_in_flight_ == 0; });
+}
+
+std::unique_ptr<grpc::ClientContext> DepthClient::NewContext(bool bounded) const {
+  auto context = std::make_unique<grpc::ClientContext>();
+  if (bounded && options_.deadline_ms > 0) {
+    context->set_deadline(std::chrono::system_clock::now() +
+                          std::chrono::milliseconds(options_.deadline_ms));
+  }
+  // Per-call metadata rather than call credentials: those are refused on
+  // insecure channels, which trusted networks and tests use.
+  if (!options_.bearer_token.empty()) {
+    context->AddMetadata("authorization", absl::StrCat("Bearer ", options_.bearer_token));
+  }
+  return context;
+}
+
+absl::StatusOr<StereoResult> DepthClient::EstimateStereo(const StereoFrame& frame,
+                                                         const StereoCallOptions& options) {
+  absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(frame, options);
+  if (!request.ok()) return request.status();
+  std::unique_ptr<grpc::ClientContext> context = NewContext(true);
+  v1::StereoResponse response;
+  const grpc::Status status = stub_->EstimateStereo(context.get(), *request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, options_.target);
+  return DecodeStereoResponse(std::move(response));
+}
+
+absl::StatusOr<StereoResult> DepthClient::EstimateStereo(const cv::Mat& left,
+                                                         const cv::Mat& right,
+                                                         const StereoCallOptions& options) {
+  absl::StatusOr<StereoFrame> frame = StereoFrameFromMats(left, right);
+  if (!frame.ok()) return frame.status();
+  return EstimateStereo(*frame, options);
+}
+
+void DepthClient::EstimateStereoAsync(const StereoFrame& frame,
+                                      const StereoCallOptions& options,
+                                      StereoCallback done) {
+  absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(frame, options);
+  if (!request.ok()) {
+    done(request.status());
+    return;
+  }
+  // Owns what gRPC reads and writes until the completion runs.
+  struct Call {
+    std::unique_ptr<grpc::ClientContext> context;
+    v1::StereoRequest request;
+    v1::StereoResponse response;
+    StereoCallback done;
+  };
+  auto call = std::make_shared<Call>(
+      Call{NewContext(true), *std::move(request), {}, std::move(done)});
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++async_in_flight_;
+  }
+  stub_->async()->EstimateStereo(
+      call->context.get(), &call->request, &call->response,
+      [this, call](grpc::Status status) {
+        if (status.ok()) {
+          call->done(DecodeStereoResponse(std::move(call->response)));
+        } else {
+          call->done(FromGrpcStatus(status, options_.target));
+        }
+        std::lock_guard<std::mutex> lock(mu_);
+        if (--async_in_flight_ == 0) idle_.notify_all();
+      });
+}
+
+std::future<absl::StatusOr<StereoResult>> DepthClient::EstimateStereoAsync(
+    const StereoFrame& frame, const StereoCallOptions& options) {
+  auto promise = std::make_shared<std::promise<absl::StatusOr<StereoResult>>>();
+  std::future<absl::StatusOr<StereoResult>> future = promise->get_future();
+  EstimateStereoAsync(frame, options, [promise](absl::StatusOr<StereoResult> result) {
+    promise->set_value(std::move(result));
+  });
+  return future;
+}
+
+absl::StatusOr<MonoResult> DepthClient::EstimateMono(const v1::Image& image,
+                                                     const MonoCallOptions& options) {
+  v1::MonoRequest request;
+  request.set_tag(options.tag);
+  *request.mutable_image() = image;
+  request.set_encoding(options.encoding);
+  request.set_png16_scale(options.png16_scale);
+  std::unique_ptr<grpc::ClientContext> context = NewContext(true);
+  v1::MonoResponse response;
+  const grpc::Status status = stub_->EstimateMono(context.get(), request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, options_.target);
+  return DecodeMonoResponse(std::move(response));
+}
+
+absl::StatusOr<MonoResult> DepthClient::EstimateMono(const cv::Mat& image,
+                                                     const MonoCallOptions& options) {
+  absl::StatusOr<v1::Image> encoded = EncodeImage(image);
+  if (!encoded.ok()) return encoded.status();
+  return EstimateMono(*encoded, options);
+}
+
+absl::StatusOr<v1::ServerInfo> DepthClient::GetServerInfo() {
+  std::unique_ptr<grpc::ClientContext> context = NewContext(true);
+  v1::ServerInfo info;
+  const grpc::Status status =
+      stub_->GetServerInfo(context.get(), v1::ServerInfoRequest(), &info);
+  if (!status.ok()) return FromGrpcStatus(status, options_.target);
+  return info;
+}
+
+absl::StatusOr<grpc::health::v1::HealthCheckResponse::ServingStatus> DepthClient::Health(
+    const std::string& service) {
+  std::unique_ptr<grpc::ClientContext> context = NewContext(true);
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service(service);
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status status = health_stub_->Check(context.get(), request, &response);
+  if (!status.ok()) return FromGrpcStatus(status, options_.target);
+  return response.status();
+}
+
+absl::StatusOr<std::unique_ptr<StereoStream>> DepthClient::OpenStream(
+    const StreamOptions& options) {
+  std::unique_ptr<grpc::ClientContext> context = NewContext(false);
+  auto stream = stub_->StreamStereo(context.get());
+  if (!stream) return absl::InternalError("could not start a StreamStereo call");
+  return std::make_unique<StereoStream>(std::move(context), std::move(stream),
+                                        options_.target, options);
+}
+
+}  // namespace depth::client

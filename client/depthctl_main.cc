@@ -1,0 +1,322 @@
+// depthctl: command-line client of the depth service.
+//
+//   depthctl <stereo|mono|stream|bench|health|info> --server=HOST:PORT [flags]
+//   depthctl <command> --help
+//
+// Exit status: 0 on success, 1 when the call or a file failed, 2 for usage errors.
+#include <algorithm>
+#include <cstdio>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/reflection.h"
+#include "absl/flags/usage.h"
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "client/cli/bench_command.h"
+#include "client/cli/mono_command.h"
+#include "client/cli/server_commands.h"
+#include "client/cli/stereo_command.h"
+#include "client/cli/stream_command.h"
+
+// Connection.
+ABSL_FLAG(std::string, server, "", "Server address: host:port, ipv4:h1:p1,h2:p2 or dns:///name:port");
+ABSL_FLAG(int64_t, deadline_ms, 30000, "Deadline of each call in ms (0 = none; streams: none)");
+ABSL_FLAG(std::string, token, "", "Bearer token sent as 'authorization: Bearer <token>'");
+ABSL_FLAG(bool, tls, false, "Use TLS");
+ABSL_FLAG(std::string, tls_ca, "", "PEM file of the CA that signs the server certificate");
+ABSL_FLAG(std::string, tls_cert, "", "PEM client certificate chain (mutual TLS)");
+ABSL_FLAG(std::string, tls_key, "", "PEM client private key (mutual TLS)");
+ABSL_FLAG(std::string, tls_server_name, "", "Name expected in the server certificate");
+ABSL_FLAG(int, retries, 3, "Attempts per call on UNAVAILABLE, including the first");
+ABSL_FLAG(int, keepalive_ms, 0, "Keepalive ping interval in ms (0 = off)");
+ABSL_FLAG(int, max_message_mb, 64, "Largest message sent or received, MiB");
+// Inputs and outputs.
+ABSL_FLAG(std::string, left, "", "Left image file (PNG/JPEG)");
+ABSL_FLAG(std::string, right, "", "Right image file (PNG/JPEG)");
+ABSL_FLAG(std::string, image, "", "Image file (PNG/JPEG)");
+ABSL_FLAG(std::string, out_dir, "", "Output folder (created)");
+ABSL_FLAG(std::string, mono_left, "", "Client mono map of the left view (PFM)");
+ABSL_FLAG(std::string, mono_right, "", "Client mono map of the right view (PFM)");
+ABSL_FLAG(std::string, gt, "", "Ground-truth disparity PNG (0 = unknown) for bad-2");
+ABSL_FLAG(double, gt_scale, 1.0, "Ground-truth disparity = stored value / gt_scale");
+ABSL_FLAG(std::string, left_glob, "", "Left frames, e.g. 'seq/left/*.png'");
+ABSL_FLAG(std::string, right_glob, "", "Right frames, e.g. 'seq/right/*.png'");
+ABSL_FLAG(std::string, video, "", "Side-by-side stereo video (left half | right half)");
+ABSL_FLAG(std::string, left_video, "", "Video of the left view");
+ABSL_FLAG(std::string, right_video, "", "Video of the right view");
+ABSL_FLAG(int64_t, max_frames, 0, "Stop after this many frames (0 = all)");
+ABSL_FLAG(double, color_min, -1, "Disparity at the bottom of the preview colormap (<0 = auto)");
+ABSL_FLAG(double, color_max, -1, "Disparity at the top of the preview colormap (<0 = auto)");
+// Call options.
+ABSL_FLAG(int, iters, 0, "Refinement iterations (0 = server default)");
+ABSL_FLAG(std::string, encoding, "float32", "Map encoding on the wire: float32, float16, png16");
+ABSL_FLAG(double, focal_baseline, 0, "Focal length (px) x baseline (m); > 0 also returns depth");
+ABSL_FLAG(int, latency_budget_ms, 0, "Latency budget per call in ms (0 = none)");
+ABSL_FLAG(std::string, policy, "all", "Stream frame policy: all or latest");
+ABSL_FLAG(int, window, 4, "Stream frames in flight");
+ABSL_FLAG(bool, warm_start, false, "Stream: start each frame from the previous one");
+ABSL_FLAG(int, concurrency, 1, "Bench: calls in flight");
+ABSL_FLAG(int64_t, requests, 0, "Bench: number of calls");
+ABSL_FLAG(double, duration_s, 0, "Bench: run for this many seconds instead");
+ABSL_FLAG(std::string, service, "", "Health: service name ('' = whole server)");
+
+namespace {
+
+using depth::client::ClientOptions;
+namespace cli = depth::client::cli;
+namespace v1 = depth::v1;
+
+constexpr int kExitFailure = 1;
+constexpr int kExitUsage = 2;
+
+struct UsageError {
+  std::string message;
+};
+
+const std::vector<std::string> kConnectionFlags = {
+    "server", "deadline_ms", "token", "tls", "tls_ca", "tls_cert",
+    "tls_key", "tls_server_name", "retries", "keepalive_ms", "max_message_mb"};
+
+ClientOptions ClientFromFlags() {
+  ClientOptions o;
+  o.target = absl::GetFlag(FLAGS_server);
+  o.deadline_ms = absl::GetFlag(FLAGS_deadline_ms);
+  o.bearer_token = absl::GetFlag(FLAGS_token);
+  o.tls.enabled = absl::GetFlag(FLAGS_tls);
+  o.tls.root_certs_path = absl::GetFlag(FLAGS_tls_ca);
+  o.tls.cert_chain_path = absl::GetFlag(FLAGS_tls_cert);
+  o.tls.private_key_path = absl::GetFlag(FLAGS_tls_key);
+  o.tls.server_name_override = absl::GetFlag(FLAGS_tls_server_name);
+  o.retry.max_attempts = absl::GetFlag(FLAGS_retries);
+  o.keepalive_time_ms = absl::GetFlag(FLAGS_keepalive_ms);
+  o.max_send_message_bytes = o.max_receive_message_bytes = absl::GetFlag(FLAGS_max_message_mb)
+                                                           << 20;
+  if (o.target.empty()) throw UsageError{"--server is required"};
+  return o;
+}
+
+v1::MapEncoding EncodingFromFlag() {
+  const std::string name = absl::GetFlag(FLAGS_encoding);
+  if (name == "float32") return v1::MAP_ENCODING_FLOAT32;
+  if (name == "float16") return v1::MAP_ENCODING_FLOAT16;
+  if (name == "png16") return v1::MAP_ENCODING_PNG16;
+  throw UsageError{absl::StrCat("--encoding must be float32, float16 or png16, not ", name)};
+}
+
+depth::client::StereoCallOptions CallFromFlags() {
+  depth::client::StereoCallOptions call;
+  call.iterations = absl::GetFlag(FLAGS_iters);
+  call.encoding = EncodingFromFlag();
+  call.focal_baseline = absl::GetFlag(FLAGS_focal_baseline);
+  call.latency_budget_ms = absl::GetFlag(FLAGS_latency_budget_ms);
+  return call;
+}
+
+std::string Required(const absl::Flag<std::string>& flag, const char* name) {
+  std::string value = absl::GetFlag(flag);
+  if (value.empty()) throw UsageError{absl::StrCat("--", name, " is required")};
+  return value;
+}
+
+absl::Status Stereo() {
+  cli::StereoCommandOptions o;
+  o.client = ClientFromFlags();
+  o.left_path = Required(FLAGS_left, "left");
+  o.right_path = Required(FLAGS_right, "right");
+  o.out_dir = Required(FLAGS_out_dir, "out_dir");
+  o.mono_left_path = absl::GetFlag(FLAGS_mono_left);
+  o.mono_right_path = absl::GetFlag(FLAGS_mono_right);
+  o.call = CallFromFlags();
+  o.gt_path = absl::GetFlag(FLAGS_gt);
+  o.gt_scale = absl::GetFlag(FLAGS_gt_scale);
+  if (o.gt_scale <= 0) throw UsageError{"--gt_scale must be > 0"};
+  return cli::RunStereo(o);
+}
+
+absl::Status Mono() {
+  cli::MonoCommandOptions o;
+  o.client = ClientFromFlags();
+  o.image_path = Required(FLAGS_image, "image");
+  o.out_dir = Required(FLAGS_out_dir, "out_dir");
+  o.call.encoding = EncodingFromFlag();
+  return cli::RunMono(o);
+}
+
+absl::Status Stream() {
+  cli::StreamCommandOptions o;
+  o.client = ClientFromFlags();
+  o.left_glob = absl::GetFlag(FLAGS_left_glob);
+  o.right_glob = absl::GetFlag(FLAGS_right_glob);
+  o.video_path = absl::GetFlag(FLAGS_video);
+  o.left_video_path = absl::GetFlag(FLAGS_left_video);
+  o.right_video_path = absl::GetFlag(FLAGS_right_video);
+  o.out_dir = Required(FLAGS_out_dir, "out_dir");
+  o.max_frames = absl::GetFlag(FLAGS_max_frames);
+  o.stream.window = absl::GetFlag(FLAGS_window);
+  if (o.stream.window < 1) throw UsageError{"--window must be >= 1"};
+  o.call = CallFromFlags();
+  o.call.warm_start = absl::GetFlag(FLAGS_warm_start);
+  const std::string policy = absl::GetFlag(FLAGS_policy);
+  if (policy == "all") {
+    o.call.frame_policy = v1::FRAME_POLICY_ALL;
+  } else if (policy == "latest") {
+    o.call.frame_policy = v1::FRAME_POLICY_LATEST;
+  } else {
+    throw UsageError{absl::StrCat("--policy must be all or latest, not ", policy)};
+  }
+  if (absl::GetFlag(FLAGS_color_min) >= 0) o.colors.min_value = absl::GetFlag(FLAGS_color_min);
+  if (absl::GetFlag(FLAGS_color_max) >= 0) o.colors.max_value = absl::GetFlag(FLAGS_color_max);
+  return cli::RunStream(o);
+}
+
+absl::Status Bench() {
+  cli::BenchCommandOptions o;
+  o.client = ClientFromFlags();
+  o.left_path = Required(FLAGS_left, "left");
+  o.right_path = Required(FLAGS_right, "right");
+  o.concurrency = absl::GetFlag(FLAGS_concurrency);
+  o.requests = absl::GetFlag(FLAGS_requests);
+  o.duration_s = absl::GetFlag(FLAGS_duration_s);
+  if ((o.requests > 0) == (o.duration_s > 0)) {
+    throw UsageError{"give exactly one of --requests and --duration_s"};
+  }
+  o.call = CallFromFlags();
+  return cli::RunBench(o);
+}
+
+absl::Status Health() { return cli::RunHealth(ClientFromFlags(), absl::GetFlag(FLAGS_service)); }
+
+absl::Status Info() { return cli::RunInfo(ClientFromFlags()); }
+
+struct Command {
+  const char* name;
+  const char* summary;
+  std::vector<std::string> flags;  // Besides the connection flags.
+  std::function<absl::Status()> run;
+};
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> commands = {
+      {"stereo", "Estimate disparity of one pair; writes PFM/PNG maps to --out_dir",
+       {"left", "right", "out_dir", "iters", "mono_left", "mono_right", "encoding",
+        "focal_baseline", "latency_budget_ms", "gt", "gt_scale"},
+       Stereo},
+      {"mono", "Monocular relative depth of one image; writes mono.pfm, mono_color.png",
+       {"image", "out_dir", "encoding"},
+       Mono},
+      {"stream", "Stream a sequence; writes <out_dir>/<frame>/ per answered frame",
+       {"left_glob", "right_glob", "video", "left_video", "right_video", "out_dir", "max_frames",
+        "policy", "window", "iters", "encoding", "focal_baseline", "latency_budget_ms",
+        "warm_start", "color_min", "color_max"},
+       Stream},
+      {"bench", "Load test: send one pair repeatedly with --concurrency calls in flight",
+       {"left", "right", "concurrency", "requests", "duration_s", "iters", "encoding",
+        "latency_budget_ms"},
+       Bench},
+      {"health", "grpc.health.v1 check; exit 0 only when SERVING", {"service"}, Health},
+      {"info", "Print the server's engines, models, limits and pools", {}, Info},
+  };
+  return commands;
+}
+
+std::string FlagHelp(const std::string& name) {
+  const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);
+  return absl::StrCat("  --", name, "  ", flag->Help(), " (default: \"", flag->DefaultValue(),
+                      "\")\n");
+}
+
+std::string CommandHelp(const Command& command) {
+  std::string text = absl::StrCat("Usage: depthctl ", command.name, " [flags]\n",
+                                  command.summary, "\n\nFlags:\n");
+  for (const std::string& flag : command.flags) text += FlagHelp(flag);
+  text += "\nConnection flags:\n";
+  for (const std::string& flag : kConnectionFlags) text += FlagHelp(flag);
+  return text;
+}
+
+std::string MainHelp() {
+  std::string text = "Usage: depthctl <command> --server=ADDR [flags]\n\nCommands:\n";
+  for (const Command& command : Commands()) {
+    absl::StrAppend(&text, "  ", command.name, "  ", command.summary, "\n");
+  }
+  return text + "\n'depthctl <command> --help' lists a command's flags.\n";
+}
+
+bool IsHelp(const std::string& arg) {
+  return arg == "--help" || arg == "-help" || arg == "-h" || arg == "--helpfull";
+}
+
+bool Contains(const std::vector<std::string>& names, const std::string& name) {
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+// depthctl's flags set on the command line that `command` does not use.
+std::vector<std::string> MisplacedFlags(const Command& command) {
+  std::vector<std::string> misplaced;
+  for (const Command& other : Commands()) {
+    for (const std::string& name : other.flags) {
+      const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);
+      // Flags left at their default are indistinguishable from absent ones.
+      if (flag->CurrentValue() == flag->DefaultValue() || Contains(command.flags, name) ||
+          Contains(misplaced, "--" + name)) {
+        continue;
+      }
+      misplaced.push_back("--" + name);
+    }
+  }
+  return misplaced;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage(MainHelp());
+  const std::string name = argc > 1 ? argv[1] : "";
+  const auto command = std::find_if(Commands().begin(), Commands().end(),
+                                    [&](const Command& c) { return name == c.name; });
+  if (command == Commands().end()) {
+    if (IsHelp(name)) {
+      std::printf("%s", MainHelp().c_str());
+      return 0;
+    }
+    std::fprintf(stderr, "%s%s", name.empty() ? "" : ("unknown command '" + name + "'\n\n").c_str(),
+                 MainHelp().c_str());
+    return kExitUsage;
+  }
+  for (int i = 2; i < argc; ++i) {
+    if (IsHelp(argv[i])) {
+      std::printf("%s", CommandHelp(*command).c_str());
+      return 0;
+    }
+  }
+  // Parse the flags after the command name.
+  std::vector<char*> args = {argv[0]};
+  args.insert(args.end(), argv + 2, argv + argc);
+  const std::vector<char*> positional = absl::ParseCommandLine(static_cast<int>(args.size()),
+                                                               args.data());
+  try {
+    if (positional.size() > 1) {
+      throw UsageError{absl::StrCat("unexpected argument '", positional[1], "'")};
+    }
+    if (const std::vector<std::string> misplaced = MisplacedFlags(*command); !misplaced.empty()) {
+      throw UsageError{absl::StrCat(absl::StrJoin(misplaced, ", "), " not used by '",
+                                    command->name, "'")};
+    }
+    const absl::Status status = command->run();
+    if (!status.ok()) {
+      std::fprintf(stderr, "depthctl %s: %s\n", command->name, status.ToString().c_str());
+      return kExitFailure;
+    }
+  } catch (const UsageError& error) {
+    std::fprintf(stderr, "depthctl %s: %s\n\n%s", command->name, error.message.c_str(),
+                 CommandHelp(*command).c_str());
+    return kExitUsage;
+  }
+  return 0;
+}

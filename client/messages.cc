@@ -1,0 +1,100 @@
+#include "client/messages.h"
+
+#include <utility>
+
+#include "client/wire_format.h"
+
+namespace depth::client {
+
+namespace {
+
+StereoFrame FrameOf(v1::Image left, v1::Image right) {
+  StereoFrame frame;
+  frame.left = std::move(left);
+  frame.right = std::move(right);
+  return frame;
+}
+
+}  // namespace
+
+absl::StatusOr<StereoFrame> StereoFrameFromMats(const cv::Mat& left, const cv::Mat& right) {
+  absl::StatusOr<v1::Image> left_image = EncodeImage(left);
+  if (!left_image.ok()) return left_image.status();
+  absl::StatusOr<v1::Image> right_image = EncodeImage(right);
+  if (!right_image.ok()) return right_image.status();
+  return FrameOf(*std::move(left_image), *std::move(right_image));
+}
+
+absl::StatusOr<StereoFrame> StereoFrameFromFiles(const std::string& left_path,
+                                                 const std::string& right_path) {
+  absl::StatusOr<v1::Image> left_image = ReadEncodedImage(left_path);
+  if (!left_image.ok()) return left_image.status();
+  absl::StatusOr<v1::Image> right_image = ReadEncodedImage(right_path);
+  if (!right_image.ok()) return right_image.status();
+  return FrameOf(*std::move(left_image), *std::move(right_image));
+}
+
+std::vector<v1::Output> AllStereoOutputs() {
+  return {v1::OUTPUT_DISPARITY,         v1::OUTPUT_CONFIDENCE,
+          v1::OUTPUT_SCALED_MONO_LEFT,  v1::OUTPUT_SCALED_MONO_RIGHT,
+          v1::OUTPUT_MONO_LEFT,         v1::OUTPUT_MONO_RIGHT};
+}
+
+absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
+                                                    const StereoCallOptions& options) {
+  v1::StereoRequest request;
+  request.set_tag(frame.tag);
+  *request.mutable_left() = frame.left;
+  *request.mutable_right() = frame.right;
+  request.set_reset_temporal_state(frame.reset_temporal_state);
+  if (frame.mono_left.empty() != frame.mono_right.empty()) {
+    return absl::InvalidArgumentError("give both mono maps or none");
+  }
+  if (!frame.mono_left.empty()) {
+    absl::StatusOr<v1::MonoMap> left = EncodeMonoMap(frame.mono_left);
+    if (!left.ok()) return left.status();
+    absl::StatusOr<v1::MonoMap> right = EncodeMonoMap(frame.mono_right);
+    if (!right.ok()) return right.status();
+    *request.mutable_mono_left() = *std::move(left);
+    *request.mutable_mono_right() = *std::move(right);
+  }
+  v1::StereoOptions& wire = *request.mutable_options();
+  for (v1::Output output : options.outputs) wire.add_outputs(output);
+  wire.set_iterations(options.iterations);
+  wire.set_encoding(options.encoding);
+  wire.set_png16_scale(options.png16_scale);
+  wire.set_focal_baseline(options.focal_baseline);
+  wire.set_latency_budget_ms(options.latency_budget_ms);
+  wire.set_frame_policy(options.frame_policy);
+  wire.set_warm_start(options.warm_start);
+  wire.set_warm_start_iterations(options.warm_start_iterations);
+  return request;
+}
+
+absl::StatusOr<StereoResult> DecodeStereoResponse(v1::StereoResponse response) {
+  StereoResult result;
+  const std::pair<const v1::Map*, cv::Mat*> maps[] = {
+      {&response.disparity(), &result.disparity},
+      {&response.confidence(), &result.confidence},
+      {&response.scaled_mono_left(), &result.scaled_mono_left},
+      {&response.scaled_mono_right(), &result.scaled_mono_right},
+      {&response.mono_left(), &result.mono_left},
+      {&response.mono_right(), &result.mono_right},
+      {&response.depth(), &result.depth},
+  };
+  for (const auto& [wire, mat] : maps) {
+    absl::StatusOr<cv::Mat> decoded = DecodeMap(*wire);
+    if (!decoded.ok()) return decoded.status();
+    *mat = *std::move(decoded);
+  }
+  result.response = std::move(response);
+  return result;
+}
+
+absl::StatusOr<MonoResult> DecodeMonoResponse(v1::MonoResponse response) {
+  absl::StatusOr<cv::Mat> mono = DecodeMap(response.mono());
+  if (!mono.ok()) return mono.status();
+  return MonoResult{*std::move(mono), std::move(response)};
+}
+
+}  // namespace depth::client
