@@ -1,4 +1,12 @@
-# Placeholder until the sources land.
-add_library(depth_vfm INTERFACE)
-target_link_libraries(depth_vfm INTERFACE ${TORCH_LIBRARIES})
-target_include_directories(depth_vfm INTERFACE ${PROJECT_SOURCE_DIR})
+# Depth Anything v2 in LibTorch and TorchScript VFMs behind MonoDepthModel.
+add_library(depth_vfm STATIC
+  depth_anything_v2.cc
+  dinov2.cc
+  dinov2_layers.cc
+  dpt_head.cc
+  mono_model.cc
+  preprocess.cc
+)
+target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint)
+target_include_directories(depth_vfm PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(depth_vfm PROPERTIES POSITION_INDEPENDENT_CODE ON)

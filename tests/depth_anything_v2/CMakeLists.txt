@@ -1,1 +1,3 @@
 # Tests for model/depth_anything_v2.
+depth_add_gtest(vfm_preprocess_test SOURCES preprocess_test.cc LIBS depth_vfm)
+depth_add_gtest(vfm_dinov2_test SOURCES dinov2_test.cc LIBS depth_vfm)

@@ -1,0 +1,61 @@
+#include "model/depth_anything_v2/depth_anything_v2.h"
+
+#include <stdexcept>
+
+#include <torch/nn/functional/activation.h>
+
+namespace depth::model {
+
+DepthAnythingV2Config DepthAnythingV2ConfigFor(const std::string& encoder) {
+  if (encoder == "vits") {
+    return {encoder, {384, 12, 6}, {2, 5, 8, 11}, {384, 64, {48, 96, 192, 384}}};
+  }
+  if (encoder == "vitb") {
+    return {encoder, {768, 12, 12}, {2, 5, 8, 11}, {768, 128, {96, 192, 384, 768}}};
+  }
+  if (encoder == "vitl") {
+    return {encoder,
+            {1024, 24, 16},
+            {4, 11, 17, 23},
+            {1024, 256, {256, 512, 1024, 1024}}};
+  }
+  throw std::invalid_argument("unsupported Depth Anything v2 encoder '" + encoder +
+                              "' (expected vits, vitb or vitl)");
+}
+
+std::string InferDepthAnythingV2Encoder(const NamedTensors& state_dict) {
+  const auto cls_token = state_dict.find("pretrained.cls_token");
+  if (cls_token == state_dict.end() || cls_token->second.dim() != 3) {
+    throw CheckpointError(
+        "not a Depth Anything v2 state dict: no 3-d 'pretrained.cls_token'");
+  }
+  switch (cls_token->second.size(2)) {
+    case 384:
+      return "vits";
+    case 768:
+      return "vitb";
+    case 1024:
+      return "vitl";
+    default:
+      throw CheckpointError("unsupported Depth Anything v2 embedding width " +
+                            std::to_string(cls_token->second.size(2)) +
+                            " (vits 384, vitb 768, vitl 1024)");
+  }
+}
+
+DepthAnythingV2Impl::DepthAnythingV2Impl(const DepthAnythingV2Config& config)
+    : pretrained(register_module("pretrained", DinoVisionTransformer(config.backbone))),
+      depth_head(register_module("depth_head", DPTHead(config.head))),
+      config_(config) {}
+
+torch::Tensor DepthAnythingV2Impl::forward(const torch::Tensor& image) {
+  // The backbone validates the shape first.
+  const std::vector<torch::Tensor> tokens =
+      pretrained->GetIntermediateLayers(image, config_.intermediate_layers);
+  const int64_t grid_h = image.size(2) / DinoVisionTransformerImpl::kPatchSize;
+  const int64_t grid_w = image.size(3) / DinoVisionTransformerImpl::kPatchSize;
+  return torch::nn::functional::relu(depth_head->forward(tokens, grid_h, grid_w))
+      .squeeze(1);
+}
+
+}  // namespace depth::model
