@@ -1,4 +1,10 @@
-# Placeholder until the sources land.
-add_library(depth_stereoanywhere INTERFACE)
-target_link_libraries(depth_stereoanywhere INTERFACE ${TORCH_LIBRARIES})
-target_include_directories(depth_stereoanywhere INTERFACE ${PROJECT_SOURCE_DIR})
+# Stereo Anywhere network (LibTorch only).
+add_library(depth_stereoanywhere
+  correlation.cc
+  extractor.cc
+  guidance.cc
+  hourglass.cc
+  stereo_anywhere.cc
+  update.cc)
+target_link_libraries(depth_stereoanywhere PUBLIC depth_checkpoint ${TORCH_LIBRARIES})
+target_include_directories(depth_stereoanywhere PUBLIC ${PROJECT_SOURCE_DIR})

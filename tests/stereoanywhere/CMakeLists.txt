@@ -1,1 +1,4 @@
 # Tests for model/stereoanywhere.
+depth_add_gtest(stereo_anywhere_test
+  SOURCES stereo_anywhere_test.cc
+  LIBS depth_stereoanywhere)

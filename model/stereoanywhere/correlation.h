@@ -1,0 +1,36 @@
+// 1D (row-wise) all-pairs correlation volumes and their multi-level lookup.
+#ifndef DEPTH_MODEL_STEREOANYWHERE_CORRELATION_H_
+#define DEPTH_MODEL_STEREOANYWHERE_CORRELATION_H_
+
+#include <cstdint>
+#include <vector>
+
+#include <torch/types.h>
+
+namespace depth::model {
+
+// Dot products of left and right feature vectors on the same row, divided by
+// sqrt(channels): B x C x H x W1, B x C x H x W2 -> B x 1 x H x W1 x W2.
+torch::Tensor RowCorrelation(const torch::Tensor& left, const torch::Tensor& right);
+
+// A volume average-pooled by 2 along the right-pixel axis per level, sampled at
+// 2 * radius + 1 integer offsets around a match by linear interpolation (zero
+// outside the volume).
+class CorrelationPyramid {
+ public:
+  // volume: B x 1 x H x W1 x W2.
+  CorrelationPyramid(const torch::Tensor& volume, int64_t levels, int64_t radius);
+
+  // x: B x 1 x H x W1, the matched right-pixel coordinate of each left pixel.
+  // Returns B x (levels * (2 * radius + 1)) x H x W1, level-major.
+  torch::Tensor Lookup(const torch::Tensor& x) const;
+
+ private:
+  int64_t radius_;
+  // Per level: (B * H * W1) x 1 x 1 x (W2 / 2^level).
+  std::vector<torch::Tensor> levels_;
+};
+
+}  // namespace depth::model
+
+#endif  // DEPTH_MODEL_STEREOANYWHERE_CORRELATION_H_

@@ -1,0 +1,151 @@
+// Stereo Anywhere (Bartolomei et al., CVPR 2025) in test mode: a RAFT-Stereo
+// network guided by monocular inverse-depth maps of both views.
+//
+// Inference runs in stages so that a caller can decide the number of GRU
+// iterations as it goes:
+//
+//   StereoAnywhereRun run(model, inputs);   // encoders, volumes, scale/shift
+//   run.Iterate(8);                         // GRU updates, any number of calls
+//   StereoOutputs out = run.Finish();       // upsampled, cropped outputs
+//
+// Prepare + Iterate(k) + Finish equals a one-shot k-iteration Infer exactly.
+#ifndef DEPTH_MODEL_STEREOANYWHERE_STEREO_ANYWHERE_H_
+#define DEPTH_MODEL_STEREOANYWHERE_STEREO_ANYWHERE_H_
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/container/modulelist.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/pimpl.h>
+#include <torch/types.h>
+
+#include "model/stereoanywhere/config.h"
+#include "model/stereoanywhere/correlation.h"
+#include "model/stereoanywhere/extractor.h"
+#include "model/stereoanywhere/hourglass.h"
+#include "model/stereoanywhere/update.h"
+
+namespace depth::model {
+
+class StereoAnywhereError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct StereoInputs {
+  torch::Tensor left, right;            // B x 3 x H x W float in [0, 1]
+  torch::Tensor mono_left, mono_right;  // B x 1 x H x W in [0, 1], larger = nearer
+};
+
+// All maps B x 1 x H x W at the input resolution.
+struct StereoOutputs {
+  torch::Tensor disparity;   // left view, pixels, positive
+  torch::Tensor confidence;  // in [0, 1]
+  torch::Tensor scaled_mono_left, scaled_mono_right;  // mono maps in pixels
+  torch::Tensor scale, shift;  // B: disparity / 4 = scale * mono + shift (low res)
+  int iterations = 0;
+};
+
+// What Prepare computed, for inspection and tests; "low" is 1 / 4 of the
+// padded resolution, volumes are B x C x H x W_left x W_right.
+struct StereoIntermediates {
+  torch::Tensor padded_left, padded_right, padded_mono_left, padded_mono_right;
+  torch::Tensor fnet_left, fnet_right;
+  ContextFeatures context;  // raw encoder outputs, before tanh / relu
+  torch::Tensor normals_left_low, normals_right_low;
+  torch::Tensor hourglass_mono_out, mono_volume_disp, mono_volume_conf;
+  torch::Tensor coarse_disp_left_low, coarse_disp_right_low;
+  torch::Tensor entropy_conf_left_low, entropy_conf_right_low;
+  torch::Tensor softlrc_left_low, softlrc_right_low;
+  torch::Tensor conf_left_low, conf_right_low;
+  torch::Tensor mono_left_low, mono_right_low;
+  torch::Tensor mirror_conf_low, truncate_volume;  // undefined without truncation
+};
+
+class StereoAnywhereImpl : public torch::nn::Module {
+ public:
+  explicit StereoAnywhereImpl(const StereoAnywhereConfig& config = {});
+
+  const StereoAnywhereConfig& config() const { return config_; }
+
+  // After loading weights: folds the context encoder's batch norms into its
+  // convolutions (the state dict then no longer matches the checkpoint).
+  void FoldBatchNorm();
+
+ private:
+  friend class StereoAnywhereRun;
+
+  StereoAnywhereConfig config_;
+  MultiBasicEncoder cnet_{nullptr};
+  torch::nn::ModuleList context_zqr_convs_{nullptr};
+  BasicEncoder fnet_{nullptr};
+  Hourglass hourglass_mono_{nullptr};
+  torch::nn::Conv3d classifier_mono_{nullptr};
+  torch::nn::Conv3d classifier_monoconf_{nullptr};
+  BasicMultiUpdateBlock update_block_{nullptr};
+};
+TORCH_MODULE(StereoAnywhere);
+
+struct PrepareOptions {
+  // B x 1 x H/4 x W/4 disparity at the padded low resolution (e.g. the previous
+  // frame's disparity_low()) that replaces the scaled mono initialisation.
+  torch::Tensor initial_disparity_low;
+  // Keep the tensors of StereoIntermediates (memory for volumes).
+  bool keep_intermediates = false;
+};
+
+// One inference in progress. Runs under torch::InferenceMode; the model must
+// be in eval mode and outlive the run.
+class StereoAnywhereRun {
+ public:
+  // Validates the inputs (any H x W, batch >= 1), pads them to multiples of 32,
+  // runs the encoders and the mono guidance, and builds the lookups.
+  StereoAnywhereRun(StereoAnywhere model, const StereoInputs& inputs,
+                    const PrepareOptions& options = {});
+
+  // n further GRU updates (n >= 0).
+  void Iterate(int n);
+
+  // Convex upsampling of the current disparity, cropped to the input size.
+  // The run can iterate further afterwards.
+  StereoOutputs Finish();
+
+  int iterations() const { return iterations_; }
+  // Current disparity at the padded low resolution (B x 1 x H/4 x W/4).
+  torch::Tensor disparity_low() const;
+  const StereoIntermediates& intermediates() const { return intermediates_; }
+
+ private:
+  StereoAnywhere model_;
+  int64_t height_, width_;  // input size
+  std::array<int64_t, 4> pad_;  // left, right, top, bottom
+  std::vector<torch::Tensor> net_;
+  std::vector<GateContext> context_;
+  std::optional<CorrelationPyramid> stereo_lookup_, mono_lookup_;
+  torch::Tensor coords0_, coords1_;  // x coordinates, B x 1 x H/4 x W/4
+  torch::Tensor confidence_low_;
+  torch::Tensor scaled_mono_left_, scaled_mono_right_;  // padded, full res
+  torch::Tensor scale_, shift_;
+  int iterations_ = 0;
+  StereoIntermediates intermediates_;
+};
+
+// Prepare + Iterate(iterations) + Finish.
+StereoOutputs Infer(const StereoAnywhere& model, const StereoInputs& inputs,
+                    int iterations);
+
+// Builds the network, loads an official checkpoint (.pth or .safetensors,
+// "module." prefixes stripped), folds batch norms, moves it to `device` and
+// sets eval mode. Throws CheckpointError / StereoAnywhereError.
+StereoAnywhere LoadStereoAnywhere(const std::string& path, torch::Device device,
+                                  const StereoAnywhereConfig& config = {});
+
+}  // namespace depth::model
+
+#endif  // DEPTH_MODEL_STEREOANYWHERE_STEREO_ANYWHERE_H_

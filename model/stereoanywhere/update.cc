@@ -1,0 +1,114 @@
+#include "model/stereoanywhere/update.h"
+
+#include <torch/torch.h>
+
+namespace depth::model {
+namespace {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel) {
+  return nn::Conv2d(nn::Conv2dOptions(in, out, kernel).padding(kernel / 2));
+}
+
+torch::Tensor Pool2x(const torch::Tensor& x) {
+  return torch::avg_pool2d(x, 3, /*stride=*/2, /*padding=*/1);
+}
+
+// Bilinear (align_corners) resize to `like`'s spatial size.
+torch::Tensor ResizeLike(const torch::Tensor& x, const torch::Tensor& like) {
+  return F::interpolate(x, F::InterpolateFuncOptions()
+                               .size(std::vector<int64_t>{like.size(2),
+                                                          like.size(3)})
+                               .mode(torch::kBilinear)
+                               .align_corners(true));
+}
+
+}  // namespace
+
+ConvGRUImpl::ConvGRUImpl(int64_t hidden_dim, int64_t input_dim) {
+  convz_ = register_module("convz", MakeConv(hidden_dim + input_dim, hidden_dim, 3));
+  convr_ = register_module("convr", MakeConv(hidden_dim + input_dim, hidden_dim, 3));
+  convq_ = register_module("convq", MakeConv(hidden_dim + input_dim, hidden_dim, 3));
+}
+
+torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
+                                   const GateContext& context,
+                                   const std::vector<torch::Tensor>& inputs) {
+  const torch::Tensor x = torch::cat(inputs, 1);
+  const torch::Tensor hx = torch::cat({h, x}, 1);
+  const torch::Tensor z = torch::sigmoid(convz_->forward(hx) + context[0]);
+  const torch::Tensor r = torch::sigmoid(convr_->forward(hx) + context[1]);
+  const torch::Tensor q =
+      torch::tanh(convq_->forward(torch::cat({r * h, x}, 1)) + context[2]);
+  return (1 - z) * h + z * q;
+}
+
+BasicMotionEncoderImpl::BasicMotionEncoderImpl(int64_t corr_planes,
+                                               int64_t output_dim) {
+  convc1_ = register_module("convc1", MakeConv(corr_planes, 64, 1));
+  convc2_ = register_module("convc2", MakeConv(64, 64, 3));
+  convf1_ = register_module("convf1", MakeConv(2, 64, 7));
+  convf2_ = register_module("convf2", MakeConv(64, 64, 3));
+  conv_ = register_module("_conv", MakeConv(64 + 64 + 64, output_dim - 2, 3));
+}
+
+torch::Tensor BasicMotionEncoderImpl::forward(const torch::Tensor& flow,
+                                              const torch::Tensor& corr,
+                                              const torch::Tensor& corr_mono) {
+  const auto encode_corr = [this](const torch::Tensor& c) {
+    return torch::relu(convc2_->forward(torch::relu(convc1_->forward(c))));
+  };
+  const torch::Tensor flo =
+      torch::relu(convf2_->forward(torch::relu(convf1_->forward(flow))));
+  const torch::Tensor out = torch::relu(
+      conv_->forward(torch::cat({encode_corr(corr), encode_corr(corr_mono), flo}, 1)));
+  return torch::cat({out, flow}, 1);
+}
+
+UpdateHeadImpl::UpdateHeadImpl(int64_t input_dim, int64_t hidden_dim,
+                               int64_t output_dim) {
+  conv1_ = register_module("conv1", MakeConv(input_dim, hidden_dim, 3));
+  conv2_ = register_module("conv2", MakeConv(hidden_dim, output_dim, 3));
+}
+
+torch::Tensor UpdateHeadImpl::forward(const torch::Tensor& x) {
+  return conv2_->forward(torch::relu(conv1_->forward(x)));
+}
+
+BasicMultiUpdateBlockImpl::BasicMultiUpdateBlockImpl(int64_t corr_planes,
+                                                     int64_t encoder_output_dim,
+                                                     int64_t hidden_dim,
+                                                     int64_t n_downsample) {
+  encoder_ = register_module("encoder",
+                             BasicMotionEncoder(corr_planes, encoder_output_dim));
+  gru08_ = register_module("gru08",
+                           ConvGRU(hidden_dim, encoder_output_dim + hidden_dim));
+  gru16_ = register_module("gru16", ConvGRU(hidden_dim, 2 * hidden_dim));
+  gru32_ = register_module("gru32", ConvGRU(hidden_dim, hidden_dim));
+  flow_head_ = register_module("flow_head", UpdateHead(hidden_dim, 256, 2));
+  const int64_t factor = int64_t{1} << n_downsample;
+  mask_ = register_module(
+      "mask", nn::Sequential(MakeConv(hidden_dim, 256, 3), nn::ReLU(),
+                             MakeConv(256, factor * factor * 9, 1)));
+}
+
+torch::Tensor BasicMultiUpdateBlockImpl::forward(
+    std::vector<torch::Tensor>& net, const std::vector<GateContext>& context,
+    const torch::Tensor& corr, const torch::Tensor& corr_mono,
+    const torch::Tensor& flow) {
+  net[2] = gru32_->forward(net[2], context[2], {Pool2x(net[1])});
+  net[1] = gru16_->forward(net[1], context[1],
+                           {Pool2x(net[0]), ResizeLike(net[2], net[1])});
+  const torch::Tensor motion = encoder_->forward(flow, corr, corr_mono);
+  net[0] = gru08_->forward(net[0], context[0],
+                           {motion, ResizeLike(net[1], net[0])});
+  return flow_head_->forward(net[0]);
+}
+
+torch::Tensor BasicMultiUpdateBlockImpl::UpsampleMask(const torch::Tensor& net0) {
+  return 0.25 * mask_->forward(net0);
+}
+
+}  // namespace depth::model

@@ -1,0 +1,97 @@
+// The recurrent update of RAFT-Stereo as extended by Stereo Anywhere: a motion
+// encoder over the stereo and mono correlation lookups and the current
+// disparity, and ConvGRUs at three resolutions.
+#ifndef DEPTH_MODEL_STEREOANYWHERE_UPDATE_H_
+#define DEPTH_MODEL_STEREOANYWHERE_UPDATE_H_
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/container/sequential.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/pimpl.h>
+#include <torch/types.h>
+
+namespace depth::model {
+
+// Context contributions to the z, r and q gates of one GRU, computed once.
+using GateContext = std::array<torch::Tensor, 3>;
+
+class ConvGRUImpl : public torch::nn::Module {
+ public:
+  ConvGRUImpl(int64_t hidden_dim, int64_t input_dim);
+
+  // h: B x hidden x H x W; inputs are concatenated along channels.
+  torch::Tensor forward(const torch::Tensor& h, const GateContext& context,
+                        const std::vector<torch::Tensor>& inputs);
+
+ private:
+  torch::nn::Conv2d convz_{nullptr};
+  torch::nn::Conv2d convr_{nullptr};
+  torch::nn::Conv2d convq_{nullptr};
+};
+TORCH_MODULE(ConvGRU);
+
+class BasicMotionEncoderImpl : public torch::nn::Module {
+ public:
+  BasicMotionEncoderImpl(int64_t corr_planes, int64_t output_dim);
+
+  // flow: B x 2 x H x W; corr, corr_mono: B x corr_planes x H x W.
+  // Returns B x output_dim x H x W (the flow in the last two channels).
+  torch::Tensor forward(const torch::Tensor& flow, const torch::Tensor& corr,
+                        const torch::Tensor& corr_mono);
+
+ private:
+  torch::nn::Conv2d convc1_{nullptr};
+  torch::nn::Conv2d convc2_{nullptr};
+  torch::nn::Conv2d convf1_{nullptr};
+  torch::nn::Conv2d convf2_{nullptr};
+  torch::nn::Conv2d conv_{nullptr};
+};
+TORCH_MODULE(BasicMotionEncoder);
+
+// conv3x3 - relu - conv3x3.
+class UpdateHeadImpl : public torch::nn::Module {
+ public:
+  UpdateHeadImpl(int64_t input_dim, int64_t hidden_dim, int64_t output_dim);
+
+  torch::Tensor forward(const torch::Tensor& x);
+
+ private:
+  torch::nn::Conv2d conv1_{nullptr};
+  torch::nn::Conv2d conv2_{nullptr};
+};
+TORCH_MODULE(UpdateHead);
+
+class BasicMultiUpdateBlockImpl : public torch::nn::Module {
+ public:
+  BasicMultiUpdateBlockImpl(int64_t corr_planes, int64_t encoder_output_dim,
+                            int64_t hidden_dim, int64_t n_downsample);
+
+  // One update of the hidden states `net` (finest first, updated in place,
+  // coarsest level first). Returns the flow delta (B x 2 x H x W).
+  torch::Tensor forward(std::vector<torch::Tensor>& net,
+                        const std::vector<GateContext>& context,
+                        const torch::Tensor& corr,
+                        const torch::Tensor& corr_mono,
+                        const torch::Tensor& flow);
+
+  // Logits of the convex-upsampling weights from the finest hidden state:
+  // B x (9 * factor^2) x H x W, already scaled by 0.25.
+  torch::Tensor UpsampleMask(const torch::Tensor& net0);
+
+ private:
+  BasicMotionEncoder encoder_{nullptr};
+  ConvGRU gru08_{nullptr};
+  ConvGRU gru16_{nullptr};
+  ConvGRU gru32_{nullptr};
+  UpdateHead flow_head_{nullptr};
+  torch::nn::Sequential mask_{nullptr};
+};
+TORCH_MODULE(BasicMultiUpdateBlock);
+
+}  // namespace depth::model
+
+#endif  // DEPTH_MODEL_STEREOANYWHERE_UPDATE_H_

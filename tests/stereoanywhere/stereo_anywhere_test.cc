@@ -1,0 +1,267 @@
+// Stereo Anywhere against the reference fixtures (seeded weights, one Aloe
+// crop), stage by stage, plus the properties of the staged API.
+#include "model/stereoanywhere/stereo_anywhere.h"
+
+#include <string>
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "model/checkpoint/checkpoint.h"
+#include "tests/support/fixtures.h"
+
+namespace depth::model {
+namespace {
+
+using torch::indexing::Slice;
+
+struct Fixture {
+  StereoAnywhere model{nullptr};
+  NamedTensors expected;
+  std::vector<int64_t> pad;  // left, right, top, bottom
+};
+
+// Loaded once: the checkpoint and the reference tensors.
+const Fixture& LoadFixture(const std::string& weights, const std::string& pipeline) {
+  static const Fixture fixture = [&] {
+    Fixture f;
+    f.model = LoadStereoAnywhere(weights, torch::kCPU);
+    SafetensorsContents contents = ReadSafetensors(pipeline);
+    f.expected = std::move(contents.tensors);
+    // "[left, right, top, bottom]".
+    std::string pad = contents.metadata.at("pad");
+    for (char& c : pad) {
+      if (c == '[' || c == ']' || c == ',') c = ' ';
+    }
+    std::istringstream stream(pad);
+    for (int64_t value; stream >> value;) f.pad.push_back(value);
+    return f;
+  }();
+  return fixture;
+}
+
+double MaxAbsDiff(const torch::Tensor& actual, const torch::Tensor& expected) {
+  return (actual.to(torch::kFloat) - expected.to(torch::kFloat)).abs().max().item<double>();
+}
+
+void ExpectClose(const torch::Tensor& actual, const torch::Tensor& expected,
+                 double tolerance, const std::string& name) {
+  ASSERT_TRUE(actual.defined()) << name;
+  ASSERT_EQ(actual.sizes(), expected.sizes()) << name;
+  const double diff = MaxAbsDiff(actual, expected);
+  EXPECT_LE(diff, tolerance) << name << ": max abs diff " << diff;
+  std::cout << "[ parity   ] " << name << " max abs diff " << diff << "\n";
+}
+
+class StereoAnywhereParityTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    DEPTH_REQUIRE_FIXTURE(weights, "stereoanywhere_seeded.pth");
+    DEPTH_REQUIRE_FIXTURE(pipeline, "pipeline_shared.safetensors");
+    at::set_num_threads(2);
+    fixture_ = &LoadFixture(weights, pipeline);
+  }
+
+  const torch::Tensor& Expected(const std::string& name) const {
+    return fixture_->expected.at(name);
+  }
+  StereoInputs PaddedInputs() const {
+    return {Expected("padded_left"), Expected("padded_right"),
+            Expected("padded_mono_left"), Expected("padded_mono_right")};
+  }
+  StereoInputs UnpaddedInputs() const {
+    return {Expected("left_u8").to(torch::kFloat) / 255,
+            Expected("right_u8").to(torch::kFloat) / 255, Expected("mono_left"),
+            Expected("mono_right")};
+  }
+  torch::Tensor CropFixturePadding(const torch::Tensor& x) const {
+    const auto& pad = fixture_->pad;
+    return x.index({Slice(), Slice(), Slice(pad[2], x.size(2) - pad[3]),
+                    Slice(pad[0], x.size(3) - pad[1])});
+  }
+  int Iterations() const { return 8; }
+
+  const Fixture* fixture_ = nullptr;
+};
+
+TEST_F(StereoAnywhereParityTest, CheckpointKeysMapOneToOne) {
+  DEPTH_REQUIRE_FIXTURE(weights, "stereoanywhere_seeded.pth");
+  const NamedTensors tensors = ReadCheckpoint(weights);
+  EXPECT_EQ(tensors.size(), 390u);
+  StereoAnywhere model;
+  // Throws on any missing, unexpected or mis-shaped key.
+  LoadStateDict(*model, tensors);
+  size_t entries = 0;
+  for (const auto& item : model->named_parameters()) (void)item, ++entries;
+  for (const auto& item : model->named_buffers()) (void)item, ++entries;
+  EXPECT_EQ(entries, 390u);
+}
+
+TEST_F(StereoAnywhereParityTest, IntermediatesMatchReferenceStageByStage) {
+  PrepareOptions options;
+  options.keep_intermediates = true;
+  StereoAnywhereRun run(fixture_->model, PaddedInputs(), options);
+  const StereoIntermediates& got = run.intermediates();
+  // Encoders.
+  ExpectClose(got.fnet_left, Expected("fnet_left"), 1e-4, "fnet_left");
+  ExpectClose(got.fnet_right, Expected("fnet_right"), 1e-4, "fnet_right");
+  ExpectClose(got.context.hidden[0], Expected("cnet_net0"), 1e-4, "cnet_net0");
+  ExpectClose(got.context.context[0], Expected("cnet_inp0"), 1e-4, "cnet_inp0");
+  ExpectClose(got.context.hidden[2], Expected("cnet_net2"), 1e-4, "cnet_net2");
+  // Mono guidance.
+  ExpectClose(got.mono_left_low, Expected("mono_left_low"), 1e-6, "mono_left_low");
+  ExpectClose(got.mono_right_low, Expected("mono_right_low"), 1e-6, "mono_right_low");
+  ExpectClose(got.normals_left_low, Expected("normals_left_low"), 1e-6, "normals_left_low");
+  ExpectClose(got.normals_right_low, Expected("normals_right_low"), 1e-6, "normals_right_low");
+  ExpectClose(got.hourglass_mono_out, Expected("hourglass_mono_out"), 1e-4,
+              "hourglass_mono_out");
+  ExpectClose(got.mono_volume_disp, Expected("mono_volume_disp"), 1e-4, "mono_volume_disp");
+  ExpectClose(got.mono_volume_conf, Expected("mono_volume_conf"), 1e-4, "mono_volume_conf");
+  ExpectClose(got.coarse_disp_left_low, Expected("coarse_disp_left_low"), 1e-3,
+              "coarse_disp_left_low");
+  ExpectClose(got.coarse_disp_right_low, Expected("coarse_disp_right_low"), 1e-3,
+              "coarse_disp_right_low");
+  ExpectClose(got.entropy_conf_left_low, Expected("entropy_conf_left_low"), 1e-5,
+              "entropy_conf_left_low");
+  ExpectClose(got.entropy_conf_right_low, Expected("entropy_conf_right_low"), 1e-5,
+              "entropy_conf_right_low");
+  ExpectClose(got.softlrc_left_low, Expected("softlrc_left_low"), 1e-4, "softlrc_left_low");
+  ExpectClose(got.softlrc_right_low, Expected("softlrc_right_low"), 1e-4,
+              "softlrc_right_low");
+  ExpectClose(got.conf_left_low, Expected("conf_left_low"), 5e-5, "conf_left_low");
+  ExpectClose(got.conf_right_low, Expected("conf_right_low"), 5e-5, "conf_right_low");
+  ExpectClose(got.mirror_conf_low, Expected("mirror_conf_low"), 1e-4, "mirror_conf_low");
+  ExpectClose(got.truncate_volume, Expected("truncate_volume"), 1e-5, "truncate_volume");
+
+  run.Iterate(Iterations());
+  const StereoOutputs out = run.Finish();
+  ExpectClose(out.scale, Expected("scale"), 1e-4, "scale");
+  ExpectClose(out.shift, Expected("shift"), 1e-3, "shift");
+  ExpectClose(CropFixturePadding(out.disparity), Expected("disparity"), 2e-3, "disparity");
+  ExpectClose(CropFixturePadding(out.confidence), Expected("confidence"), 5e-5,
+              "confidence");
+  ExpectClose(CropFixturePadding(out.scaled_mono_left), Expected("scaled_mono_left"), 2e-3,
+              "scaled_mono_left");
+  ExpectClose(CropFixturePadding(out.scaled_mono_right), Expected("scaled_mono_right"),
+              2e-3, "scaled_mono_right");
+  EXPECT_EQ(out.iterations, Iterations());
+}
+
+TEST_F(StereoAnywhereParityTest, UnpaddedImagesArePaddedAndCroppedLikeTheReference) {
+  const StereoInputs inputs = UnpaddedInputs();
+  // The fixture's padded images are exactly the replicate-padded inputs.
+  StereoAnywhereRun run(fixture_->model, inputs, {torch::Tensor(), true});
+  ExpectClose(run.intermediates().padded_left, Expected("padded_left"), 0, "padded_left");
+  ExpectClose(run.intermediates().padded_mono_right, Expected("padded_mono_right"), 0,
+              "padded_mono_right");
+  run.Iterate(Iterations());
+  const StereoOutputs out = run.Finish();
+  ExpectClose(out.disparity, Expected("disparity"), 2e-3, "disparity");
+  ExpectClose(out.confidence, Expected("confidence"), 5e-5, "confidence");
+  ExpectClose(out.scaled_mono_left, Expected("scaled_mono_left"), 2e-3, "scaled_mono_left");
+  ExpectClose(out.scaled_mono_right, Expected("scaled_mono_right"), 2e-3,
+              "scaled_mono_right");
+}
+
+TEST_F(StereoAnywhereParityTest, StagedRunEqualsOneShotInference) {
+  const StereoInputs inputs = UnpaddedInputs();
+  const StereoOutputs one_shot = Infer(fixture_->model, inputs, 5);
+  StereoAnywhereRun run(fixture_->model, inputs);
+  run.Iterate(2);
+  run.Iterate(0);
+  const StereoOutputs early = run.Finish();  // finishing does not end the run
+  EXPECT_EQ(early.iterations, 2);
+  run.Iterate(3);
+  const StereoOutputs staged = run.Finish();
+  EXPECT_EQ(staged.iterations, 5);
+  EXPECT_TRUE(torch::equal(staged.disparity, one_shot.disparity));
+  EXPECT_TRUE(torch::equal(staged.confidence, one_shot.confidence));
+  EXPECT_TRUE(torch::equal(staged.scaled_mono_left, one_shot.scaled_mono_left));
+  EXPECT_FALSE(torch::equal(early.disparity, one_shot.disparity));
+}
+
+TEST_F(StereoAnywhereParityTest, WarmStartFromTheScaledMonoInitIsIdentical) {
+  const StereoInputs inputs = UnpaddedInputs();
+  StereoAnywhereRun cold(fixture_->model, inputs);
+  PrepareOptions options;
+  options.initial_disparity_low = cold.disparity_low();
+  StereoAnywhereRun warm(fixture_->model, inputs, options);
+  cold.Iterate(2);
+  warm.Iterate(2);
+  EXPECT_TRUE(torch::equal(cold.Finish().disparity, warm.Finish().disparity));
+
+  // A different start changes the result.
+  options.initial_disparity_low = cold.disparity_low() + 3;
+  StereoAnywhereRun shifted(fixture_->model, inputs, options);
+  shifted.Iterate(2);
+  EXPECT_FALSE(torch::equal(cold.Finish().disparity, shifted.Finish().disparity));
+}
+
+TEST_F(StereoAnywhereParityTest, BatchOfPairsMatchesEachPairAlone) {
+  // Two different pairs (odd sizes: 70 x 90 crops) alone and as one batch.
+  const StereoInputs full = UnpaddedInputs();
+  const auto crop = [&full](int64_t y, int64_t x) {
+    const auto c = [&](const torch::Tensor& t) {
+      return t.index({Slice(), Slice(), Slice(y, y + 70), Slice(x, x + 90)}).contiguous();
+    };
+    return StereoInputs{c(full.left), c(full.right), c(full.mono_left), c(full.mono_right)};
+  };
+  const StereoInputs a = crop(0, 0), b = crop(30, 60);
+  const StereoInputs both{torch::cat({a.left, b.left}), torch::cat({a.right, b.right}),
+                          torch::cat({a.mono_left, b.mono_left}),
+                          torch::cat({a.mono_right, b.mono_right})};
+  constexpr int kIterations = 4;
+  const StereoOutputs alone_a = Infer(fixture_->model, a, kIterations);
+  const StereoOutputs alone_b = Infer(fixture_->model, b, kIterations);
+  const StereoOutputs batched = Infer(fixture_->model, both, kIterations);
+  ASSERT_EQ(batched.disparity.size(0), 2);
+  for (const auto& [index, alone] : {std::pair<int, const StereoOutputs*>{0, &alone_a},
+                                     std::pair<int, const StereoOutputs*>{1, &alone_b}}) {
+    const auto pick = [index = index](const torch::Tensor& t) { return t.narrow(0, index, 1); };
+    const std::string name = "pair " + std::to_string(index);
+    ExpectClose(pick(batched.disparity), alone->disparity, 1e-5, name + " disparity");
+    ExpectClose(pick(batched.confidence), alone->confidence, 1e-5, name + " confidence");
+    ExpectClose(pick(batched.scaled_mono_left), alone->scaled_mono_left, 1e-5,
+                name + " scaled_mono_left");
+    ExpectClose(pick(batched.scale), alone->scale, 1e-5, name + " scale");
+    ExpectClose(pick(batched.shift), alone->shift, 1e-5, name + " shift");
+  }
+  EXPECT_GT(MaxAbsDiff(alone_a.scale, alone_b.scale), 1e-4) << "pairs should differ";
+}
+
+TEST(StereoAnywhereTest, RejectsInconsistentInputs) {
+  StereoAnywhere model;
+  model->eval();
+  const torch::Tensor image = torch::rand({1, 3, 40, 50});
+  const torch::Tensor mono = torch::rand({1, 1, 40, 50});
+  EXPECT_THROW(StereoAnywhereRun(model, {image, image.narrow(3, 0, 49), mono, mono}),
+               StereoAnywhereError);
+  EXPECT_THROW(StereoAnywhereRun(model, {image, image, mono.repeat({1, 3, 1, 1}), mono}),
+               StereoAnywhereError);
+  EXPECT_THROW(StereoAnywhereRun(model, {image.narrow(1, 0, 1), image, mono, mono}),
+               StereoAnywhereError);
+  PrepareOptions options;
+  options.initial_disparity_low = torch::zeros({1, 1, 10, 10});  // low res is 16 x 16
+  EXPECT_THROW(StereoAnywhereRun(model, {image, image, mono, mono}, options),
+               StereoAnywhereError);
+  StereoAnywhereRun run(model, {image, image, mono, mono});
+  EXPECT_THROW(run.Iterate(-1), StereoAnywhereError);
+}
+
+TEST(StereoAnywhereTest, OutputsHaveTheInputSize) {
+  StereoAnywhere model;
+  model->eval();
+  const StereoInputs inputs{torch::rand({2, 3, 37, 45}), torch::rand({2, 3, 37, 45}),
+                            torch::rand({2, 1, 37, 45}), torch::rand({2, 1, 37, 45})};
+  const StereoOutputs out = Infer(model, inputs, 1);
+  for (const torch::Tensor& map : {out.disparity, out.confidence, out.scaled_mono_left,
+                                   out.scaled_mono_right}) {
+    EXPECT_EQ(map.sizes(), (std::vector<int64_t>{2, 1, 37, 45}));
+    EXPECT_TRUE(torch::isfinite(map).all().item<bool>());
+  }
+  EXPECT_EQ(out.scale.sizes(), (std::vector<int64_t>{2}));
+  EXPECT_EQ(out.iterations, 1);
+}
+
+}  // namespace
+}  // namespace depth::model
