@@ -40,7 +40,12 @@ absl::Status StereoStream::Write(const StereoFrame& frame, const StereoCallOptio
 
 absl::StatusOr<std::optional<StereoResult>> StereoStream::Read() {
   v1::StereoResponse response;
-  const bool got = stream_->Read(&response);
+  bool got = stream_->Read(&response);
+  // The stats-only message follows the last answer: keep it and read the end.
+  if (got && response.has_stream_stats()) {
+    stats_ = response.stream_stats();
+    got = stream_->Read(&response);
+  }
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (got) {

@@ -41,9 +41,14 @@ class StereoStream {
   // (Finish gives the server's status).
   absl::Status Write(const StereoFrame& frame, const StereoCallOptions& options = {});
 
-  // Blocks for the next response in write order; nullopt once the server has
-  // answered everything after WritesDone, or the call failed (see Finish).
+  // Blocks for the answer to the next frame in write order; nullopt once the
+  // server has answered everything after WritesDone, or the call failed (see
+  // Finish). The server's closing statistics go to stats(), not to Read.
   absl::StatusOr<std::optional<StereoResult>> Read();
+
+  // The server's closing statistics, once Read returned nullopt after a
+  // complete stream.
+  const std::optional<v1::StreamStats>& stats() const { return stats_; }
 
   // Half-closes: no more frames. FAILED_PRECONDITION when called twice.
   absl::Status WritesDone();
@@ -71,6 +76,7 @@ class StereoStream {
   bool ended_ = false;       // Read saw the end; guarded by mu_.
   bool writes_done_ = false; // Guarded by mu_.
   bool finished_ = false;
+  std::optional<v1::StreamStats> stats_;  // Only the reader thread touches it.
 };
 
 }  // namespace depth::client

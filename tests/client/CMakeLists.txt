@@ -1,1 +1,14 @@
-# Tests for client/.
+# Tests for client/, against the in-process FakeDepthService.
+add_library(depth_client_fake STATIC fake_depth_service.cc)
+target_include_directories(depth_client_fake PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(depth_client_fake PUBLIC depth_client gRPC::grpc++)
+
+depth_add_gtest(client_map_io_test SOURCES map_io_test.cc LIBS depth_client)
+depth_add_gtest(client_wire_format_test SOURCES wire_format_test.cc LIBS depth_client)
+depth_add_gtest(client_channel_test SOURCES channel_test.cc LIBS depth_client)
+depth_add_gtest(client_depth_client_test SOURCES depth_client_test.cc LIBS depth_client_fake)
+depth_add_gtest(client_stereo_stream_test SOURCES stereo_stream_test.cc LIBS depth_client_fake)
+depth_add_gtest(client_cli_test SOURCES gt_metrics_test.cc frame_source_test.cc
+  LIBS depthctl_commands)
+depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake)
+add_dependencies(client_depthctl_test depthctl)
