@@ -1,0 +1,116 @@
+// Deterministic engines for server tests: cheap maps computed from the input,
+// a configurable delay per batch, and a record of every batch.
+#ifndef DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
+#define DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
+
+#include <atomic>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
+#include "server/engine.h"
+
+namespace depth::server::testing {
+
+struct FakeEngineLog {
+  absl::Mutex mu;
+  std::vector<size_t> batch_sizes ABSL_GUARDED_BY(mu);
+  std::atomic<int> items{0};
+  std::atomic<int> delay_ms{0};
+
+  size_t batches() {
+    absl::MutexLock lock(&mu);
+    return batch_sizes.size();
+  }
+};
+
+inline void RecordBatch(FakeEngineLog* log, size_t size) {
+  {
+    absl::MutexLock lock(&log->mu);
+    log->batch_sizes.push_back(size);
+  }
+  log->items += int(size);
+  if (log->delay_ms > 0) absl::SleepFor(absl::Milliseconds(log->delay_ms.load()));
+}
+
+// Gray level of the left view / 8 as disparity, and of the mono map when given.
+class FakeStereoEngine final : public StereoEngine {
+ public:
+  explicit FakeStereoEngine(FakeEngineLog* log) : log_(log) {}
+  absl::StatusOr<std::vector<StereoOutput>> Run(
+      absl::Span<const StereoInput* const> batch) override {
+    RecordBatch(log_, batch.size());
+    std::vector<StereoOutput> out;
+    for (const StereoInput* in : batch) {
+      StereoOutput o;
+      cv::Mat gray;
+      cv::cvtColor(in->left_rgb, gray, cv::COLOR_RGB2GRAY);
+      gray.convertTo(o.disparity, CV_32F, 1.0 / 8);
+      o.confidence = cv::Mat(gray.size(), CV_32F, cv::Scalar(0.75));
+      if (!in->mono_left.empty()) {
+        o.scaled_mono_left = in->mono_left * 4;
+        o.scaled_mono_right = in->mono_right * 4;
+      }
+      o.iterations_run = in->iterations;
+      out.push_back(std::move(o));
+    }
+    return out;
+  }
+
+ private:
+  FakeEngineLog* log_;
+};
+
+class FakeStereoFactory final : public StereoEngineFactory {
+ public:
+  FakeStereoFactory(FakeEngineLog* log, bool needs_mono) : log_(log), needs_mono_(needs_mono) {}
+  absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
+    return std::make_unique<FakeStereoEngine>(log_);
+  }
+  EngineIdentity Identity() const override { return {"fake_stereo", "test"}; }
+  bool NeedsMono() const override { return needs_mono_; }
+
+ private:
+  FakeEngineLog* log_;
+  bool needs_mono_;
+};
+
+// Raw mono = gray level (0..255), so normalisation is visible.
+class FakeMonoEngine final : public MonoEngine {
+ public:
+  explicit FakeMonoEngine(FakeEngineLog* log) : log_(log) {}
+  absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
+    RecordBatch(log_, images.size());
+    std::vector<cv::Mat> out;
+    for (const cv::Mat* image : images) {
+      cv::Mat gray, f;
+      cv::cvtColor(*image, gray, cv::COLOR_RGB2GRAY);
+      gray.convertTo(f, CV_32F);
+      out.push_back(f);
+    }
+    return out;
+  }
+
+ private:
+  FakeEngineLog* log_;
+};
+
+class FakeMonoFactory final : public MonoEngineFactory {
+ public:
+  explicit FakeMonoFactory(FakeEngineLog* log) : log_(log) {}
+  absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() override {
+    return std::make_unique<FakeMonoEngine>(log_);
+  }
+  EngineIdentity Identity() const override { return {"fake_mono", "test"}; }
+
+ private:
+  FakeEngineLog* log_;
+};
+
+}  // namespace depth::server::testing
+
+#endif  // DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
