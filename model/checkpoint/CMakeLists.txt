@@ -4,6 +4,7 @@ add_library(depth_checkpoint STATIC
   json.cc
   read_file.cc
   safetensors.cc
+  state_dict.cc
   tensor_bytes.cc
   torch_checkpoint.cc
   unpickler.cc

@@ -23,13 +23,17 @@ namespace depth::model {
 // Tensors by state-dict key.
 using NamedTensors = std::map<std::string, torch::Tensor>;
 
-// All tensors of a torch.save zip archive whose pickle holds (nested) dicts /
-// OrderedDicts of tensors; nested keys are joined with '.' only below a
-// {'state_dict': ...} / {'model': ...} wrapper, which is unwrapped.
+// The tensors of a torch.save zip archive (PyTorch >= 1.6) whose pickle is a
+// dict / OrderedDict of tensors, as torch.save(model.state_dict()) writes; a
+// {'state_dict': {...}} or {'model': {...}} wrapper is unwrapped. Nested dicts
+// contribute "outer.inner" keys; values that are neither tensors nor dicts are
+// skipped. Any global beyond tensor rebuilding and OrderedDict is refused.
 NamedTensors ReadTorchCheckpoint(const std::string& path);
 NamedTensors ReadTorchCheckpointFromBuffer(std::string_view bytes,
                                            const std::string& name = "<buffer>");
 
+// A .safetensors file. Tensors must tile its data buffer exactly, as the
+// format's reference implementation requires.
 struct SafetensorsContents {
   NamedTensors tensors;
   std::map<std::string, std::string> metadata;  // "__metadata__" entries
@@ -44,13 +48,15 @@ NamedTensors ReadCheckpoint(const std::string& path);
 struct LoadStateDictOptions {
   // Prefix removed from every key when present (DataParallel's "module.").
   std::string strip_prefix = "module.";
-  // Keys of the file that are expected to have no module counterpart.
+  // Ignore, instead of reporting, file keys that the module lacks (e.g. when
+  // loading one part of a larger network).
   bool allow_unexpected = false;
 };
 
-// Copies tensors into the module's parameters and buffers by name, converting
-// dtype to the module's (fp16 files compute in fp32). Throws CheckpointError
-// listing every missing key, unexpected key and shape mismatch by name.
+// Copies tensors into the module's parameters and buffers by name,
+// converting dtype and device to the module's (fp16 files compute in fp32).
+// Throws CheckpointError listing every missing key, unexpected key and shape
+// mismatch by name; the module is left untouched then.
 void LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors,
                    const LoadStateDictOptions& options = {});
 

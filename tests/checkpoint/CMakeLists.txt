@@ -3,6 +3,7 @@ depth_add_gtest(depth_checkpoint_test
   SOURCES
     json_test.cc
     safetensors_test.cc
+    state_dict_test.cc
     torch_checkpoint_test.cc
     unpickler_test.cc
     zip_archive_test.cc
