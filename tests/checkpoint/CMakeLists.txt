@@ -1,6 +1,7 @@
 # Tests for model/checkpoint.
 depth_add_gtest(depth_checkpoint_test
   SOURCES
+    corruption_test.cc
     json_test.cc
     safetensors_test.cc
     state_dict_test.cc
