@@ -1,0 +1,106 @@
+#include "model/depth_anything_v2/mono_model.h"
+
+#include <string>
+
+#include <ATen/Parallel.h>
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "model/checkpoint/checkpoint.h"
+#include "tests/support/fixtures.h"
+
+namespace depth::model {
+namespace {
+
+float MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
+  EXPECT_EQ(a.sizes(), b.sizes());
+  return (a - b).abs().max().item<float>();
+}
+
+// The fixture pair as one [left, right] batch of float RGB in [0, 1].
+torch::Tensor FixturePair(const NamedTensors& fixture) {
+  return torch::cat({fixture.at("left_u8"), fixture.at("right_u8")}).to(torch::kFloat) /
+         255;
+}
+
+TEST(NormalizePairJointlyTest, SharesMinAndMaxWithinEachPair) {
+  const torch::Tensor left = torch::tensor({0.f, 1.f, 2.f, 3.f, 5.f, 5.f, 5.f, 5.f})
+                                 .view({2, 2, 2});
+  const torch::Tensor right = torch::tensor({4.f, 6.f, 7.f, 8.f, 6.f, 7.f, 9.f, 9.f})
+                                  .view({2, 2, 2});
+  const auto [l, r] = NormalizePairJointly(left, right);
+  // Pair 0 spans [0, 8], pair 1 [5, 9].
+  EXPECT_TRUE(l[0].allclose(left[0] / 8));
+  EXPECT_TRUE(r[0].allclose(right[0] / 8));
+  EXPECT_TRUE(l[1].allclose(torch::zeros({2, 2})));
+  EXPECT_TRUE(r[1].allclose((right[1] - 5) / 4));
+}
+
+TEST(NormalizePairJointlyTest, ConstantPairGivesZeros) {
+  const torch::Tensor flat = torch::full({1, 3, 4}, 2.5f);
+  const auto [l, r] = NormalizePairJointly(flat, flat);
+  EXPECT_EQ(l.abs().max().item<float>(), 0);
+  EXPECT_EQ(r.abs().max().item<float>(), 0);
+}
+
+TEST(NormalizePairJointlyTest, RejectsMismatchedViews) {
+  EXPECT_THROW(NormalizePairJointly(torch::zeros({1, 4, 4}), torch::zeros({1, 4, 5})),
+               MonoModelError);
+}
+
+TEST(NormalizeEachTest, EachMapAlone) {
+  const torch::Tensor raw = torch::tensor({1.f, 3.f, 10.f, 20.f}).view({2, 1, 2});
+  const torch::Tensor normalized = NormalizeEach(raw);
+  EXPECT_TRUE(normalized.allclose(torch::tensor({0.f, 1.f, 0.f, 1.f}).view({2, 1, 2})));
+}
+
+TEST(TorchScriptVfmTest, MatchesRecordedOutputs) {
+  DEPTH_REQUIRE_FIXTURE(module_path, "tiny_vfm.torchscript.pt");
+  DEPTH_REQUIRE_FIXTURE(expected_path, "tiny_vfm_expected.safetensors");
+  const NamedTensors expected = ReadSafetensors(expected_path).tensors;
+  const auto vfm = LoadTorchScriptVfm(module_path, torch::kCPU);
+  EXPECT_EQ(vfm->Name(), "torchscript:tiny_vfm.torchscript.pt");
+  EXPECT_EQ(vfm->Encoder(), "");
+
+  const torch::Tensor raw = vfm->PredictRaw(FixturePair(expected));
+  EXPECT_LE(MaxAbsDiff(raw, expected.at("raw")), 1e-4);
+  EXPECT_LE(MaxAbsDiff(NormalizeEach(raw), expected.at("normalized_per_image")), 1e-4);
+  const auto [left, right] = NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
+  EXPECT_LE(MaxAbsDiff(torch::cat({left, right}), expected.at("normalized_joint_pair")),
+            1e-4);
+}
+
+TEST(TorchScriptVfmTest, RejectsBadInputAndMissingFile) {
+  DEPTH_REQUIRE_FIXTURE(module_path, "tiny_vfm.torchscript.pt");
+  const auto vfm = LoadTorchScriptVfm(module_path, torch::kCPU);
+  EXPECT_THROW(vfm->PredictRaw(torch::zeros({1, 1, 8, 8})), MonoModelError);
+  EXPECT_THROW(vfm->PredictRaw(torch::zeros({1, 3, 8, 8}, torch::kByte)), MonoModelError);
+  EXPECT_THROW(LoadTorchScriptVfm(module_path + ".absent", torch::kCPU), MonoModelError);
+}
+
+// The whole monocular path of the reference: images -> resize to 266 x 392 ->
+// Depth Anything v2 -> bilinear back to 100 x 150 -> joint pair normalisation.
+TEST(DepthAnythingV2VfmTest, MatchesReferenceMonoMaps) {
+  DEPTH_REQUIRE_FIXTURE(weights, "depth_anything_v2_vits_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(pipeline, "pipeline_shared.safetensors");
+  at::set_num_threads(2);
+  const SafetensorsContents fixture = ReadSafetensors(pipeline);
+  const int input_size = std::stoi(fixture.metadata.at("mono_input_size"));
+  const auto vfm = LoadDepthAnythingV2(weights, input_size, torch::kCPU);
+  EXPECT_EQ(vfm->Name(), "depth_anything_v2_vits");
+  EXPECT_EQ(vfm->Encoder(), "vits");
+
+  const torch::Tensor raw = vfm->PredictRaw(FixturePair(fixture.tensors));
+  ASSERT_EQ(raw.sizes(), (std::vector<int64_t>{2, 100, 150}));
+  const auto [left, right] = NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
+  EXPECT_LE(MaxAbsDiff(left.unsqueeze(1), fixture.tensors.at("mono_left")), 1e-4);
+  EXPECT_LE(MaxAbsDiff(right.unsqueeze(1), fixture.tensors.at("mono_right")), 1e-4);
+}
+
+TEST(DepthAnythingV2VfmTest, RejectsNonCheckpoint) {
+  DEPTH_REQUIRE_FIXTURE(not_weights, "tiny_vfm_expected.safetensors");
+  EXPECT_THROW(LoadDepthAnythingV2(not_weights, 266, torch::kCPU), CheckpointError);
+}
+
+}  // namespace
+}  // namespace depth::model
