@@ -9,10 +9,13 @@ add_library(depth_server_core STATIC
   server_metrics.cc
   sgbm_engine.cc
   stereo_request.cc
+  torch_mono_engine.cc
+  torch_tensors.cc
 )
 target_include_directories(depth_server_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(depth_server_core PUBLIC
   depth_proto
+  depth_model
   gRPC::grpc++ gRPC::grpc++_reflection
   ${OpenCV_LIBS}
   prometheus-cpp::core prometheus-cpp::pull

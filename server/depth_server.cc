@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/sgbm_engine.h"
+#include "server/torch_mono_engine.h"
 
 namespace depth::server {
 namespace {
@@ -42,7 +43,12 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> MakeMonoEngine(const DepthSer
   if (options.vfm_weights.empty() && options.vfm_torchscript.empty()) {
     return std::unique_ptr<MonoEngineFactory>();
   }
-  return absl::UnimplementedError("monocular models are not available in this build yet");
+  TorchMonoOptions mono;
+  mono.depth_anything_v2_weights = options.vfm_weights;
+  mono.torchscript_path = options.vfm_torchscript;
+  mono.input_size = options.vfm_input_size;
+  mono.device = options.device;
+  return CreateTorchMonoEngine(mono);
 }
 
 void FillIdentity(const EngineIdentity& id, depth::v1::ModelIdentity* out) {

@@ -5,3 +5,4 @@ depth_add_gtest(server_unit_test
   LIBS depth_server_core)
 depth_add_gtest(sgbm_engine_test SOURCES sgbm_engine_test.cc LIBS depth_server_core)
 depth_add_gtest(depth_service_test SOURCES depth_service_test.cc LIBS depth_server_core TIMEOUT 300)
+depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_server_core TIMEOUT 900)

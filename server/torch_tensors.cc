@@ -1,0 +1,59 @@
+#include "server/torch_tensors.h"
+
+#include <cstring>
+
+#include <ATen/Parallel.h>
+#include <torch/torch.h>
+
+#include "absl/strings/str_cat.h"
+
+namespace depth::server {
+
+torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device) {
+  const int h = images[0]->rows, w = images[0]->cols;
+  torch::Tensor bytes = torch::empty({int64_t(images.size()), h, w, 3}, torch::kUInt8);
+  for (size_t i = 0; i < images.size(); ++i) {
+    const cv::Mat& image = *images[i];
+    for (int y = 0; y < h; ++y) {
+      std::memcpy(bytes[int64_t(i)][y].data_ptr(), image.ptr(y), size_t(w) * 3);
+    }
+  }
+  // Same arithmetic as the reference: float32(x) / 255.
+  return bytes.to(device).permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).contiguous();
+}
+
+torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device) {
+  const int h = maps[0]->rows, w = maps[0]->cols;
+  torch::Tensor out = torch::empty({int64_t(maps.size()), 1, h, w}, torch::kFloat32);
+  for (size_t i = 0; i < maps.size(); ++i) {
+    for (int y = 0; y < h; ++y) {
+      std::memcpy(out[int64_t(i)][0][y].data_ptr(), maps[i]->ptr(y), size_t(w) * sizeof(float));
+    }
+  }
+  return out.to(device);
+}
+
+cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index) {
+  torch::Tensor map = batch[index].squeeze().to(torch::kCPU, torch::kFloat32).contiguous();
+  cv::Mat out(int(map.size(0)), int(map.size(1)), CV_32F);
+  std::memcpy(out.data, map.data_ptr<float>(), out.total() * sizeof(float));
+  return out;
+}
+
+absl::StatusOr<torch::Device> ParseDevice(const std::string& device) {
+  try {
+    torch::Device parsed(device);
+    if (parsed.is_cuda() && !torch::cuda::is_available()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("--device=", device, ": this LibTorch build sees no CUDA device"));
+    }
+    return parsed;
+  } catch (const c10::Error&) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--device: '", device, "' is not cpu, cuda or cuda:N"));
+  }
+}
+
+void SetTorchThreads(int threads) { at::set_num_threads(threads); }
+
+}  // namespace depth::server

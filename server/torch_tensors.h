@@ -1,0 +1,33 @@
+// Conversions between OpenCV images/maps and LibTorch tensors for the neural
+// engines, plus the thread and device set-up they share.
+#ifndef DEPTH_SERVER_TORCH_TENSORS_H_
+#define DEPTH_SERVER_TORCH_TENSORS_H_
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+#include <torch/types.h>
+
+#include "absl/status/statusor.h"
+#include "absl/types/span.h"
+
+namespace depth::server {
+
+// CV_8UC3 RGB images of one size -> B x 3 x H x W float in [0, 1] (x / 255).
+torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device);
+
+// CV_32FC1 maps of one size -> B x 1 x H x W float.
+torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device);
+
+// Row `index` of a B x [1 x] H x W float tensor -> CV_32FC1 (copied to CPU).
+cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index);
+
+absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
+
+// Intra-op threads for the calling worker thread.
+void SetTorchThreads(int threads);
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_TORCH_TENSORS_H_

@@ -1,0 +1,109 @@
+// The neural engines through the running service, against the reference
+// fixtures in ../shared (skipped, saying so, when they are absent).
+#include <gtest/gtest.h>
+
+#include <grpcpp/grpcpp.h>
+#include <torch/torch.h>
+
+#include <cstring>
+
+#include "absl/strings/str_cat.h"
+#include "depth/v1/depth_service.grpc.pb.h"
+#include "model/checkpoint/checkpoint.h"
+#include "server/depth_server.h"
+#include "tests/support/fixtures.h"
+
+namespace depth::server {
+namespace {
+
+// 1 x 3 x H x W uint8 -> HWC RGB.
+cv::Mat ImageFromFixture(const torch::Tensor& chw) {
+  torch::Tensor hwc = chw[0].permute({1, 2, 0}).contiguous();
+  cv::Mat out(int(hwc.size(0)), int(hwc.size(1)), CV_8UC3);
+  std::memcpy(out.data, hwc.data_ptr<uint8_t>(), out.total() * 3);
+  return out;
+}
+
+void SetRaw(const cv::Mat& rgb, depth::v1::Image* image) {
+  image->set_format(depth::v1::PIXEL_FORMAT_RGB8);
+  image->set_width(uint32_t(rgb.cols));
+  image->set_height(uint32_t(rgb.rows));
+  image->set_data(reinterpret_cast<const char*>(rgb.data), rgb.total() * 3);
+}
+
+torch::Tensor TensorOf(const depth::v1::Map& map) {
+  torch::Tensor t = torch::empty({int64_t(map.height()), int64_t(map.width())});
+  EXPECT_EQ(map.data().size(), size_t(t.numel()) * 4);
+  std::memcpy(t.data_ptr<float>(), map.data().data(), std::min(map.data().size(), size_t(t.numel()) * 4));
+  return t;
+}
+
+double MaxAbs(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a.reshape(-1) - b.reshape(-1)).abs().max().item<double>();
+}
+
+std::unique_ptr<DepthServer> StartServer(DepthServerOptions options) {
+  options.host = "127.0.0.1";
+  options.port = 0;
+  options.metrics_port = 0;
+  auto server = DepthServer::Start(std::move(options));
+  EXPECT_TRUE(server.ok()) << server.status();
+  return server.ok() ? std::move(*server) : nullptr;
+}
+
+std::unique_ptr<depth::v1::DepthService::Stub> Connect(const DepthServer& server) {
+  return depth::v1::DepthService::NewStub(grpc::CreateChannel(
+      absl::StrCat("127.0.0.1:", server.port()), grpc::InsecureChannelCredentials()));
+}
+
+TEST(NeuralServiceTest, TorchScriptVfmMonoMatchesTheFixture) {
+  DEPTH_REQUIRE_FIXTURE(script, "tiny_vfm.torchscript.pt");
+  DEPTH_REQUIRE_FIXTURE(expected_path, "tiny_vfm_expected.safetensors");
+  const model::NamedTensors expected = model::ReadSafetensors(expected_path).tensors;
+  DepthServerOptions options;
+  options.vfm_torchscript = script;
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  EXPECT_EQ(server->info().vfm_model().engine(), "torchscript");
+  auto stub = Connect(*server);
+
+  const cv::Mat left = ImageFromFixture(expected.at("left_u8"));
+  const cv::Mat right = ImageFromFixture(expected.at("right_u8"));
+  depth::v1::MonoRequest request;
+  SetRaw(left, request.mutable_image());
+  depth::v1::MonoResponse response;
+  grpc::ClientContext context;
+  grpc::Status status = stub->EstimateMono(&context, request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_LE(MaxAbs(TensorOf(response.mono()), expected.at("normalized_per_image")[0]), 1e-4);
+  EXPECT_NEAR(response.raw_min(), expected.at("raw")[0].min().item<float>(), 1e-4);
+  EXPECT_NEAR(response.raw_max(), expected.at("raw")[0].max().item<float>(), 1e-4);
+
+  // A stereo request asking for mono maps gets the pair normalised jointly.
+  depth::v1::StereoRequest stereo;
+  SetRaw(left, stereo.mutable_left());
+  SetRaw(right, stereo.mutable_right());
+  stereo.mutable_options()->add_outputs(depth::v1::OUTPUT_MONO_LEFT);
+  stereo.mutable_options()->add_outputs(depth::v1::OUTPUT_MONO_RIGHT);
+  depth::v1::StereoResponse stereo_response;
+  grpc::ClientContext stereo_context;
+  status = stub->EstimateStereo(&stereo_context, stereo, &stereo_response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  const torch::Tensor joint = expected.at("normalized_joint_pair");
+  EXPECT_LE(MaxAbs(TensorOf(stereo_response.mono_left()), joint[0]), 1e-4);
+  EXPECT_LE(MaxAbs(TensorOf(stereo_response.mono_right()), joint[1]), 1e-4);
+}
+
+TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
+  DepthServerOptions options;
+  options.vfm_torchscript = "/nonexistent/model.pt";
+  options.port = 0;
+  options.metrics_port = 0;
+  auto server = DepthServer::Start(std::move(options));
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(server.status().message().find("/nonexistent/model.pt"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace depth::server
