@@ -1,6 +1,8 @@
 #include "model/depth_anything_v2/mono_model.h"
 
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <ATen/Parallel.h>
 #include <gtest/gtest.h>
@@ -68,6 +70,22 @@ TEST(TorchScriptVfmTest, MatchesRecordedOutputs) {
   const auto [left, right] = NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
   EXPECT_LE(MaxAbsDiff(torch::cat({left, right}), expected.at("normalized_joint_pair")),
             1e-4);
+}
+
+// The server calls one model from several worker threads.
+TEST(TorchScriptVfmTest, ConcurrentCallsAgree) {
+  DEPTH_REQUIRE_FIXTURE(module_path, "tiny_vfm.torchscript.pt");
+  DEPTH_REQUIRE_FIXTURE(expected_path, "tiny_vfm_expected.safetensors");
+  const torch::Tensor input = FixturePair(ReadSafetensors(expected_path).tensors);
+  const auto vfm = LoadTorchScriptVfm(module_path, torch::kCPU);
+  const torch::Tensor expected = vfm->PredictRaw(input);
+  std::vector<torch::Tensor> results(4);
+  std::vector<std::thread> workers;
+  for (auto& result : results) {
+    workers.emplace_back([&vfm, &input, &result] { result = vfm->PredictRaw(input); });
+  }
+  for (auto& worker : workers) worker.join();
+  for (const auto& result : results) EXPECT_TRUE(result.equal(expected));
 }
 
 TEST(TorchScriptVfmTest, RejectsBadInputAndMissingFile) {
