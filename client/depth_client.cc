@@ -16,15 +16,43 @@ absl::StatusOr<std::unique_ptr<DepthClient>> DepthClient::Create(const ClientOpt
   return std::unique_ptr<DepthClient>(new DepthClient(options, *std::move(channel)));
 }
 
+namespace {
+
+// One asynchronous EstimateStereo, owned by the completion queue's tag.
+struct AsyncStereoCall {
+  std::unique_ptr<grpc::ClientContext> context;
+  std::unique_ptr<grpc::ClientAsyncResponseReader<v1::StereoResponse>> reader;
+  v1::StereoResponse response;
+  grpc::Status status;
+  DepthClient::StereoCallback done;
+};
+
+}  // namespace
+
 DepthClient::DepthClient(ClientOptions options, std::shared_ptr<grpc::Channel> channel)
     : options_(std::move(options)),
       channel_(std::move(channel)),
       stub_(v1::DepthService::NewStub(channel_)),
-      health_stub_(grpc::health::v1::Health::NewStub(channel_)) {}
+      health_stub_(grpc::health::v1::Health::NewStub(channel_)),
+      completion_thread_([this] { RunCompletions(); }) {}
 
 DepthClient::~DepthClient() {
-  std::unique_lock<std::mutex> lock(mu_);
-  idle_.wait(lock, [this] { return async_in_flight_ == 0; });
+  // Next() still delivers the pending calls, then reports the end.
+  completions_.Shutdown();
+  completion_thread_.join();
+}
+
+void DepthClient::RunCompletions() {
+  void* tag = nullptr;
+  bool ok = false;
+  while (completions_.Next(&tag, &ok)) {
+    std::unique_ptr<AsyncStereoCall> call(static_cast<AsyncStereoCall*>(tag));
+    if (call->status.ok()) {
+      call->done(DecodeStereoResponse(std::move(call->response)));
+    } else {
+      call->done(FromGrpcStatus(call->status, options_.target));
+    }
+  }
 }
 
 std::unique_ptr<grpc::ClientContext> DepthClient::NewContext(bool bounded) const {
@@ -68,30 +96,10 @@ void DepthClient::EstimateStereoAsync(const StereoFrame& frame,
     done(request.status());
     return;
   }
-  // Owns what gRPC reads and writes until the completion runs.
-  struct Call {
-    std::unique_ptr<grpc::ClientContext> context;
-    v1::StereoRequest request;
-    v1::StereoResponse response;
-    StereoCallback done;
-  };
-  auto call = std::make_shared<Call>(
-      Call{NewContext(true), *std::move(request), {}, std::move(done)});
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    ++async_in_flight_;
-  }
-  stub_->async()->EstimateStereo(
-      call->context.get(), &call->request, &call->response,
-      [this, call](grpc::Status status) {
-        if (status.ok()) {
-          call->done(DecodeStereoResponse(std::move(call->response)));
-        } else {
-          call->done(FromGrpcStatus(status, options_.target));
-        }
-        std::lock_guard<std::mutex> lock(mu_);
-        if (--async_in_flight_ == 0) idle_.notify_all();
-      });
+  auto* call = new AsyncStereoCall{NewContext(true), nullptr, {}, {}, std::move(done)};
+  // The request is serialized here; RunCompletions takes ownership of `call`.
+  call->reader = stub_->AsyncEstimateStereo(call->context.get(), *request, &completions_);
+  call->reader->Finish(&call->response, &call->status, call);
 }
 
 std::future<absl::StatusOr<StereoResult>> DepthClient::EstimateStereoAsync(

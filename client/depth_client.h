@@ -2,15 +2,15 @@
 #ifndef DEPTH_CLIENT_DEPTH_CLIENT_H_
 #define DEPTH_CLIENT_DEPTH_CLIENT_H_
 
-#include <condition_variable>
 #include <functional>
 #include <future>
 #include <memory>
-#include <mutex>
 #include <string>
+#include <thread>
 
 #include <grpcpp/channel.h>
 #include <grpcpp/client_context.h>
+#include <grpcpp/completion_queue.h>
 #include <opencv2/core/mat.hpp>
 
 #include "absl/status/statusor.h"
@@ -42,7 +42,7 @@ class DepthClient {
   // Does not connect: an unreachable server shows on the first call.
   static absl::StatusOr<std::unique_ptr<DepthClient>> Create(const ClientOptions& options);
 
-  // Waits for the asynchronous calls still running.
+  // Waits for the asynchronous calls still running and their callbacks.
   ~DepthClient();
 
   absl::StatusOr<StereoResult> EstimateStereo(const StereoFrame& frame,
@@ -51,8 +51,9 @@ class DepthClient {
   absl::StatusOr<StereoResult> EstimateStereo(const cv::Mat& left, const cv::Mat& right,
                                               const StereoCallOptions& options = {});
 
-  // Returns at once; `done` runs once, on a gRPC thread, with the result.
-  // It must not block for long (it holds up other completions).
+  // Returns at once; `done` runs once with the result, on this client's
+  // completion thread: it may start new calls but must not block for long
+  // (it holds up the other completions).
   void EstimateStereoAsync(const StereoFrame& frame, const StereoCallOptions& options,
                            StereoCallback done);
   std::future<absl::StatusOr<StereoResult>> EstimateStereoAsync(
@@ -78,6 +79,9 @@ class DepthClient {
  private:
   DepthClient(ClientOptions options, std::shared_ptr<grpc::Channel> channel);
 
+  // Body of completion_thread_: runs each finished call's callback.
+  void RunCompletions();
+
   // A context carrying the bearer token and, if `bounded`, the call deadline.
   std::unique_ptr<grpc::ClientContext> NewContext(bool bounded) const;
 
@@ -86,9 +90,9 @@ class DepthClient {
   std::unique_ptr<v1::DepthService::Stub> stub_;
   std::unique_ptr<grpc::health::v1::Health::Stub> health_stub_;
 
-  std::mutex mu_;
-  std::condition_variable idle_;
-  int async_in_flight_ = 0;  // Guarded by mu_.
+  // Completions of the asynchronous calls, run by completion_thread_.
+  grpc::CompletionQueue completions_;
+  std::thread completion_thread_;
 };
 
 }  // namespace depth::client

@@ -10,5 +10,5 @@ depth_add_gtest(client_depth_client_test SOURCES depth_client_test.cc LIBS depth
 depth_add_gtest(client_stereo_stream_test SOURCES stereo_stream_test.cc LIBS depth_client_fake)
 depth_add_gtest(client_cli_test SOURCES gt_metrics_test.cc frame_source_test.cc
   LIBS depthctl_commands)
-depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake)
+depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake opencv_videoio)
 add_dependencies(client_depthctl_test depthctl)

@@ -25,12 +25,12 @@ using testing::FakeServer;
 constexpr int kWidth = 48;
 constexpr int kHeight = 32;
 
-struct Run {
+struct CliRun {
   int exit_code;
   std::string output;  // stdout and stderr.
 };
 
-Run Depthctl(const std::string& args) {
+CliRun Depthctl(const std::string& args) {
   const std::string command =
       absl::StrCat(::depth::testing::BuiltBinary("depthctl"), " ", args, " 2>&1");
   FILE* pipe = popen(command.c_str(), "r");
@@ -77,7 +77,7 @@ class DepthctlTest : public ::testing::Test {
 };
 
 TEST_F(DepthctlTest, StereoWritesEveryMap) {
-  const Run run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
                                         " --out_dir=", Out("out"), " --iters=5"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "size=48x32 engine=fake")) << run.output;
@@ -101,7 +101,7 @@ TEST_F(DepthctlTest, StereoSendsMonoMapsAndReturnsDepth) {
   const cv::Mat mono(kHeight, kWidth, CV_32FC1, cv::Scalar(0.5));
   ASSERT_TRUE(WritePfm(Out("ml.pfm"), mono).ok());
   ASSERT_TRUE(WritePfm(Out("mr.pfm"), mono).ok());
-  const Run run = Depthctl(absl::StrCat(
+  const CliRun run = Depthctl(absl::StrCat(
       "stereo ", Server(), " --left=", left_, " --right=", right_, " --out_dir=", Out("out"),
       " --mono_left=", Out("ml.pfm"), " --mono_right=", Out("mr.pfm"),
       " --focal_baseline=16 --encoding=float16"));
@@ -117,7 +117,7 @@ TEST_F(DepthctlTest, StereoScoresAgainstGroundTruth) {
   for (int y = 0; y < kHeight; ++y)
     for (int x = 0; x < kWidth; ++x) gt.at<uint8_t>(y, x) = y == 0 ? 0 : (1 + x % 16 + (x % 2) * 5) * 2;
   ASSERT_TRUE(cv::imwrite(Out("gt.png"), gt));
-  const Run run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
                                         " --out_dir=", Out("out"), " --gt=", Out("gt.png"),
                                         " --gt_scale=2"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
@@ -127,7 +127,7 @@ TEST_F(DepthctlTest, StereoScoresAgainstGroundTruth) {
 }
 
 TEST_F(DepthctlTest, Mono) {
-  const Run run = Depthctl(absl::StrCat("mono ", Server(), " --image=", left_, " --out_dir=", Out("m")));
+  const CliRun run = Depthctl(absl::StrCat("mono ", Server(), " --image=", left_, " --out_dir=", Out("m")));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_EQ(cv::norm(Pfm(Out("m/mono.pfm")), FakeDepthService::MonoLeft(kWidth, kHeight),
                      cv::NORM_INF), 0);
@@ -142,7 +142,7 @@ TEST_F(DepthctlTest, StreamImageGlobsOneFolderPerFrame) {
   }
   const std::string globs = absl::StrCat(" --left_glob='", Out("seq/l*.png"), "' --right_glob='",
                                          Out("seq/r*.png"), "'");
-  Run run = Depthctl(absl::StrCat("stream ", Server(), globs, " --out_dir=", Out("s"), " --window=2"));
+  CliRun run = Depthctl(absl::StrCat("stream ", Server(), globs, " --out_dir=", Out("s"), " --window=2"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "frames=5 fps=")) << run.output;
   EXPECT_TRUE(Contains(run.output, "dropped=0")) << run.output;
@@ -168,7 +168,7 @@ TEST_F(DepthctlTest, StreamSideBySideVideo) {
     if (!writer.isOpened()) GTEST_SKIP() << "this OpenCV cannot write MJPG video";
     for (int i = 0; i < 3; ++i) writer.write(cv::Mat(kHeight, 2 * kWidth, CV_8UC3, cv::Scalar::all(40 * i)));
   }
-  const Run run = Depthctl(absl::StrCat("stream ", Server(), " --video=", video, " --out_dir=", Out("v")));
+  const CliRun run = Depthctl(absl::StrCat("stream ", Server(), " --video=", video, " --out_dir=", Out("v")));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "frames=3 ")) << run.output;
   EXPECT_EQ(Pfm(Out("v/000002/disparity.pfm")).size(), cv::Size(kWidth, kHeight));
@@ -177,7 +177,7 @@ TEST_F(DepthctlTest, StreamSideBySideVideo) {
 
 TEST_F(DepthctlTest, BenchCountsRequestsAndErrorsByCode) {
   server_.service().FailNext(3, grpc::StatusCode::RESOURCE_EXHAUSTED, "queue full");
-  const Run run = Depthctl(absl::StrCat("bench ", Server(), " --left=", left_, " --right=", right_,
+  const CliRun run = Depthctl(absl::StrCat("bench ", Server(), " --left=", left_, " --right=", right_,
                                         " --concurrency=4 --requests=20"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "error_code=RESOURCE_EXHAUSTED count=3")) << run.output;
@@ -187,7 +187,7 @@ TEST_F(DepthctlTest, BenchCountsRequestsAndErrorsByCode) {
 }
 
 TEST_F(DepthctlTest, BenchForADuration) {
-  const Run run = Depthctl(absl::StrCat("bench ", Server(), " --left=", left_, " --right=", right_,
+  const CliRun run = Depthctl(absl::StrCat("bench ", Server(), " --left=", left_, " --right=", right_,
                                         " --concurrency=2 --duration_s=0.5"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "errors=0 throughput=")) << run.output;
@@ -195,7 +195,7 @@ TEST_F(DepthctlTest, BenchForADuration) {
 }
 
 TEST_F(DepthctlTest, HealthExitsZeroOnlyWhenServing) {
-  Run run = Depthctl("health " + Server());
+  CliRun run = Depthctl("health " + Server());
   EXPECT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "SERVING")) << run.output;
   server_.SetServing(false);
@@ -205,7 +205,7 @@ TEST_F(DepthctlTest, HealthExitsZeroOnlyWhenServing) {
 }
 
 TEST_F(DepthctlTest, InfoPrintsTheServerInfo) {
-  const Run run = Depthctl("info " + Server());
+  const CliRun run = Depthctl("info " + Server());
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "version: fake-1.0")) << run.output;
   EXPECT_TRUE(Contains(run.output, "engine: fake")) << run.output;
@@ -213,14 +213,14 @@ TEST_F(DepthctlTest, InfoPrintsTheServerInfo) {
 }
 
 TEST_F(DepthctlTest, UnreachableServerIsNamed) {
-  const Run run = Depthctl("info --server=127.0.0.1:1 --retries=1");
+  const CliRun run = Depthctl("info --server=127.0.0.1:1 --retries=1");
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_TRUE(Contains(run.output, "UNAVAILABLE")) << run.output;
   EXPECT_TRUE(Contains(run.output, "127.0.0.1:1")) << run.output;
 }
 
 TEST_F(DepthctlTest, MissingFileIsNamed) {
-  const Run run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", Out("nope.png"),
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", Out("nope.png"),
                                         " --right=", right_, " --out_dir=", Out("out")));
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_TRUE(Contains(run.output, Out("nope.png"))) << run.output;
@@ -228,7 +228,7 @@ TEST_F(DepthctlTest, MissingFileIsNamed) {
 
 TEST_F(DepthctlTest, RejectedRequestShowsCodeAndMessage) {
   server_.service().FailNext(1, grpc::StatusCode::INVALID_ARGUMENT, "left and right differ");
-  const Run run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
                                         " --out_dir=", Out("out")));
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_TRUE(Contains(run.output, "INVALID_ARGUMENT")) << run.output;
@@ -239,14 +239,14 @@ TEST_F(DepthctlTest, UsageErrorsExitTwo) {
   EXPECT_EQ(Depthctl("").exit_code, 2);
   EXPECT_EQ(Depthctl("frobnicate").exit_code, 2);
   EXPECT_EQ(Depthctl("stereo --left=a").exit_code, 2);  // No --server.
-  const Run misplaced = Depthctl("mono " + Server() + " --image=a --out_dir=b --left=c");
+  const CliRun misplaced = Depthctl("mono " + Server() + " --image=a --out_dir=b --left=c");
   EXPECT_EQ(misplaced.exit_code, 2);
   EXPECT_TRUE(Contains(misplaced.output, "--left not used by 'mono'")) << misplaced.output;
 }
 
 TEST_F(DepthctlTest, EveryCommandHasHelp) {
   for (const char* command : {"stereo", "mono", "stream", "bench", "health", "info"}) {
-    const Run run = Depthctl(absl::StrCat(command, " --help"));
+    const CliRun run = Depthctl(absl::StrCat(command, " --help"));
     EXPECT_EQ(run.exit_code, 0) << command;
     EXPECT_TRUE(Contains(run.output, absl::StrCat("Usage: depthctl ", command))) << run.output;
     EXPECT_TRUE(Contains(run.output, "--server")) << run.output;

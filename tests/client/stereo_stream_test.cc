@@ -77,11 +77,11 @@ TEST_F(StereoStreamTest, WriteBlocksWhileTheWindowIsFull) {
     EXPECT_TRUE(stream->Write(Frame(2)).ok());
     third_written = true;
   });
-  // Give a wrongly non-blocking Write ample time to reach the server.
-  while (server_.service().stream_frames() < 2) std::this_thread::yield();
+  // Give a wrongly non-blocking Write ample time to return.
+  while (server_.service().stream_frames() < 1) std::this_thread::yield();
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_FALSE(third_written);
-  EXPECT_EQ(server_.service().stream_frames(), 2);
+  EXPECT_EQ(stream->InFlight(), 2);
 
   server_.service().AllowStreamAnswers(-1);
   absl::StatusOr<std::optional<StereoResult>> first = stream->Read();
