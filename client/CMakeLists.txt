@@ -45,14 +45,15 @@ set_target_properties(depth_proto PROPERTIES EXPORT_NAME proto
   INTERFACE_INCLUDE_DIRECTORIES
   "$<BUILD_INTERFACE:${depth_proto_includes}>;$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>")
 install(TARGETS depth_client depth_proto EXPORT DepthClientTargets
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT depth_client)
+install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT depth_client)
 install(FILES channel.h client_options.h depth_client.h file_bytes.h grpc_status.h
   map_io.h messages.h stereo_stream.h wire_format.h
-  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client)
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client COMPONENT depth_client)
 install(DIRECTORY ${depth_proto_includes}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-  FILES_MATCHING PATTERN "*.h")
-install(EXPORT DepthClientTargets NAMESPACE depth:: DESTINATION ${DEPTH_CLIENT_CMAKE_DIR})
+  COMPONENT depth_client FILES_MATCHING PATTERN "*.h")
+install(EXPORT DepthClientTargets NAMESPACE depth:: DESTINATION ${DEPTH_CLIENT_CMAKE_DIR}
+  COMPONENT depth_client)
 configure_package_config_file(cmake/DepthClientConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfig.cmake
   INSTALL_DESTINATION ${DEPTH_CLIENT_CMAKE_DIR})
@@ -60,4 +61,4 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfigVe
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfig.cmake
   ${CMAKE_CURRENT_BINARY_DIR}/DepthClientConfigVersion.cmake
-  DESTINATION ${DEPTH_CLIENT_CMAKE_DIR})
+  DESTINATION ${DEPTH_CLIENT_CMAKE_DIR} COMPONENT depth_client)

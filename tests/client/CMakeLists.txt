@@ -12,3 +12,10 @@ depth_add_gtest(client_cli_test SOURCES gt_metrics_test.cc frame_source_test.cc
   LIBS depthctl_commands)
 depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake opencv_videoio)
 add_dependencies(client_depthctl_test depthctl)
+
+# The installed package works for a project outside the tree.
+add_test(NAME client_install_test COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${CMAKE_BINARY_DIR} -DCONSUMER_DIR=${CMAKE_CURRENT_SOURCE_DIR}/install_consumer
+  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake)
+set_tests_properties(client_install_test PROPERTIES TIMEOUT 300)
