@@ -26,11 +26,14 @@ class CorrelationPyramid {
   torch::Tensor Lookup(const torch::Tensor& x) const;
 
  private:
-  int64_t radius_;
-  // Per level: (B * H * W1) x 1 x 1 x (W2 / 2^level).
-  std::vector<torch::Tensor> levels_;
+  // All levels side by side: (B * H * W1) x (W2 + W2/2 + ...), so that one
+  // gather samples every level.
+  torch::Tensor levels_;
+  // Per output channel (1 x levels * (2 radius + 1)): the sample's offset
+  // from the scaled match, the scale 1 / 2^level, the level's last column and
+  // its first column in levels_.
+  torch::Tensor offsets_, scales_, last_columns_, first_columns_;
 };
-
 }  // namespace depth::model
 
 #endif  // DEPTH_MODEL_STEREOANYWHERE_CORRELATION_H_

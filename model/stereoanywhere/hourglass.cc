@@ -33,15 +33,26 @@ nn::Sequential MakeFeatureAtt(int64_t volume_channels, int64_t feature_channels,
       nn::Conv2d(nn::Conv2dOptions(hidden, volume_channels, 1)));
 }
 
-BasicConv Conv3d(int64_t in, int64_t out, int64_t kernel, int64_t stride = 1) {
+BasicConv MakeConv3d(int64_t in, int64_t out, int64_t kernel, int64_t stride = 1) {
   return BasicConv(in, out, /*is_3d=*/true, kernel, stride, kernel / 2);
 }
 
 }  // namespace
 
+torch::Tensor Conv3d(const torch::Tensor& x, const torch::Tensor& weight,
+                     int64_t stride, int64_t padding) {
+  const std::vector<int64_t> strides(3, stride), paddings(3, padding), dilation(3, 1);
+  if (x.device().is_cpu() && x.scalar_type() == torch::kFloat && at::hasMKLDNN()) {
+    return at::mkldnn_convolution(x.contiguous(), weight, torch::Tensor(), paddings,
+                                  strides, dilation, /*groups=*/1);
+  }
+  return torch::conv3d(x, weight, {}, strides, paddings);
+}
+
 BasicConvImpl::BasicConvImpl(int64_t in_channels, int64_t out_channels,
                              bool is_3d, int64_t kernel_size, int64_t stride,
-                             int64_t padding) {
+                             int64_t padding)
+    : stride_(stride), padding_(padding) {
   if (is_3d) {
     conv3d_ = register_module(
         "conv", nn::Conv3d(nn::Conv3dOptions(in_channels, out_channels, kernel_size)
@@ -58,7 +69,8 @@ BasicConvImpl::BasicConvImpl(int64_t in_channels, int64_t out_channels,
 }
 
 torch::Tensor BasicConvImpl::forward(const torch::Tensor& x) {
-  const torch::Tensor y = conv3d_ ? conv3d_->forward(x) : conv2d_->forward(x);
+  const torch::Tensor y =
+      conv3d_ ? Conv3d(x, conv3d_->weight, stride_, padding_) : conv2d_->forward(x);
   return torch::leaky_relu(
       torch::instance_norm(y, {}, {}, {}, {}, /*use_input_stats=*/true,
                            /*momentum=*/0.1, /*eps=*/1e-5,
@@ -103,21 +115,21 @@ HourglassImpl::HourglassImpl(int64_t in_channels, int64_t out_channels,
   down_layers_ = register_module("down_layers", nn::ModuleList());
   for (int64_t i = 0; i + 1 < n; ++i) {
     down_layers_->push_back(nn::Sequential(
-        Conv3d(channels(i), channels(i + 1), 3, /*stride=*/2),
-        Conv3d(channels(i + 1), channels(i + 1), 3)));
+        MakeConv3d(channels(i), channels(i + 1), 3, /*stride=*/2),
+        MakeConv3d(channels(i + 1), channels(i + 1), 3)));
   }
   agg_layers_ = register_module("agg_layers", nn::ModuleList());
   for (int64_t i = 0; i + 2 < n; ++i) {
     const int64_t out = channels(n - i - 2);
     agg_layers_->push_back(
-        nn::Sequential(Conv3d(channels(n - i - 1) + out, out, 1),
-                       Conv3d(out, out, 3), Conv3d(out, out, 3)));
+        nn::Sequential(MakeConv3d(channels(n - i - 1) + out, out, 1),
+                       MakeConv3d(out, out, 3), MakeConv3d(out, out, 3)));
   }
   const int64_t agg_out = channels(1);
   final_agg_ = register_module(
-      "final_agg", nn::Sequential(Conv3d(in_channels + agg_out, in_channels, 1),
-                                  Conv3d(in_channels, in_channels, 3),
-                                  Conv3d(in_channels, out_channels, 3)));
+      "final_agg", nn::Sequential(MakeConv3d(in_channels + agg_out, in_channels, 1),
+                                  MakeConv3d(in_channels, in_channels, 3),
+                                  MakeConv3d(in_channels, out_channels, 3)));
   feature_atts_ = register_module("feature_atts", nn::ModuleList());
   for (int64_t i = 1; i < n; ++i) {
     feature_atts_->push_back(

@@ -21,6 +21,12 @@
 
 namespace depth::model {
 
+// Bias-free 3D convolution (cubic kernel). On CPU it calls oneDNN directly:
+// LibTorch's heuristic sends batch-1 volumes with few channels to its
+// unblocked slow_conv3d, about 20x slower.
+torch::Tensor Conv3d(const torch::Tensor& x, const torch::Tensor& weight,
+                     int64_t stride, int64_t padding);
+
 // Bias-free convolution (2D or 3D), instance norm, leaky relu.
 class BasicConvImpl : public torch::nn::Module {
  public:
@@ -30,6 +36,7 @@ class BasicConvImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
 
  private:
+  int64_t stride_, padding_;
   torch::nn::Conv2d conv2d_{nullptr};
   torch::nn::Conv3d conv3d_{nullptr};
 };

@@ -135,8 +135,8 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
     const torch::Tensor gates =
         model_->context_zqr_convs_->at<nn::Conv2dImpl>(level).forward(
             torch::relu(context.context[level]));
-    const auto chunks = gates.chunk(3, 1);
-    context_.push_back({chunks[0], chunks[1], chunks[2]});
+    const int64_t hidden = config.hidden_dim;
+    context_.push_back({gates.narrow(1, 0, 2 * hidden), gates.narrow(1, 2 * hidden, hidden)});
   }
 
   // Stereo volume from the image features of both views in one batch.
@@ -161,8 +161,14 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
       DepthBins(mono_right_low, config.vol_n_masks).unsqueeze(3);
   const torch::Tensor aggregated = model_->hourglass_mono_->forward(
       masked_mono_volume, excitation_left, excitation_right);
-  const torch::Tensor mono_volume_disp = model_->classifier_mono_->forward(aggregated);
-  const torch::Tensor mono_volume_conf = model_->classifier_monoconf_->forward(aggregated);
+  // Both classifiers read the same volume: one convolution with two outputs.
+  const torch::Tensor classified =
+      Conv3d(aggregated,
+             torch::cat({model_->classifier_mono_->weight,
+                         model_->classifier_monoconf_->weight}),
+             /*stride=*/1, /*padding=*/1);
+  const torch::Tensor mono_volume_disp = classified.narrow(1, 0, 1);
+  const torch::Tensor mono_volume_conf = classified.narrow(1, 1, 1);
 
   // Coarse mono-volume disparities and their confidence.
   const torch::Tensor coarse_left = LeftDisparity(mono_volume_disp);

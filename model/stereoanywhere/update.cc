@@ -38,10 +38,17 @@ torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
                                    const std::vector<torch::Tensor>& inputs) {
   const torch::Tensor x = torch::cat(inputs, 1);
   const torch::Tensor hx = torch::cat({h, x}, 1);
-  const torch::Tensor z = torch::sigmoid(convz_->forward(hx) + context[0]);
-  const torch::Tensor r = torch::sigmoid(convr_->forward(hx) + context[1]);
+  // z and r read the same input: one convolution with both kernels.
+  const torch::Tensor zr =
+      (torch::conv2d(hx, torch::cat({convz_->weight, convr_->weight}),
+                     torch::cat({convz_->bias, convr_->bias}), 1, 1) +
+       context.zr)
+          .sigmoid_();
+  const int64_t hidden = h.size(1);
+  const torch::Tensor z = zr.narrow(1, 0, hidden);
+  const torch::Tensor r = zr.narrow(1, hidden, hidden);
   const torch::Tensor q =
-      torch::tanh(convq_->forward(torch::cat({r * h, x}, 1)) + context[2]);
+      (convq_->forward(torch::cat({r * h, x}, 1)) + context.q).tanh_();
   return (1 - z) * h + z * q;
 }
 
@@ -57,13 +64,15 @@ BasicMotionEncoderImpl::BasicMotionEncoderImpl(int64_t corr_planes,
 torch::Tensor BasicMotionEncoderImpl::forward(const torch::Tensor& flow,
                                               const torch::Tensor& corr,
                                               const torch::Tensor& corr_mono) {
-  const auto encode_corr = [this](const torch::Tensor& c) {
-    return torch::relu(convc2_->forward(torch::relu(convc1_->forward(c))));
-  };
+  // Both lookups share convc1 / convc2: one pass over them stacked in the batch.
+  const auto encoded =
+      convc2_->forward(convc1_->forward(torch::cat({corr, corr_mono}, 0)).relu_())
+          .relu_()
+          .chunk(2, 0);
   const torch::Tensor flo =
-      torch::relu(convf2_->forward(torch::relu(convf1_->forward(flow))));
-  const torch::Tensor out = torch::relu(
-      conv_->forward(torch::cat({encode_corr(corr), encode_corr(corr_mono), flo}, 1)));
+      convf2_->forward(convf1_->forward(flow).relu_()).relu_();
+  const torch::Tensor out =
+      conv_->forward(torch::cat({encoded[0], encoded[1], flo}, 1)).relu_();
   return torch::cat({out, flow}, 1);
 }
 
@@ -74,7 +83,7 @@ UpdateHeadImpl::UpdateHeadImpl(int64_t input_dim, int64_t hidden_dim,
 }
 
 torch::Tensor UpdateHeadImpl::forward(const torch::Tensor& x) {
-  return conv2_->forward(torch::relu(conv1_->forward(x)));
+  return conv2_->forward(conv1_->forward(x).relu_());
 }
 
 BasicMultiUpdateBlockImpl::BasicMultiUpdateBlockImpl(int64_t corr_planes,

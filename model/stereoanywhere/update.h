@@ -4,7 +4,6 @@
 #ifndef DEPTH_MODEL_STEREOANYWHERE_UPDATE_H_
 #define DEPTH_MODEL_STEREOANYWHERE_UPDATE_H_
 
-#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -16,8 +15,12 @@
 
 namespace depth::model {
 
-// Context contributions to the z, r and q gates of one GRU, computed once.
-using GateContext = std::array<torch::Tensor, 3>;
+// Context contributions to the gates of one GRU, computed once: z and r
+// stacked along channels (B x 2 hidden x H x W), and q.
+struct GateContext {
+  torch::Tensor zr;
+  torch::Tensor q;
+};
 
 class ConvGRUImpl : public torch::nn::Module {
  public:
