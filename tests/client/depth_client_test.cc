@@ -224,5 +224,35 @@ TEST(RoundRobinTest, SpreadsCallsOverEveryAddress) {
   EXPECT_GT(b.service().calls(), 0);
 }
 
+TEST(TlsTest, MutualTlsWithTheRightCertificates) {
+  FakeServer server(testing::MutualTlsCredentials());
+  ClientOptions options;
+  options.tls.enabled = true;
+  options.tls.root_certs_path = testing::TlsFile("ca.pem");
+  options.tls.server_name_override = "depth-server.test";
+  options.tls.cert_chain_path = testing::TlsFile("client.pem");
+  options.tls.private_key_path = testing::TlsFile("client.key");
+  options.bearer_token = "over-tls";
+  absl::StatusOr<v1::ServerInfo> info = Connect(server.address(), options)->GetServerInfo();
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(server.service().authorizations(), std::vector<std::string>{"Bearer over-tls"});
+}
+
+TEST(TlsTest, RefusesClientsWithoutCertificateOrTls) {
+  FakeServer server(testing::MutualTlsCredentials());
+  ClientOptions no_cert;
+  no_cert.retry.max_attempts = 1;
+  no_cert.tls.enabled = true;
+  no_cert.tls.root_certs_path = testing::TlsFile("ca.pem");
+  no_cert.tls.server_name_override = "depth-server.test";
+  EXPECT_EQ(Connect(server.address(), no_cert)->GetServerInfo().status().code(),
+            absl::StatusCode::kUnavailable);
+  ClientOptions plain;
+  plain.retry.max_attempts = 1;
+  EXPECT_EQ(Connect(server.address(), plain)->GetServerInfo().status().code(),
+            absl::StatusCode::kUnavailable);
+  EXPECT_EQ(server.service().calls(), 0);
+}
+
 }  // namespace
 }  // namespace depth::client

@@ -212,6 +212,17 @@ TEST_F(DepthctlTest, InfoPrintsTheServerInfo) {
   EXPECT_TRUE(Contains(run.output, "pool stereo: workers 2")) << run.output;
 }
 
+TEST(DepthctlTlsTest, ConnectsWithMutualTlsFlags) {
+  FakeServer server(testing::MutualTlsCredentials());
+  const std::string tls = absl::StrCat(
+      " --tls --tls_ca=", testing::TlsFile("ca.pem"), " --tls_cert=", testing::TlsFile("client.pem"),
+      " --tls_key=", testing::TlsFile("client.key"), " --tls_server_name=depth-server.test");
+  const CliRun run = Depthctl(absl::StrCat("info --server=", server.address(), tls, " --token=t"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "version: fake-1.0")) << run.output;
+  EXPECT_EQ(server.service().authorizations(), std::vector<std::string>{"Bearer t"});
+}
+
 TEST_F(DepthctlTest, UnreachableServerIsNamed) {
   const CliRun run = Depthctl("info --server=127.0.0.1:1 --retries=1");
   EXPECT_EQ(run.exit_code, 1);

@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "client/file_bytes.h"
 #include "client/wire_format.h"
 
 namespace depth::client::testing {
@@ -246,11 +247,23 @@ grpc::Status FakeDepthService::GetServerInfo(grpc::ServerContext* context,
   return grpc::Status::OK;
 }
 
-FakeServer::FakeServer() {
+std::string TlsFile(const std::string& name) {
+  return absl::StrCat(DEPTH_SOURCE_DIR, "/tests/client/testdata/tls/", name);
+}
+
+std::shared_ptr<grpc::ServerCredentials> MutualTlsCredentials() {
+  grpc::SslServerCredentialsOptions ssl(GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  ssl.pem_root_certs = *ReadFileBytes(TlsFile("ca.pem"));
+  ssl.pem_key_cert_pairs.push_back(
+      {*ReadFileBytes(TlsFile("server.key")), *ReadFileBytes(TlsFile("server.pem"))});
+  return grpc::SslServerCredentials(ssl);
+}
+
+FakeServer::FakeServer(std::shared_ptr<grpc::ServerCredentials> credentials) {
   grpc::EnableDefaultHealthCheckService(true);
   grpc::ServerBuilder builder;
   int port = 0;
-  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort("127.0.0.1:0", std::move(credentials), &port);
   builder.RegisterService(&service_);
   builder.SetMaxReceiveMessageSize(64 << 20);
   builder.SetMaxSendMessageSize(64 << 20);

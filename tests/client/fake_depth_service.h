@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include <grpcpp/security/server_credentials.h>
 #include <grpcpp/server.h>
 #include <opencv2/core/mat.hpp>
 
@@ -73,7 +74,8 @@ class FakeDepthService final : public v1::DepthService::Service {
 // grpc.health.v1 (SERVING). Shuts down on destruction.
 class FakeServer {
  public:
-  FakeServer();
+  explicit FakeServer(std::shared_ptr<grpc::ServerCredentials> credentials =
+                          grpc::InsecureServerCredentials());
   ~FakeServer();
 
   const std::string& address() const { return address_; }
@@ -85,6 +87,13 @@ class FakeServer {
   std::unique_ptr<grpc::Server> server_;
   std::string address_;
 };
+
+// A file of testdata/tls/ (test CA, server and client certificates).
+std::string TlsFile(const std::string& name);
+
+// Server credentials (server.pem, for depth-server.test) that require client
+// certificates signed by the test CA.
+std::shared_ptr<grpc::ServerCredentials> MutualTlsCredentials();
 
 }  // namespace depth::client::testing
 
