@@ -9,6 +9,7 @@ add_library(depth_server_core STATIC
   server_metrics.cc
   sgbm_engine.cc
   stereo_request.cc
+  stereoanywhere_engine.cc
   torch_mono_engine.cc
   torch_tensors.cc
 )

@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/sgbm_engine.h"
+#include "server/stereoanywhere_engine.h"
 #include "server/torch_mono_engine.h"
 
 namespace depth::server {
@@ -30,7 +31,13 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> MakeStereoEngine(
     return std::unique_ptr<StereoEngineFactory>(std::move(*factory));
   }
   if (engine == "stereoanywhere") {
-    return absl::UnimplementedError("--stereo_engine=stereoanywhere is not available in this build yet");
+    if (options.stereo_weights.empty()) {
+      return absl::InvalidArgumentError("--stereo_engine=stereoanywhere needs --stereo_weights");
+    }
+    StereoAnywhereEngineOptions neural;
+    neural.weights = options.stereo_weights;
+    neural.device = options.device;
+    return CreateStereoAnywhereEngine(neural);
   }
   return absl::InvalidArgumentError(
       absl::StrCat("--stereo_engine: unknown engine '", engine, "' (auto, sgbm, stereoanywhere)"));
@@ -68,22 +75,26 @@ void FillPoolInfo(const WorkerPoolOptions& pool, depth::v1::PoolInfo* out) {
 }
 
 // Runs one small pair through the pipeline so that first requests do not pay
-// for lazy initialisation.
-absl::Status WarmUp(DepthPipeline& pipeline, const ServiceOptions& service) {
+// for lazy initialisation. Without a VFM, an engine that needs mono maps gets
+// synthetic ones, as a client would send.
+absl::Status WarmUp(DepthPipeline& pipeline, bool engine_needs_mono, const ServiceOptions& service) {
   StereoJob job;
-  cv::Mat left(64, 128, CV_8UC3), right;
+  cv::Mat left(64, 128, CV_8UC3);
   cv::randu(left, 0, 255);
-  right = left.clone();
   job.input.left_rgb = left;
-  job.input.right_rgb = right;
+  job.input.right_rgb = left.clone();
+  if (engine_needs_mono && !pipeline.has_vfm()) {
+    cv::Mat ramp(64, 128, CV_32F);
+    for (int x = 0; x < ramp.cols; ++x) ramp.col(x).setTo(float(x) / float(ramp.cols - 1));
+    job.input.mono_left = ramp;
+    job.input.mono_right = ramp.clone();
+  }
   job.input.iterations = int(service.limits.default_iterations);
   std::promise<absl::Status> done;
   absl::Status submitted = pipeline.SubmitStereo(
       std::move(job), [&done](absl::StatusOr<StereoJobResult> r) { done.set_value(r.status()); });
   if (!submitted.ok()) return submitted;
-  absl::Status status = done.get_future().get();
-  if (status.code() == absl::StatusCode::kFailedPrecondition) return absl::OkStatus();  // mono-only
-  return status;
+  return done.get_future().get();
 }
 
 }  // namespace
@@ -133,7 +144,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   auto pipeline = DepthPipeline::Create(options.pipeline, server->stereo_factory_.get(),
                                         server->mono_factory_.get(), server->metrics_.get());
   if (!pipeline.ok()) return pipeline.status();
-  if (absl::Status s = WarmUp(**pipeline, options.service); !s.ok()) {
+  if (absl::Status s = WarmUp(**pipeline, server->stereo_factory_->NeedsMono(), options.service); !s.ok()) {
     return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
   }
 

@@ -6,3 +6,5 @@ depth_add_gtest(server_unit_test
 depth_add_gtest(sgbm_engine_test SOURCES sgbm_engine_test.cc LIBS depth_server_core)
 depth_add_gtest(depth_service_test SOURCES depth_service_test.cc LIBS depth_server_core TIMEOUT 300)
 depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_server_core TIMEOUT 900)
+depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc LIBS depth_server_core)
+add_dependencies(depth_server_process_test depth_server)

@@ -105,5 +105,63 @@ TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
   EXPECT_NE(server.status().message().find("/nonexistent/model.pt"), std::string::npos);
 }
 
+
+// Full neural pipeline: images in, VFM pool -> stereo pool, every map out;
+// or, with client mono maps, the stereo pool alone.
+class NeuralPipelineTest : public ::testing::TestWithParam<bool> {};
+
+TEST_P(NeuralPipelineTest, MatchesTheReferencePipeline) {
+  const bool client_mono = GetParam();
+  DEPTH_REQUIRE_FIXTURE(stereo_weights, "stereoanywhere_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(pipeline_path, "pipeline_shared.safetensors");
+  const model::SafetensorsContents fixture = model::ReadSafetensors(pipeline_path);
+  const model::NamedTensors& expected = fixture.tensors;
+  DepthServerOptions options;
+  options.stereo_weights = stereo_weights;
+  if (!client_mono) {
+    options.vfm_weights = vfm_weights;
+    options.vfm_input_size = std::stoi(fixture.metadata.at("mono_input_size"));
+  }
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  EXPECT_EQ(server->info().stereo_model().engine(), "stereoanywhere");
+  auto stub = Connect(*server);
+
+  depth::v1::StereoRequest request;
+  SetRaw(ImageFromFixture(expected.at("left_u8")), request.mutable_left());
+  SetRaw(ImageFromFixture(expected.at("right_u8")), request.mutable_right());
+  if (client_mono) {
+    for (auto [name, map] : {std::pair{"mono_left", request.mutable_mono_left()},
+                             std::pair{"mono_right", request.mutable_mono_right()}}) {
+      const torch::Tensor m = expected.at(name).reshape({100, 150}).contiguous();
+      map->set_width(150);
+      map->set_height(100);
+      map->set_data(m.data_ptr<float>(), size_t(m.numel()) * 4);
+    }
+  }
+  auto* opts = request.mutable_options();
+  opts->set_iterations(uint32_t(std::stoi(fixture.metadata.at("iters"))));
+  for (auto o : {depth::v1::OUTPUT_DISPARITY, depth::v1::OUTPUT_CONFIDENCE,
+                 depth::v1::OUTPUT_SCALED_MONO_LEFT, depth::v1::OUTPUT_SCALED_MONO_RIGHT,
+                 depth::v1::OUTPUT_MONO_LEFT, depth::v1::OUTPUT_MONO_RIGHT}) {
+    opts->add_outputs(o);
+  }
+  depth::v1::StereoResponse response;
+  grpc::ClientContext context;
+  grpc::Status status = stub->EstimateStereo(&context, request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(response.iterations_run(), 8u);
+  EXPECT_LE(MaxAbs(TensorOf(response.mono_left()), expected.at("mono_left")), 1e-4);
+  EXPECT_LE(MaxAbs(TensorOf(response.mono_right()), expected.at("mono_right")), 1e-4);
+  EXPECT_LE(MaxAbs(TensorOf(response.disparity()), expected.at("disparity")), 2e-3);
+  EXPECT_LE(MaxAbs(TensorOf(response.scaled_mono_left()), expected.at("scaled_mono_left")), 2e-3);
+  EXPECT_LE(MaxAbs(TensorOf(response.scaled_mono_right()), expected.at("scaled_mono_right")), 2e-3);
+  EXPECT_LE(MaxAbs(TensorOf(response.confidence()), expected.at("confidence")), 5e-5);
+}
+
+INSTANTIATE_TEST_SUITE_P(MonoSource, NeuralPipelineTest, ::testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "ClientMono" : "ServerVfm"; });
+
 }  // namespace
 }  // namespace depth::server

@@ -1,0 +1,82 @@
+// The depth_server binary as a process: flags, start-up line, SIGTERM drain.
+#include <gtest/gtest.h>
+
+#include <grpcpp/grpcpp.h>
+
+#include <thread>
+#include <vector>
+
+#include "depth/v1/depth_service.grpc.pb.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "tests/support/aloe.h"
+#include "tests/support/fixtures.h"
+#include "tests/support/subprocess.h"
+
+namespace depth::server {
+namespace {
+
+using testing::Subprocess;
+
+void SetEncodedFile(const cv::Mat& rgb, depth::v1::Image* image) {
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  std::vector<unsigned char> png;
+  ASSERT_TRUE(cv::imencode(".png", bgr, png));
+  image->set_format(depth::v1::PIXEL_FORMAT_ENCODED);
+  image->set_data(png.data(), png.size());
+}
+
+TEST(DepthServerProcessTest, SigtermDrainsAcceptedCallsAndExitsZero) {
+  testing::AloePair aloe;
+  if (!testing::LoadAloe(&aloe)) GTEST_SKIP() << "opencv-doc's Aloe pair is not installed";
+  Subprocess server({testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
+                     "--metrics_port=0", "--drain_timeout_s=60"});
+  ASSERT_TRUE(server.started());
+  const auto port = server.WaitForLine("listening on port ([0-9]+)", std::chrono::seconds(60));
+  ASSERT_TRUE(port.has_value()) << server.output();
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(64 << 20);  // a float 1282x1110 map is 5.7 MB
+  auto channel = grpc::CreateCustomChannel("127.0.0.1:" + *port,
+                                           grpc::InsecureChannelCredentials(), args);
+  auto stub = depth::v1::DepthService::NewStub(channel);
+
+  // Full-size Aloe takes SGBM a second or more: long enough to signal mid-call.
+  depth::v1::StereoRequest request;
+  SetEncodedFile(aloe.left_rgb, request.mutable_left());
+  SetEncodedFile(aloe.right_rgb, request.mutable_right());
+  std::vector<grpc::Status> statuses(3);
+  std::vector<depth::v1::StereoResponse> responses(3);
+  std::vector<std::thread> callers;
+  for (int i = 0; i < 3; ++i) {
+    callers.emplace_back([&, i] {
+      grpc::ClientContext context;
+      statuses[i] = stub->EstimateStereo(&context, request, &responses[i]);
+    });
+  }
+  // All three are accepted well before this; SGBM needs seconds for them.
+  absl::SleepFor(absl::Milliseconds(1500));
+  server.Signal(SIGTERM);
+  for (std::thread& t : callers) t.join();
+  EXPECT_EQ(server.Wait(), 0) << server.output();
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(statuses[i].ok()) << i << ": " << statuses[i].error_message();
+    EXPECT_EQ(responses[i].disparity().width(), 1282u);
+  }
+  EXPECT_NE(server.output().find("draining"), std::string::npos);
+}
+
+TEST(DepthServerProcessTest, BadFlagsFailWithAClearMessage) {
+  Subprocess server({testing::BuiltBinary("depth_server"), "--port=0", "--metrics_port=0",
+                     "--stereo_engine=nonsense"});
+  ASSERT_TRUE(server.started());
+  EXPECT_EQ(server.Wait(), 1);
+  EXPECT_NE(server.output().find("--stereo_engine"), std::string::npos) << server.output();
+
+  Subprocess missing({testing::BuiltBinary("depth_server"), "--port=0", "--metrics_port=0",
+                      "--stereo_weights=/no/such/file.pth"});
+  EXPECT_EQ(missing.Wait(), 1);
+  EXPECT_NE(missing.output().find("/no/such/file.pth"), std::string::npos) << missing.output();
+}
+
+}  // namespace
+}  // namespace depth::server
