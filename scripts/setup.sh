@@ -29,6 +29,8 @@ for alt in libblas.so.3 liblapack.so.3; do
 done
 
 export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
+# Paths relative to the clone, so every fresh clone (CI) hits the same cache.
+export CCACHE_BASEDIR=$PWD
 mkdir -p "$CCACHE_DIR"
 ccache --max-size=8G >/dev/null
 
