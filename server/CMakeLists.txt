@@ -6,6 +6,7 @@ add_library(depth_server_core STATIC
   depth_service.cc
   image_decoding.cc
   map_encoding.cc
+  server_credentials.cc
   server_metrics.cc
   sgbm_engine.cc
   stereo_request.cc

@@ -16,6 +16,7 @@
 #include "server/depth_pipeline.h"
 #include "server/depth_service.h"
 #include "server/engine.h"
+#include "server/server_credentials.h"
 #include "server/server_metrics.h"
 
 namespace grpc {
@@ -38,6 +39,8 @@ struct DepthServerOptions {
   std::string vfm_torchscript;  // any TorchScript VFM (see README)
   int vfm_input_size = 518;
   std::string device = "cpu";
+  // TLS, mutual TLS and bearer tokens; plaintext by default.
+  SecurityOptions security;
   // Largest gRPC message in either direction.
   int64_t max_message_bytes = 64ll << 20;
   PipelineOptions pipeline;

@@ -35,6 +35,10 @@ ABSL_FLAG(int64_t, max_pixels, 4096ll * 4096ll, "Largest width x height accepted
 ABSL_FLAG(int64_t, max_message_bytes, 64ll << 20, "Largest gRPC message");
 ABSL_FLAG(int, stream_window, 4, "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(std::string, device, "cpu", "cpu, cuda or cuda:N");
+ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");
+ABSL_FLAG(std::string, tls_key, "", "PEM server private key");
+ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certificates (mTLS)");
+ABSL_FLAG(std::string, auth_token_file, "", "Accepted bearer tokens, one per line (needs TLS)");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
 
 namespace {
@@ -80,6 +84,10 @@ int main(int argc, char** argv) {
   options.vfm_input_size = absl::GetFlag(FLAGS_vfm_input_size);
   options.device = absl::GetFlag(FLAGS_device);
   options.max_message_bytes = absl::GetFlag(FLAGS_max_message_bytes);
+  options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);
+  options.security.tls_key = absl::GetFlag(FLAGS_tls_key);
+  options.security.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
+  options.security.auth_token_file = absl::GetFlag(FLAGS_auth_token_file);
   options.pipeline.stereo_pool = PoolOptions("stereo", absl::GetFlag(FLAGS_stereo_workers),
                                              absl::GetFlag(FLAGS_stereo_threads));
   options.pipeline.vfm_pool =

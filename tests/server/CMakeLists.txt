@@ -8,3 +8,4 @@ depth_add_gtest(depth_service_test SOURCES depth_service_test.cc LIBS depth_serv
 depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_server_core TIMEOUT 900)
 depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc LIBS depth_server_core)
 add_dependencies(depth_server_process_test depth_server)
+depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc LIBS depth_server_core)
