@@ -1,0 +1,90 @@
+#include "client/messages.h"
+
+#include <cstring>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "client/wire_format.h"
+
+namespace depth::client {
+namespace {
+
+StereoFrame Frame() {
+  absl::StatusOr<StereoFrame> frame =
+      StereoFrameFromMats(cv::Mat(4, 6, CV_8UC1, cv::Scalar(1)), cv::Mat(4, 6, CV_8UC1, cv::Scalar(2)));
+  EXPECT_TRUE(frame.ok());
+  return *frame;
+}
+
+TEST(MakeStereoRequestTest, CopiesEveryOption) {
+  StereoFrame frame = Frame();
+  frame.tag = "t7";
+  frame.reset_temporal_state = true;
+  StereoCallOptions options;
+  options.outputs = {v1::OUTPUT_DISPARITY, v1::OUTPUT_DEPTH};
+  options.iterations = 12;
+  options.encoding = v1::MAP_ENCODING_PNG16;
+  options.png16_scale = 64;
+  options.focal_baseline = 3.5;
+  options.latency_budget_ms = 40;
+  options.frame_policy = v1::FRAME_POLICY_LATEST;
+  options.warm_start = true;
+  options.warm_start_iterations = 4;
+  absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(frame, options);
+  ASSERT_TRUE(request.ok()) << request.status();
+  EXPECT_EQ(request->tag(), "t7");
+  EXPECT_TRUE(request->reset_temporal_state());
+  EXPECT_EQ(request->left().data(), std::string(24, '\1'));
+  EXPECT_EQ(request->right().data(), std::string(24, '\2'));
+  EXPECT_FALSE(request->has_mono_left());
+  const v1::StereoOptions& o = request->options();
+  ASSERT_EQ(o.outputs_size(), 2);
+  EXPECT_EQ(o.outputs(1), v1::OUTPUT_DEPTH);
+  EXPECT_EQ(o.iterations(), 12u);
+  EXPECT_EQ(o.encoding(), v1::MAP_ENCODING_PNG16);
+  EXPECT_EQ(o.png16_scale(), 64.f);
+  EXPECT_EQ(o.focal_baseline(), 3.5);
+  EXPECT_EQ(o.latency_budget_ms(), 40u);
+  EXPECT_EQ(o.frame_policy(), v1::FRAME_POLICY_LATEST);
+  EXPECT_TRUE(o.warm_start());
+  EXPECT_EQ(o.warm_start_iterations(), 4u);
+}
+
+TEST(MakeStereoRequestTest, SendsBothMonoMapsOrNone) {
+  StereoFrame frame = Frame();
+  frame.mono_left = cv::Mat(4, 6, CV_32FC1, cv::Scalar(0.5));
+  EXPECT_EQ(MakeStereoRequest(frame, {}).status().code(), absl::StatusCode::kInvalidArgument);
+  frame.mono_right = cv::Mat(4, 6, CV_32FC1, cv::Scalar(0.25));
+  absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(frame, {});
+  ASSERT_TRUE(request.ok());
+  float first = 0;
+  std::memcpy(&first, request->mono_right().data().data(), sizeof(first));
+  EXPECT_EQ(first, 0.25f);
+  EXPECT_EQ(request->mono_left().width(), 6u);
+}
+
+TEST(StereoFrameFromFilesTest, NamesAMissingFile) {
+  absl::StatusOr<StereoFrame> frame = StereoFrameFromFiles("/no/l.png", "/no/r.png");
+  EXPECT_EQ(frame.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(frame.status().message().find("/no/l.png"), std::string::npos);
+}
+
+TEST(DecodeStereoResponseTest, DecodesReturnedMapsAndKeepsTheResponse) {
+  v1::StereoResponse response;
+  response.set_tag("x");
+  const cv::Mat disparity(2, 3, CV_32FC1, cv::Scalar(4));
+  *response.mutable_disparity() = *EncodeMap(disparity, v1::MAP_ENCODING_FLOAT16, 0);
+  absl::StatusOr<StereoResult> result = DecodeStereoResponse(response);
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(cv::norm(result->disparity, disparity, cv::NORM_INF), 0);
+  EXPECT_TRUE(result->confidence.empty());
+  EXPECT_EQ(result->response.tag(), "x");
+
+  response.mutable_confidence()->set_width(9);
+  response.mutable_confidence()->set_height(9);
+  EXPECT_EQ(DecodeStereoResponse(response).status().code(), absl::StatusCode::kDataLoss);
+}
+
+}  // namespace
+}  // namespace depth::client
