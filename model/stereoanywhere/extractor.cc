@@ -14,14 +14,15 @@ nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel, int64_t stride = 1)
       nn::Conv2dOptions(in, out, kernel).stride(stride).padding(kernel / 2));
 }
 
-// Instance norm has no parameters and is applied functionally; a folded batch
-// norm is already part of the preceding convolution.
+// Instance norm (no parameters) from per-map statistics, in the input's
+// memory layout (at::instance_norm would copy channels-last maps to NCHW); a
+// folded batch norm is already part of the preceding convolution.
 torch::Tensor ApplyNorm(const torch::Tensor& x, NormKind kind,
                         nn::BatchNorm2d batch_norm, bool folded) {
   if (kind == NormKind::kInstance) {
-    return torch::instance_norm(x, {}, {}, {}, {}, /*use_input_stats=*/true,
-                                /*momentum=*/0.1, /*eps=*/1e-5,
-                                /*cudnn_enabled=*/false);
+    const auto [var, mean] =
+        torch::var_mean(x, {2, 3}, /*unbiased=*/false, /*keepdim=*/true);
+    return (x - mean).mul_(torch::rsqrt(var + 1e-5));
   }
   return folded ? x : batch_norm->forward(x);
 }
@@ -71,12 +72,11 @@ torch::Tensor ResidualBlockImpl::Normalize(
 }
 
 torch::Tensor ResidualBlockImpl::forward(const torch::Tensor& x) {
-  torch::Tensor y = torch::relu(Normalize(conv1_->forward(x), norm1_));
-  y = torch::relu(Normalize(conv2_->forward(y), norm2_));
-  if (downsample_conv_) {
-    return torch::relu(Normalize(downsample_conv_->forward(x), norm3_) + y);
-  }
-  return torch::relu(x + y);
+  torch::Tensor y = Normalize(conv1_->forward(x), norm1_).relu_();
+  y = Normalize(conv2_->forward(y), norm2_).relu_();
+  const torch::Tensor shortcut =
+      downsample_conv_ ? Normalize(downsample_conv_->forward(x), norm3_) : x;
+  return y.add_(shortcut).relu_();
 }
 
 void ResidualBlockImpl::FoldBatchNorm() {
@@ -107,8 +107,12 @@ nn::Sequential ResidualEncoderImpl::MakeLayer(const std::string& name,
 }
 
 torch::Tensor ResidualEncoderImpl::Stem(const torch::Tensor& x) {
+  // Channels-last maps: oneDNN runs these full-resolution convolutions about
+  // twice as fast as in NCHW.
   torch::Tensor y =
-      torch::relu(ApplyNorm(conv1_->forward(x), norm_, norm1_, norm_folded_));
+      ApplyNorm(conv1_->forward(x.contiguous(torch::MemoryFormat::ChannelsLast)),
+                norm_, norm1_, norm_folded_)
+          .relu_();
   y = layer1_->forward(y);
   y = layer2_->forward(y);
   return layer3_->forward(y);

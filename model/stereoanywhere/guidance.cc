@@ -177,7 +177,7 @@ torch::Tensor ConvexUpsample(const torch::Tensor& flow, const torch::Tensor& mas
   const int64_t batch = flow.size(0), channels = flow.size(1),
                 height = flow.size(2), width = flow.size(3);
   const torch::Tensor weights =
-      torch::softmax(mask.view({batch, 1, 9, factor, factor, height, width}), 2);
+      torch::softmax(mask.reshape({batch, 1, 9, factor, factor, height, width}), 2);
   const torch::Tensor neighbours =
       F::unfold(factor * flow, F::UnfoldFuncOptions({3, 3}).padding(1))
           .view({batch, channels, 9, 1, 1, height, width});

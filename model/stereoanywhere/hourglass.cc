@@ -68,14 +68,32 @@ BasicConvImpl::BasicConvImpl(int64_t in_channels, int64_t out_channels,
   }
 }
 
-torch::Tensor BasicConvImpl::forward(const torch::Tensor& x) {
-  const torch::Tensor y =
-      conv3d_ ? Conv3d(x, conv3d_->weight, stride_, padding_) : conv2d_->forward(x);
+torch::Tensor BasicConvImpl::NormAndActivate(const torch::Tensor& y) const {
   return torch::leaky_relu(
       torch::instance_norm(y, {}, {}, {}, {}, /*use_input_stats=*/true,
                            /*momentum=*/0.1, /*eps=*/1e-5,
                            /*cudnn_enabled=*/false),
       0.01);
+}
+
+torch::Tensor BasicConvImpl::forward(const torch::Tensor& x) {
+  return NormAndActivate(
+      conv3d_ ? Conv3d(x, conv3d_->weight, stride_, padding_) : conv2d_->forward(x));
+}
+
+torch::Tensor BasicConvImpl::ForwardConcatenated(const std::vector<torch::Tensor>& parts) {
+  const torch::Tensor& weight = conv3d_ ? conv3d_->weight : conv2d_->weight;
+  torch::Tensor sum;
+  int64_t channel = 0;
+  for (const torch::Tensor& part : parts) {
+    const torch::Tensor slice = weight.narrow(1, channel, part.size(1)).contiguous();
+    const torch::Tensor y =
+        conv3d_ ? Conv3d(part, slice, stride_, padding_)
+                : torch::conv2d(part, slice, {}, stride_, padding_);
+    sum = sum.defined() ? sum.add_(y) : y;
+    channel += part.size(1);
+  }
+  return NormAndActivate(sum);
 }
 
 DoubleFeatureAttImpl::DoubleFeatureAttImpl(int64_t volume_channels,
@@ -162,13 +180,17 @@ torch::Tensor HourglassImpl::forward(
   // reaches the output: the earlier agg_layers / feature_atts_up are loaded
   // but never run.
   const int64_t last = number_of_scales_ - 3;
-  x = torch::cat({ResizeLike(downsampled[1], downsampled[0]), downsampled[0]}, 1);
-  x = agg_layers_->at<nn::SequentialImpl>(last).forward(x);
+  // The concatenations feed 1x1x1 convolutions: split them per part instead
+  // of copying the volumes.
+  const auto& aggregate = agg_layers_->at<nn::SequentialImpl>(last);
+  x = aggregate.ptr<BasicConvImpl>(0)->ForwardConcatenated(
+      {ResizeLike(downsampled[1], downsampled[0]), downsampled[0]});
+  x = aggregate.ptr<BasicConvImpl>(2)->forward(aggregate.ptr<BasicConvImpl>(1)->forward(x));
   x = feature_atts_up_->at<DoubleFeatureAttImpl>(last).forward(
       x, features_left[1], features_right[1]);
 
-  x = torch::cat({original, ResizeLike(x, original)}, 1);
-  x = final_agg_->forward(x);
+  x = final_agg_->ptr<BasicConvImpl>(0)->ForwardConcatenated({original, ResizeLike(x, original)});
+  x = final_agg_->ptr<BasicConvImpl>(2)->forward(final_agg_->ptr<BasicConvImpl>(1)->forward(x));
   x = final_feature_atts_up_->forward(x, features_left[0], features_right[0]);
   return x.permute({0, 1, 3, 4, 2});
 }

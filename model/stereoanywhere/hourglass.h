@@ -34,8 +34,13 @@ class BasicConvImpl : public torch::nn::Module {
                 int64_t kernel_size, int64_t stride, int64_t padding);
 
   torch::Tensor forward(const torch::Tensor& x);
+  // forward of the channel concatenation of `parts`, without materialising
+  // it: the convolution is linear, so each part meets its slice of the kernel.
+  torch::Tensor ForwardConcatenated(const std::vector<torch::Tensor>& parts);
 
  private:
+  torch::Tensor NormAndActivate(const torch::Tensor& y) const;
+
   int64_t stride_, padding_;
   torch::nn::Conv2d conv2d_{nullptr};
   torch::nn::Conv3d conv3d_{nullptr};

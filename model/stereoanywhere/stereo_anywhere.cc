@@ -131,7 +131,9 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
   // Context: hidden states and the per-gate context terms of each GRU level.
   const ContextFeatures context = model_->cnet_->forward(mono_left.repeat({1, 3, 1, 1}));
   for (size_t level = 0; level < context.hidden.size(); ++level) {
-    net_.push_back(torch::tanh(context.hidden[level]));
+    // The update block runs channels-last throughout (see Iterate).
+    net_.push_back(
+        torch::tanh(context.hidden[level]).contiguous(torch::MemoryFormat::ChannelsLast));
     const torch::Tensor gates =
         model_->context_zqr_convs_->at<nn::Conv2dImpl>(level).forward(
             torch::relu(context.context[level]));
@@ -233,9 +235,12 @@ void StereoAnywhereRun::Iterate(int n) {
   for (int i = 0; i < n; ++i) {
     const torch::Tensor stereo_corr = stereo_lookup_->Lookup(coords1_);
     const torch::Tensor mono_corr = mono_lookup_->Lookup(coords1_);
-    // Rows are rectified: the vertical flow stays zero.
+    // Rows are rectified: the vertical flow stays zero. Channels-last like the
+    // hidden states and lookups: LibTorch's channel concatenation of NCHW
+    // maps is far slower.
     const torch::Tensor flow =
-        torch::cat({coords1_ - coords0_, torch::zeros_like(coords0_)}, 1);
+        torch::cat({coords1_ - coords0_, torch::zeros_like(coords0_)}, 1)
+            .contiguous(torch::MemoryFormat::ChannelsLast);
     const torch::Tensor delta =
         model_->update_block_->forward(net_, context_, stereo_corr, mono_corr, flow);
     coords1_ = coords1_ + delta.narrow(1, 0, 1);

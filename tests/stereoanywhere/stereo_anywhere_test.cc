@@ -2,6 +2,8 @@
 // crop), stage by stage, plus the properties of the staged API.
 #include "model/stereoanywhere/stereo_anywhere.h"
 
+#include <iostream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
