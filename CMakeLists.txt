@@ -43,3 +43,10 @@ if(DEPTH_BUILD_SERVICE AND DEPTH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# libFuzzer targets (clang only; see fuzz/CMakeLists.txt and scripts/fuzz.sh).
+option(DEPTH_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/" OFF)
+if(DEPTH_BUILD_SERVICE AND DEPTH_BUILD_FUZZERS)
+  enable_testing()
+  add_subdirectory(fuzz)
+endif()

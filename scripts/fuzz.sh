@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets of fuzz/ with clang (ASan + UBSan) and runs each
+# for FUZZ_SECONDS (default 5: a CI smoke run; e.g. FUZZ_SECONDS=600 for a
+# longer run). New corpus entries stay in the build dir; crashes are written
+# there as <target>-crash-*. Non-zero exit when a fuzzer finds a crash.
+#   scripts/fuzz.sh [target ...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD_DIR=${FUZZ_BUILD_DIR:-build-fuzz}
+FUZZ_SECONDS=${FUZZ_SECONDS:-5}
+TARGETS=("$@")
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(decode_image_fuzzer stereo_request_fuzzer torch_checkpoint_fuzzer safetensors_fuzzer)
+
+if ! command -v clang++-14 >/dev/null || [ ! -f /usr/lib/llvm-14/lib/clang/14.0.6/lib/linux/libclang_rt.fuzzer-x86_64.a ]; then
+  sudo=""; [ "$(id -u)" -eq 0 ] || sudo=sudo
+  $sudo apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev
+fi
+
+cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined -fno-omit-frame-pointer" \
+  -DDEPTH_BUILD_FUZZERS=ON -DDEPTH_BUILD_TESTS=OFF -DDEPTH_FUZZ_SMOKE_SECONDS="$FUZZ_SECONDS" >/dev/null
+cmake --build "$BUILD_DIR" --target "${TARGETS[@]}" -j"${BUILD_JOBS:-2}"
+
+# LibTorch and OpenCV are not instrumented: their allocations at exit are not ours.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1}
+status=0
+for target in "${TARGETS[@]}"; do
+  work="$BUILD_DIR/fuzz/corpus_$target"
+  mkdir -p "$work"
+  log="$BUILD_DIR/fuzz/$target.log"
+  if "$BUILD_DIR/fuzz/$target" -max_total_time="$FUZZ_SECONDS" -timeout=10 -rss_limit_mb=4096 \
+      -print_final_stats=1 -artifact_prefix="$BUILD_DIR/fuzz/$target-" \
+      "$work" "fuzz/corpus/$target" >"$log" 2>&1; then
+    execs=$(grep -oE 'stat::number_of_executed_units: *[0-9]+' "$log" | grep -oE '[0-9]+$' || echo 0)
+    echo "fuzz target=$target seconds=$FUZZ_SECONDS execs=$execs result=ok"
+  else
+    echo "fuzz target=$target result=CRASH (see $log)"
+    tail -40 "$log"
+    status=1
+  fi
+done
+exit $status

@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Sanitizer runs (GCC): ASan + UBSan over the server, client, checkpoint and
+# hardening tests; TSan over the batcher, pools and streaming tests.
+# LibTorch-heavy tests (neural engines, native networks) are left out: they
+# take minutes uninstrumented and only exercise LibTorch under ASan.
+#   scripts/sanitize.sh [asan|tsan]...   (default: both)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MODES=("$@")
+[ ${#MODES[@]} -gt 0 ] || MODES=(asan tsan)
+JOBS=${BUILD_JOBS:-2}
+
+ASAN_TESTS=(server_unit_test sgbm_engine_test depth_service_test depth_server_process_test
+            depth_checkpoint_test client_map_io_test client_wire_format_test client_channel_test
+            client_depth_client_test client_stereo_stream_test client_cli_test client_depthctl_test
+            bad_input_test fault_test)
+TSAN_TESTS=(server_unit_test depth_service_test fault_test)
+
+# configure_and_build DIR FLAGS TARGETS...
+configure_and_build() {
+  local dir=$1 flags=$2
+  shift 2
+  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS="$flags -fno-omit-frame-pointer" \
+    -DCMAKE_EXE_LINKER_FLAGS="$flags" >/dev/null
+  cmake --build "$dir" --target "$@" depth_server depthctl -j"$JOBS"
+}
+
+# run_tests DIR TESTS...: runs each test executable, logs in DIR/sanitize-logs.
+run_tests() {
+  local dir=$1 failed=0
+  shift
+  mkdir -p "$dir/sanitize-logs"
+  for t in "$@"; do
+    if "$dir/tests/$t" >"$dir/sanitize-logs/$t.log" 2>&1; then
+      echo "sanitize dir=$dir test=$t result=ok"
+    else
+      echo "sanitize dir=$dir test=$t result=FAILED (see $dir/sanitize-logs/$t.log)"
+      grep -E "ERROR: |WARNING: ThreadSanitizer|runtime error|FAILED" "$dir/sanitize-logs/$t.log" | head -20
+      failed=1
+    fi
+  done
+  return $failed
+}
+
+status=0
+for mode in "${MODES[@]}"; do
+  case $mode in
+    asan)
+      configure_and_build build-asan "-fsanitize=address,undefined -fno-sanitize-recover=undefined" "${ASAN_TESTS[@]}"
+      # Leak checks on; the suppressions cover one-time allocations of
+      # uninstrumented libraries (gRPC, protobuf, OpenCV, LibTorch).
+      ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:strict_string_checks=1} \
+      LSAN_OPTIONS=suppressions=$PWD/tests/hardening/lsan.supp:print_suppressions=0 \
+      UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+        run_tests build-asan "${ASAN_TESTS[@]}" || status=1
+      ;;
+    tsan)
+      configure_and_build build-tsan "-fsanitize=thread" "${TSAN_TESTS[@]}"
+      TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" suppressions=$PWD/tests/hardening/tsan.supp" \
+        run_tests build-tsan "${TSAN_TESTS[@]}" || status=1
+      ;;
+    *) echo "unknown mode $mode (asan, tsan)" >&2; exit 2 ;;
+  esac
+done
+exit $status
