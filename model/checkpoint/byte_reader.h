@@ -24,8 +24,8 @@ class ByteReader {
   void Seek(std::uint64_t position) {
     if (position > bytes_.size()) {
       throw CheckpointError("offset " + std::to_string(position) +
-                            " is past the end of the data (" +
-                            std::to_string(bytes_.size()) + " bytes)");
+                            " is past the end of the data (" + std::to_string(bytes_.size()) +
+                            " bytes)");
     }
     position_ = static_cast<std::size_t>(position);
   }
@@ -33,12 +33,10 @@ class ByteReader {
   std::string_view Bytes(std::uint64_t count) {
     if (count > remaining()) {
       throw CheckpointError("truncated data: " + std::to_string(count) +
-                            " bytes needed at offset " +
-                            std::to_string(position_) + ", " +
+                            " bytes needed at offset " + std::to_string(position_) + ", " +
                             std::to_string(remaining()) + " left");
     }
-    const std::string_view result =
-        bytes_.substr(position_, static_cast<std::size_t>(count));
+    const std::string_view result = bytes_.substr(position_, static_cast<std::size_t>(count));
     position_ += result.size();
     return result;
   }

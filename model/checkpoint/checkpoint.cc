@@ -1,7 +1,8 @@
 // ReadCheckpoint: picks the reader by the file's leading bytes.
+#include "model/checkpoint/checkpoint.h"
+
 #include <string>
 
-#include "model/checkpoint/checkpoint.h"
 #include "model/checkpoint/read_file.h"
 
 namespace depth::model {
@@ -24,7 +25,8 @@ NamedTensors ReadCheckpoint(const std::string& path) {
     return ReadSafetensorsFromBuffer(bytes, path).tensors;
   }
   if (bytes.compare(0, kLegacyTorchMagic.size(), kLegacyTorchMagic) == 0) {
-    throw CheckpointError(path + ": legacy (pre-1.6) torch.save format; re-save it "
+    throw CheckpointError(path +
+                          ": legacy (pre-1.6) torch.save format; re-save it "
                           "with a current PyTorch");
   }
   throw CheckpointError(path + ": neither a torch.save zip archive nor a safetensors file");

@@ -6,11 +6,11 @@
 #ifndef DEPTH_MODEL_CHECKPOINT_CHECKPOINT_H_
 #define DEPTH_MODEL_CHECKPOINT_CHECKPOINT_H_
 
+#include <torch/types.h>
+
 #include <map>
 #include <string>
 #include <string_view>
-
-#include <torch/types.h>
 
 #include "model/checkpoint/checkpoint_error.h"
 

@@ -25,14 +25,12 @@ class JsonParser {
 
  private:
   [[noreturn]] void Fail(const std::string& problem) const {
-    throw CheckpointError("invalid JSON at byte " + std::to_string(position_) +
-                          ": " + problem);
+    throw CheckpointError("invalid JSON at byte " + std::to_string(position_) + ": " + problem);
   }
 
   void SkipWhitespace() {
-    while (position_ < text_.size() &&
-           (text_[position_] == ' ' || text_[position_] == '\t' ||
-            text_[position_] == '\n' || text_[position_] == '\r')) {
+    while (position_ < text_.size() && (text_[position_] == ' ' || text_[position_] == '\t' ||
+                                        text_[position_] == '\n' || text_[position_] == '\r')) {
       ++position_;
     }
   }
@@ -65,8 +63,9 @@ class JsonParser {
       value.type = JsonValue::Type::kInteger;
       value.integer = ParseInteger();
     } else {
-      Fail("unsupported value (only objects, arrays, strings and "
-           "non-negative integers occur in safetensors headers)");
+      Fail(
+          "unsupported value (only objects, arrays, strings and "
+          "non-negative integers occur in safetensors headers)");
     }
     return value;
   }
@@ -118,13 +117,12 @@ class JsonParser {
   }
 
   std::uint64_t ParseInteger() {
-    if (Peek() == '0' && position_ + 1 < text_.size() &&
-        text_[position_ + 1] >= '0' && text_[position_ + 1] <= '9') {
+    if (Peek() == '0' && position_ + 1 < text_.size() && text_[position_ + 1] >= '0' &&
+        text_[position_ + 1] <= '9') {
       Fail("leading zero in an integer");
     }
     std::uint64_t value = 0;
-    while (position_ < text_.size() && text_[position_] >= '0' &&
-           text_[position_] <= '9') {
+    while (position_ < text_.size() && text_[position_] >= '0' && text_[position_] <= '9') {
       const std::uint64_t digit = static_cast<std::uint64_t>(text_[position_] - '0');
       if (value > (std::numeric_limits<std::uint64_t>::max() - digit) / 10) {
         Fail("integer out of range");
@@ -133,8 +131,7 @@ class JsonParser {
       ++position_;
     }
     if (position_ < text_.size() &&
-        (text_[position_] == '.' || text_[position_] == 'e' ||
-         text_[position_] == 'E')) {
+        (text_[position_] == '.' || text_[position_] == 'e' || text_[position_] == 'E')) {
       Fail("only integers are supported");
     }
     return value;

@@ -26,24 +26,22 @@ struct TensorEntry {
 
 torch::ScalarType ParseDtype(const std::string& name, const std::string& tensor) {
   static const std::pair<const char*, torch::ScalarType> kDtypes[] = {
-      {"F64", torch::kDouble}, {"F32", torch::kFloat},   {"F16", torch::kHalf},
-      {"BF16", torch::kBFloat16}, {"I64", torch::kLong}, {"I32", torch::kInt},
-      {"I16", torch::kShort},  {"I8", torch::kChar},     {"U8", torch::kByte},
+      {"F64", torch::kDouble},    {"F32", torch::kFloat}, {"F16", torch::kHalf},
+      {"BF16", torch::kBFloat16}, {"I64", torch::kLong},  {"I32", torch::kInt},
+      {"I16", torch::kShort},     {"I8", torch::kChar},   {"U8", torch::kByte},
       {"BOOL", torch::kBool},
   };
   for (const auto& [label, dtype] : kDtypes) {
     if (name == label) return dtype;
   }
-  throw CheckpointError("tensor \"" + tensor + "\" has unsupported dtype \"" +
-                        name + "\"");
+  throw CheckpointError("tensor \"" + tensor + "\" has unsupported dtype \"" + name + "\"");
 }
 
-const JsonValue& Field(const JsonValue& object, const char* key,
-                       JsonValue::Type type, const std::string& tensor) {
+const JsonValue& Field(const JsonValue& object, const char* key, JsonValue::Type type,
+                       const std::string& tensor) {
   const JsonValue* value = object.Find(key);
   if (value == nullptr || value->type != type) {
-    throw CheckpointError("tensor \"" + tensor + "\" lacks a valid \"" + key +
-                          "\" field");
+    throw CheckpointError("tensor \"" + tensor + "\" lacks a valid \"" + key + "\" field");
   }
   return *value;
 }
@@ -57,21 +55,17 @@ TensorEntry ParseEntry(const JsonMember& member) {
   }
   TensorEntry entry;
   entry.name = name;
-  entry.dtype =
-      ParseDtype(Field(info, "dtype", JsonValue::Type::kString, name).string, name);
-  for (const JsonValue& dim :
-       Field(info, "shape", JsonValue::Type::kArray, name).elements) {
+  entry.dtype = ParseDtype(Field(info, "dtype", JsonValue::Type::kString, name).string, name);
+  for (const JsonValue& dim : Field(info, "shape", JsonValue::Type::kArray, name).elements) {
     if (dim.type != JsonValue::Type::kInteger ||
         dim.integer > static_cast<std::uint64_t>(INT64_MAX)) {
       throw CheckpointError("tensor \"" + name + "\" has an invalid shape");
     }
     entry.shape.push_back(static_cast<std::int64_t>(dim.integer));
   }
-  const auto& offsets =
-      Field(info, "data_offsets", JsonValue::Type::kArray, name).elements;
+  const auto& offsets = Field(info, "data_offsets", JsonValue::Type::kArray, name).elements;
   if (offsets.size() != 2 || offsets[0].type != JsonValue::Type::kInteger ||
-      offsets[1].type != JsonValue::Type::kInteger ||
-      offsets[0].integer > offsets[1].integer) {
+      offsets[1].type != JsonValue::Type::kInteger || offsets[0].integer > offsets[1].integer) {
     throw CheckpointError("tensor \"" + name +
                           "\" needs data_offsets [begin, end] with begin <= end");
   }
@@ -81,8 +75,7 @@ TensorEntry ParseEntry(const JsonMember& member) {
   if (entry.end - entry.begin != static_cast<std::uint64_t>(size)) {
     throw CheckpointError("tensor \"" + name + "\" spans " +
                           std::to_string(entry.end - entry.begin) +
-                          " bytes but its dtype and shape need " +
-                          std::to_string(size));
+                          " bytes but its dtype and shape need " + std::to_string(size));
   }
   return entry;
 }
@@ -94,8 +87,7 @@ std::map<std::string, std::string> ParseMetadata(const JsonValue& metadata) {
   std::map<std::string, std::string> result;
   for (const JsonMember& member : metadata.members) {
     if (member.value.type != JsonValue::Type::kString) {
-      throw CheckpointError("__metadata__ value of \"" + member.key +
-                            "\" is not a string");
+      throw CheckpointError("__metadata__ value of \"" + member.key + "\" is not a string");
     }
     result.emplace(member.key, member.value.string);
   }
@@ -111,10 +103,10 @@ void CheckTiling(std::vector<const TensorEntry*> entries, std::uint64_t data_siz
   std::uint64_t covered = 0;
   for (const TensorEntry* entry : entries) {
     if (entry->begin != covered) {
-      throw CheckpointError(
-          "tensor \"" + entry->name + "\" starts at byte " +
-          std::to_string(entry->begin) + " of the data but the previous tensor ends at " +
-          std::to_string(covered) + " (tensors must not overlap or leave gaps)");
+      throw CheckpointError("tensor \"" + entry->name + "\" starts at byte " +
+                            std::to_string(entry->begin) +
+                            " of the data but the previous tensor ends at " +
+                            std::to_string(covered) + " (tensors must not overlap or leave gaps)");
     }
     covered = entry->end;
   }
@@ -127,13 +119,13 @@ void CheckTiling(std::vector<const TensorEntry*> entries, std::uint64_t data_siz
 SafetensorsContents ParseSafetensors(std::string_view bytes) {
   ByteReader reader(bytes);
   if (reader.remaining() < 8) {
-    throw CheckpointError("too short for a safetensors file (" +
-                          std::to_string(bytes.size()) + " bytes)");
+    throw CheckpointError("too short for a safetensors file (" + std::to_string(bytes.size()) +
+                          " bytes)");
   }
   const std::uint64_t header_size = reader.U64();
   if (header_size > reader.remaining()) {
-    throw CheckpointError("header length " + std::to_string(header_size) +
-                          " exceeds the file (" + std::to_string(bytes.size()) +
+    throw CheckpointError("header length " + std::to_string(header_size) + " exceeds the file (" +
+                          std::to_string(bytes.size()) +
                           " bytes): not a safetensors file, or truncated");
   }
   const JsonValue header = ParseJson(reader.Bytes(header_size));
@@ -157,17 +149,15 @@ SafetensorsContents ParseSafetensors(std::string_view bytes) {
 
   for (const TensorEntry& entry : entries) {
     contents.tensors.emplace(
-        entry.name,
-        TensorFromBytes(data.substr(entry.begin, entry.end - entry.begin),
-                        entry.dtype, entry.shape));
+        entry.name, TensorFromBytes(data.substr(entry.begin, entry.end - entry.begin), entry.dtype,
+                                    entry.shape));
   }
   return contents;
 }
 
 }  // namespace
 
-SafetensorsContents ReadSafetensorsFromBuffer(std::string_view bytes,
-                                              const std::string& name) {
+SafetensorsContents ReadSafetensorsFromBuffer(std::string_view bytes, const std::string& name) {
   return WithInputName(name, [&] { return ParseSafetensors(bytes); });
 }
 

@@ -1,9 +1,9 @@
 // LoadStateDict: copies checkpoint tensors into a module's parameters and
 // buffers, matching them by state-dict name.
+#include <torch/nn/module.h>
+
 #include <string>
 #include <vector>
-
-#include <torch/nn/module.h>
 
 #include "model/checkpoint/checkpoint.h"
 
@@ -18,9 +18,8 @@ NamedTensors StripPrefix(const NamedTensors& tensors, const std::string& prefix)
     const bool prefixed = !prefix.empty() && key.compare(0, prefix.size(), prefix) == 0;
     const std::string name = prefixed ? key.substr(prefix.size()) : key;
     if (!stripped.emplace(name, tensor).second) {
-      throw CheckpointError("checkpoint keys \"" + key + "\" and \"" + name +
-                            "\" both name \"" + name + "\" once \"" + prefix +
-                            "\" is stripped");
+      throw CheckpointError("checkpoint keys \"" + key + "\" and \"" + name + "\" both name \"" +
+                            name + "\" once \"" + prefix + "\" is stripped");
     }
   }
   return stripped;
@@ -57,8 +56,8 @@ void LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors,
     if (source == sources.end()) {
       missing.push_back(name);
     } else if (source->second.sizes() != target.sizes()) {
-      mismatched.push_back(name + " (checkpoint " + c10::str(source->second.sizes()) +
-                           ", module " + c10::str(target.sizes()) + ")");
+      mismatched.push_back(name + " (checkpoint " + c10::str(source->second.sizes()) + ", module " +
+                           c10::str(target.sizes()) + ")");
     }
   }
   for (const auto& [name, source] : sources) {

@@ -15,12 +15,11 @@ std::int64_t ByteSize(torch::IntArrayRef shape, torch::ScalarType dtype) {
   std::int64_t size = static_cast<std::int64_t>(c10::elementSize(dtype));
   for (const std::int64_t dim : shape) {
     if (dim < 0) {
-      throw CheckpointError("negative dimension " + std::to_string(dim) +
-                            " in shape " + c10::str(shape));
+      throw CheckpointError("negative dimension " + std::to_string(dim) + " in shape " +
+                            c10::str(shape));
     }
     if (__builtin_mul_overflow(size, dim, &size)) {
-      throw CheckpointError("byte size of shape " + c10::str(shape) +
-                            " overflows");
+      throw CheckpointError("byte size of shape " + c10::str(shape) + " overflows");
     }
   }
   return size;
@@ -31,9 +30,8 @@ torch::Tensor TensorFromBytes(std::string_view bytes, torch::ScalarType dtype,
   const std::int64_t size = ByteSize(shape, dtype);
   if (static_cast<std::uint64_t>(size) != bytes.size()) {
     throw CheckpointError(std::to_string(bytes.size()) + " bytes cannot hold " +
-                          std::string(c10::toString(dtype)) + " of shape " +
-                          c10::str(shape) + " (" + std::to_string(size) +
-                          " bytes)");
+                          std::string(c10::toString(dtype)) + " of shape " + c10::str(shape) +
+                          " (" + std::to_string(size) + " bytes)");
   }
   torch::Tensor tensor = torch::empty(shape, torch::dtype(dtype));
   auto* data = static_cast<unsigned char*>(tensor.data_ptr());

@@ -3,10 +3,10 @@
 #ifndef DEPTH_MODEL_CHECKPOINT_TENSOR_BYTES_H_
 #define DEPTH_MODEL_CHECKPOINT_TENSOR_BYTES_H_
 
+#include <torch/types.h>
+
 #include <cstdint>
 #include <string_view>
-
-#include <torch/types.h>
 
 namespace depth::model {
 

@@ -3,6 +3,7 @@
 // the restricted unpickler.
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <utility>
 
@@ -17,13 +18,13 @@ namespace {
 
 using Kind = PickleObject::Kind;
 
-// Deeper nesting than any state dict; it also stops cyclic dicts.
+// Deeper nesting than any state dict; bounds the recursion.
 constexpr int kMaxDictDepth = 32;
 
 // torch.save names the archive's single top-level folder after the file.
 std::string RecordFolder(const ZipArchive& archive) {
   std::optional<std::string> folder;
-  for (const auto& [name, data] : archive.entries()) {
+  for (const std::string& name : archive.Names()) {
     const std::size_t slash = name.find('/');
     if (slash == std::string::npos || name.substr(slash) != "/data.pkl") continue;
     if (folder) throw CheckpointError("archive holds more than one data.pkl");
@@ -63,8 +64,8 @@ class StorageCache {
     if (!bytes) throw CheckpointError("storage record " + record + " is missing");
     if (static_cast<std::uint64_t>(ByteSize({numel}, dtype)) != bytes->size()) {
       throw CheckpointError("storage record " + record + " has " + std::to_string(bytes->size()) +
-                            " bytes, not " + std::to_string(numel) + " " +
-                            c10::toString(dtype) + " elements");
+                            " bytes, not " + std::to_string(numel) + " " + c10::toString(dtype) +
+                            " elements");
     }
     torch::Tensor storage = TensorFromBytes(*bytes, dtype, {numel}, big_endian_);
     storages_.emplace(key, storage);
@@ -78,64 +79,88 @@ class StorageCache {
   std::map<std::string, torch::Tensor> storages_;
 };
 
-// The value stored under string `key` in a dict, or nullptr.
-const PickleObject* Lookup(const Unpickled& pickle, const PickleObject& dict,
-                           const std::string& key) {
+// The value stored under string `key` in a dict.
+std::optional<PickleId> Lookup(const Unpickled& pickle, const PickleObject& dict,
+                               const std::string& key) {
   for (std::size_t i = 0; i + 1 < dict.items.size(); i += 2) {
     const PickleObject& name = pickle[dict.items[i]];
-    if (name.kind == Kind::kString && name.text == key) return &pickle[dict.items[i + 1]];
+    if (name.kind == Kind::kString && name.text == key) return dict.items[i + 1];
   }
-  return nullptr;
+  return std::nullopt;
 }
 
-// Tensors of a dict by key, nested dicts' keys joined with '.'; other values
+// Collects the tensors of nested dicts, keys joined with '.'; other values
 // (and entries with non-string keys) are not weights and are skipped.
-void CollectTensors(const Unpickled& pickle, const PickleObject& dict,
-                    const std::string& prefix, int depth, NamedTensors& tensors) {
-  if (depth > kMaxDictDepth) {
-    throw CheckpointError("dicts nested deeper than " + std::to_string(kMaxDictDepth));
+class TensorCollector {
+ public:
+  explicit TensorCollector(const Unpickled& pickle) : pickle_(pickle) {}
+
+  NamedTensors Collect(PickleId dict) {
+    Visit(dict, "", 0);
+    return std::move(tensors_);
   }
-  for (std::size_t i = 0; i + 1 < dict.items.size(); i += 2) {
-    const PickleObject& key = pickle[dict.items[i]];
-    const PickleObject& value = pickle[dict.items[i + 1]];
-    if (key.kind != Kind::kString) continue;
-    const std::string name = prefix + key.text;
-    if (value.kind == Kind::kDict) {
-      CollectTensors(pickle, value, name + ".", depth + 1, tensors);
-    } else if (value.kind == Kind::kTensor &&
-               !tensors.emplace(name, value.tensor).second) {
-      throw CheckpointError("tensor \"" + name + "\" appears twice");
+
+ private:
+  void Visit(PickleId id, const std::string& prefix, int depth) {
+    // A dict reached twice (shared or cyclic) is never written by torch.save;
+    // following it again could take exponential time.
+    if (!visited_.insert(id).second) {
+      throw CheckpointError("dict under \"" + prefix + "\" is referenced twice");
+    }
+    if (depth > kMaxDictDepth) {
+      throw CheckpointError("dicts nested deeper than " + std::to_string(kMaxDictDepth));
+    }
+    const PickleObject& dict = pickle_[id];
+    for (std::size_t i = 0; i + 1 < dict.items.size(); i += 2) {
+      const PickleObject& key = pickle_[dict.items[i]];
+      const PickleId value = dict.items[i + 1];
+      if (key.kind != Kind::kString) continue;
+      const std::string name = prefix + key.text;
+      if (pickle_[value].kind == Kind::kDict) {
+        Visit(value, name + ".", depth + 1);
+      } else if (pickle_[value].kind == Kind::kTensor &&
+                 !tensors_.emplace(name, pickle_[value].tensor).second) {
+        throw CheckpointError("tensor \"" + name + "\" appears twice");
+      }
     }
   }
-}
 
+  const Unpickled& pickle_;
+  std::set<PickleId> visited_;
+  NamedTensors tensors_;
+};
+
+// The state dict: the root dict, or what its 'state_dict' / 'model' key holds.
 NamedTensors StateDictOf(const Unpickled& pickle) {
   const PickleObject& root = pickle[pickle.root];
   if (root.kind != Kind::kDict) {
     throw CheckpointError("the pickled object is not a dict of tensors");
   }
-  const PickleObject* state_dict = &root;
+  PickleId state_dict = pickle.root;
   for (const char* wrapper : {"state_dict", "model"}) {
-    const PickleObject* inner = Lookup(pickle, root, wrapper);
-    if (inner != nullptr && inner->kind == Kind::kDict) {
-      state_dict = inner;
+    const std::optional<PickleId> inner = Lookup(pickle, root, wrapper);
+    if (inner && pickle[*inner].kind == Kind::kDict) {
+      state_dict = *inner;
       break;
     }
   }
-  NamedTensors tensors;
-  CollectTensors(pickle, *state_dict, "", 0, tensors);
-  return tensors;
+  return TensorCollector(pickle).Collect(state_dict);
 }
 
 NamedTensors ParseTorchCheckpoint(std::string_view bytes) {
   const ZipArchive archive(bytes);
   const std::string folder = RecordFolder(archive);
+  if (archive.Contains(folder + "/constants.pkl")) {
+    throw CheckpointError(
+        "a TorchScript module, not a torch.save state dict: "
+        "load it with torch::jit::load");
+  }
   StorageCache storages(archive, folder);
-  const Unpickled pickle = Unpickle(
-      *archive.Find(folder + "/data.pkl"),
-      [&](const std::string& key, torch::ScalarType dtype, std::int64_t numel) {
-        return storages.Load(key, dtype, numel);
-      });
+  const Unpickled pickle =
+      Unpickle(*archive.Find(folder + "/data.pkl"),
+               [&](const std::string& key, torch::ScalarType dtype, std::int64_t numel) {
+                 return storages.Load(key, dtype, numel);
+               });
   return StateDictOf(pickle);
 }
 

@@ -190,8 +190,7 @@ class Machine {
       }
       case kBuild: Build(PopItems(1)[0]); break;
       case kBinPersId: Push(LoadStorage(PopItems(1)[0])); break;
-      default:
-        throw CheckpointError("unsupported pickle opcode (torch.save never emits it)");
+      default: throw CheckpointError("unsupported pickle opcode (torch.save never emits it)");
     }
   }
 
@@ -251,9 +250,7 @@ class Machine {
   }
 
   // Objects below the innermost MARK are out of reach until it is popped.
-  std::size_t Reachable() const {
-    return stack_.size() - (marks_.empty() ? 0 : marks_.back());
-  }
+  std::size_t Reachable() const { return stack_.size() - (marks_.empty() ? 0 : marks_.back()); }
 
   PickleId Top() const {
     if (Reachable() == 0) throw CheckpointError("pickle stack underflow");
@@ -285,9 +282,7 @@ class Machine {
     target.items.insert(target.items.end(), items.begin(), items.end());
   }
 
-  void Memoize(std::uint32_t key) {
-    memo_[key] = Top();
-  }
+  void Memoize(std::uint32_t key) { memo_[key] = Top(); }
 
   void Recall(std::uint32_t key) {
     const auto found = memo_.find(key);
@@ -318,8 +313,8 @@ class Machine {
 
   const PickleObject& Expect(PickleId id, Kind kind, const char* what) const {
     if (At(id).kind != kind) {
-      throw CheckpointError(std::string(what) + " must be a " + KindName(kind) +
-                            ", found a " + KindName(At(id).kind));
+      throw CheckpointError(std::string(what) + " must be a " + KindName(kind) + ", found a " +
+                            KindName(At(id).kind));
     }
     return At(id);
   }
@@ -376,8 +371,7 @@ class Machine {
                         const std::vector<std::int64_t>& stride) {
     const auto fail = [&](const std::string& problem) {
       throw CheckpointError("tensor view (offset " + std::to_string(offset) + ", size " +
-                            c10::str(size) + ", stride " + c10::str(stride) + ") " +
-                            problem);
+                            c10::str(size) + ", stride " + c10::str(stride) + ") " + problem);
     };
     if (size.size() != stride.size()) fail("has sizes and strides of different lengths");
     if (offset < 0) fail("has a negative offset");
@@ -403,8 +397,8 @@ class Machine {
   void Build(PickleId state) {
     const Kind target = At(Top()).kind;
     if (target != Kind::kDict || At(state).kind != Kind::kDict) {
-      throw CheckpointError(std::string("BUILD of a ") + KindName(target) +
-                            " with a " + KindName(At(state).kind) + " state is not supported");
+      throw CheckpointError(std::string("BUILD of a ") + KindName(target) + " with a " +
+                            KindName(At(state).kind) + " state is not supported");
     }
   }
 

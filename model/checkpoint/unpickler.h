@@ -6,13 +6,13 @@
 #ifndef DEPTH_MODEL_CHECKPOINT_UNPICKLER_H_
 #define DEPTH_MODEL_CHECKPOINT_UNPICKLER_H_
 
+#include <torch/types.h>
+
 #include <cstdint>
 #include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <torch/types.h>
 
 namespace depth::model {
 
@@ -20,14 +20,26 @@ namespace depth::model {
 using PickleId = std::uint32_t;
 
 struct PickleObject {
-  enum class Kind { kNone, kBool, kInt, kFloat, kString, kTuple, kList, kDict, kGlobal, kStorage, kTensor };
+  enum class Kind {
+    kNone,
+    kBool,
+    kInt,
+    kFloat,
+    kString,
+    kTuple,
+    kList,
+    kDict,
+    kGlobal,
+    kStorage,
+    kTensor
+  };
 
   Kind kind = Kind::kNone;
-  std::int64_t integer = 0;      // kBool (0 or 1), kInt
-  double real = 0.0;             // kFloat
-  std::string text;              // kString; kGlobal as "module.name"
-  std::vector<PickleId> items;   // kTuple, kList; kDict as key, value, key, ...
-  torch::Tensor tensor;          // kStorage (1-d, the whole storage), kTensor
+  std::int64_t integer = 0;     // kBool (0 or 1), kInt
+  double real = 0.0;            // kFloat
+  std::string text;             // kString; kGlobal as "module.name"
+  std::vector<PickleId> items;  // kTuple, kList; kDict as key, value, key, ...
+  torch::Tensor tensor;         // kStorage (1-d, the whole storage), kTensor
 };
 
 // The objects of one pickle. They refer to each other by index, so this owns
@@ -41,8 +53,8 @@ struct Unpickled {
 
 // Loads the storage that a persistent id names: record `key` holding `numel`
 // elements of `dtype`, returned as a 1-d CPU tensor.
-using StorageLoader = std::function<torch::Tensor(
-    const std::string& key, torch::ScalarType dtype, std::int64_t numel)>;
+using StorageLoader = std::function<torch::Tensor(const std::string& key, torch::ScalarType dtype,
+                                                  std::int64_t numel)>;
 
 // Runs the pickle (the opcodes torch.save emits, protocols 2 to 5). Tensor
 // views are checked against their storage. Throws CheckpointError naming the

@@ -28,14 +28,15 @@ struct CentralDirectory {
 // The end-of-central-directory record sits in the last 22 + comment bytes.
 std::size_t FindEndRecord(std::string_view bytes) {
   if (bytes.size() < kEndRecordSize) {
-    throw CheckpointError("too short for a zip archive (" +
-                          std::to_string(bytes.size()) + " bytes)");
+    throw CheckpointError("too short for a zip archive (" + std::to_string(bytes.size()) +
+                          " bytes)");
   }
   const std::size_t last = bytes.size() - kEndRecordSize;
   const std::size_t at = bytes.rfind(kEndSignature, last);
   if (at == std::string_view::npos || last - at > kMaxCommentSize) {
-    throw CheckpointError("no zip end-of-central-directory record: not a zip "
-                          "archive, or truncated");
+    throw CheckpointError(
+        "no zip end-of-central-directory record: not a zip "
+        "archive, or truncated");
   }
   return at;
 }
@@ -75,8 +76,7 @@ CentralDirectory ReadCentralDirectoryLocation(std::string_view bytes) {
   const std::uint32_t size = reader.U32();
   const std::uint32_t offset = reader.U32();
   // 0xFFFF defers to the zip64 record, which this reader takes as disk 0.
-  if ((disk != 0 && disk != 0xFFFF) ||
-      (directory_disk != 0 && directory_disk != 0xFFFF)) {
+  if ((disk != 0 && disk != 0xFFFF) || (directory_disk != 0 && directory_disk != 0xFFFF)) {
     throw CheckpointError("multi-disk zip archives are not supported");
   }
   // Fields at their maximum mean "see the zip64 record".
@@ -121,8 +121,7 @@ std::string_view EntryData(std::string_view bytes, const std::string& name,
   const std::uint16_t name_size = local.U16();
   const std::uint16_t extra_size = local.U16();
   if (local.Bytes(name_size) != name) {
-    throw CheckpointError("zip entry \"" + name +
-                          "\": local header names a different file");
+    throw CheckpointError("zip entry \"" + name + "\": local header names a different file");
   }
   local.Bytes(extra_size);
   return local.Bytes(location.compressed_size);
@@ -159,22 +158,31 @@ ZipArchive::ZipArchive(std::string_view bytes) {
     if ((flags & kEncryptedFlag) != 0) {
       throw CheckpointError("zip entry \"" + name + "\" is encrypted");
     }
-    if (method != 0 || location.compressed_size != location.uncompressed_size) {
-      throw CheckpointError("zip entry \"" + name + "\" is compressed (method " +
-                            std::to_string(method) +
-                            "); torch.save archives store entries uncompressed");
+    if (method == 0 && location.compressed_size != location.uncompressed_size) {
+      throw CheckpointError("stored zip entry \"" + name + "\" has two different sizes");
     }
-    const std::string_view data = EntryData(bytes, name, location);
-    if (!entries_.emplace(name, data).second) {
+    const Entry entry{EntryData(bytes, name, location), method};
+    if (!entries_.emplace(name, entry).second) {
       throw CheckpointError("zip archive lists \"" + name + "\" twice");
     }
   }
 }
 
+std::vector<std::string> ZipArchive::Names() const {
+  std::vector<std::string> names;
+  for (const auto& [name, entry] : entries_) names.push_back(name);
+  return names;
+}
+
 std::optional<std::string_view> ZipArchive::Find(const std::string& name) const {
   const auto found = entries_.find(name);
   if (found == entries_.end()) return std::nullopt;
-  return found->second;
+  if (found->second.method != 0) {
+    throw CheckpointError("zip entry \"" + name + "\" is compressed (method " +
+                          std::to_string(found->second.method) +
+                          "); torch.save archives store entries uncompressed");
+  }
+  return found->second.data;
 }
 
 }  // namespace depth::model

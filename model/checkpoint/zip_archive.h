@@ -1,28 +1,38 @@
-// The members of a zip archive as torch.save writes it: stored (uncompressed)
-// entries listed by the central directory, zip64 records honoured. Members are
+// The entries of a zip archive as torch.save writes it: listed by the central
+// directory, zip64 records honoured, contents stored uncompressed. Contents are
 // views into the caller's buffer; nothing is copied.
 #ifndef DEPTH_MODEL_CHECKPOINT_ZIP_ARCHIVE_H_
 #define DEPTH_MODEL_CHECKPOINT_ZIP_ARCHIVE_H_
 
+#include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace depth::model {
 
 class ZipArchive {
  public:
   // Indexes `bytes`, which must outlive the archive. Throws CheckpointError
-  // on anything but a well-formed archive of stored entries.
+  // unless the archive's structure is sound and every entry lies inside it.
   explicit ZipArchive(std::string_view bytes);
 
-  // Member contents by name.
-  const std::map<std::string, std::string_view>& entries() const { return entries_; }
+  // Entry names, sorted.
+  std::vector<std::string> Names() const;
+  bool Contains(const std::string& name) const { return entries_.count(name) != 0; }
+  // Contents of an entry, nullopt when absent. Throws CheckpointError for a
+  // compressed entry: torch.save stores its records, and only other writers
+  // (TorchScript's code files, re-zipped archives) compress.
   std::optional<std::string_view> Find(const std::string& name) const;
 
  private:
-  std::map<std::string, std::string_view> entries_;
+  struct Entry {
+    std::string_view data;  // as stored, possibly compressed
+    std::uint16_t method;   // 0: stored
+  };
+  std::map<std::string, Entry> entries_;
 };
 
 }  // namespace depth::model

@@ -39,13 +39,13 @@ inline std::string WriteZip(const std::vector<ZipEntry>& entries, const ZipOptio
     const std::string extra = options.zip64 ? u16(1) + u16(24) + u64(entry.data.size()) +
                                                   u64(entry.data.size()) + u64(offset)
                                             : "";
-    archive += u32(0x04034b50) + u16(45) + u16(0) + u16(entry.method) + u16(0) + u16(0) +
-               u32(0) + u32(entry.data.size()) + u32(entry.data.size()) +
-               u16(entry.name.size()) + u16(0) + entry.name + entry.data;
+    archive += u32(0x04034b50) + u16(45) + u16(0) + u16(entry.method) + u16(0) + u16(0) + u32(0) +
+               u32(entry.data.size()) + u32(entry.data.size()) + u16(entry.name.size()) + u16(0) +
+               entry.name + entry.data;
     directory += u32(0x02014b50) + u16(45) + u16(45) + u16(0) + u16(entry.method) + u16(0) +
                  u16(0) + u32(0) + field32(entry.data.size()) + field32(entry.data.size()) +
-                 u16(entry.name.size()) + u16(extra.size()) + u16(0) + u16(0) + u16(0) +
-                 u32(0) + field32(offset) + entry.name + extra;
+                 u16(entry.name.size()) + u16(extra.size()) + u16(0) + u16(0) + u16(0) + u32(0) +
+                 field32(offset) + entry.name + extra;
   }
   const std::uint64_t directory_offset = archive.size();
   archive += directory;
@@ -55,8 +55,8 @@ inline std::string WriteZip(const std::vector<ZipEntry>& entries, const ZipOptio
                u64(entries.size()) + u64(entries.size()) + u64(directory.size()) +
                u64(directory_offset);
     archive += u32(0x07064b50) + u32(0) + u64(record_offset) + u32(1);
-    archive += u32(0x06054b50) + u16(0) + u16(0) + u16(0xFFFF) + u16(0xFFFF) +
-               u32(0xFFFFFFFF) + u32(0xFFFFFFFF);
+    archive += u32(0x06054b50) + u16(0) + u16(0) + u16(0xFFFF) + u16(0xFFFF) + u32(0xFFFFFFFF) +
+               u32(0xFFFFFFFF);
   } else {
     archive += u32(0x06054b50) + u16(0) + u16(0) + u16(entries.size()) + u16(entries.size()) +
                u32(directory.size()) + u32(directory_offset);
@@ -75,7 +75,8 @@ inline std::string Int(std::int32_t value) {
 }
 inline std::string IntTuple(const std::vector<std::int64_t>& values) {
   std::string out = "(";
-  for (const std::int64_t v : values) out += "\x8a\x08" + LittleEndian(static_cast<std::uint64_t>(v), 8);
+  for (const std::int64_t v : values)
+    out += "\x8a\x08" + LittleEndian(static_cast<std::uint64_t>(v), 8);
   return out + "t";
 }
 inline std::string Global(const std::string& module, const std::string& name) {
@@ -96,8 +97,8 @@ inline std::string Tensor(const TensorSpec& spec) {
   return Global("torch._utils", "_rebuild_tensor_v2") + "((" + Str("storage") +
          Global("torch", spec.storage_type) + Str(spec.storage_key) + Str("cpu") +
          Int(static_cast<std::int32_t>(spec.storage_numel)) + "tQ" +
-         Int(static_cast<std::int32_t>(spec.offset)) + IntTuple(spec.size) +
-         IntTuple(spec.stride) + "\x89" + Global("collections", "OrderedDict") + ")R" + "tR";
+         Int(static_cast<std::int32_t>(spec.offset)) + IntTuple(spec.size) + IntTuple(spec.stride) +
+         "\x89" + Global("collections", "OrderedDict") + ")R" + "tR";
 }
 
 // A pickled dict of the given (key, value pickle) pairs.

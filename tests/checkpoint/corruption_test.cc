@@ -1,11 +1,11 @@
 // Randomly corrupted and truncated inputs: every reader must either succeed
 // or throw CheckpointError, never crash or leak another exception type. The
 // same inputs are meant to seed a fuzzing corpus.
-#include <random>
-#include <string>
-
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+
+#include <random>
+#include <string>
 
 #include "model/checkpoint/checkpoint.h"
 #include "tests/checkpoint/archive_builder.h"
@@ -36,10 +36,9 @@ std::string SampleArchive() {
 }
 
 std::string SampleSafetensors() {
-  const std::string header =
-      R"({"a":{"dtype":"F32","shape":[2,2],"data_offsets":[0,16]},)"
-      R"("b":{"dtype":"I64","shape":[1],"data_offsets":[16,24]},)"
-      R"("__metadata__":{"k":"v\u00e9"}})";
+  const std::string header = R"({"a":{"dtype":"F32","shape":[2,2],"data_offsets":[0,16]},)"
+                             R"("b":{"dtype":"I64","shape":[1],"data_offsets":[16,24]},)"
+                             R"("__metadata__":{"k":"v\u00e9"}})";
   return testing::LittleEndian(header.size(), 8) + header + std::string(24, '\x01');
 }
 

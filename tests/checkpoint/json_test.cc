@@ -11,9 +11,9 @@ namespace {
 using ::testing::HasSubstr;
 
 TEST(JsonTest, ParsesNestedObjectsArraysStringsAndIntegers) {
-  const JsonValue value = ParseJson(
-      R"( {"a": {"dtype": "F32", "shape": [2, 0, 18446744073709551615]},)"
-      R"( "b": [], "c": {}} )");
+  const JsonValue value =
+      ParseJson(R"( {"a": {"dtype": "F32", "shape": [2, 0, 18446744073709551615]},)"
+                R"( "b": [], "c": {}} )");
   ASSERT_EQ(value.type, JsonValue::Type::kObject);
   ASSERT_EQ(value.members.size(), 3u);
   EXPECT_EQ(value.members[0].key, "a");
@@ -30,18 +30,31 @@ TEST(JsonTest, ParsesNestedObjectsArraysStringsAndIntegers) {
 }
 
 TEST(JsonTest, DecodesEveryEscape) {
-  const JsonValue value =
-      ParseJson(R"("q\" b\\ s\/ \b\f\n\r\t \u00e9 \u20ac \ud83d\ude00")");
-  EXPECT_EQ(value.string,
-            "q\" b\\ s/ \b\f\n\r\t \xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80");
+  const JsonValue value = ParseJson(R"("q\" b\\ s\/ \b\f\n\r\t \u00e9 \u20ac \ud83d\ude00")");
+  EXPECT_EQ(value.string, "q\" b\\ s/ \b\f\n\r\t \xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80");
 }
 
 TEST(JsonTest, RejectsWhatSafetensorsNeverWrites) {
-  for (const char* text :
-       {"", "{", "{\"a\":1,}", "[1 2]", "{\"a\" 1}", "-1", "1.5", "1e3", "01",
-        "true", "null", "\"\\x\"", "\"\\ud800\"", "\"\\udc00\"", "\"\\u12g4\"",
-        "\"unterminated", "\"tab\tinside\"", "{} {}", "18446744073709551616",
-        "{\"k\":1,\"k\":2}"}) {
+  for (const char* text : {"",
+                           "{",
+                           "{\"a\":1,}",
+                           "[1 2]",
+                           "{\"a\" 1}",
+                           "-1",
+                           "1.5",
+                           "1e3",
+                           "01",
+                           "true",
+                           "null",
+                           "\"\\x\"",
+                           "\"\\ud800\"",
+                           "\"\\udc00\"",
+                           "\"\\u12g4\"",
+                           "\"unterminated",
+                           "\"tab\tinside\"",
+                           "{} {}",
+                           "18446744073709551616",
+                           "{\"k\":1,\"k\":2}"}) {
     EXPECT_THROW(ParseJson(text), CheckpointError) << text;
   }
 }

@@ -1,11 +1,11 @@
 // ReadSafetensors on the shared pipeline fixture (values cross-checked with a
 // plain json + struct reading in Python) and on malformed files built here.
-#include <cstdint>
-#include <string>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+
+#include <cstdint>
+#include <string>
 
 #include "model/checkpoint/checkpoint.h"
 #include "model/checkpoint/read_file.h"
@@ -61,16 +61,22 @@ TEST(SafetensorsTest, ReadsThePipelineFixture) {
 }
 
 TEST(SafetensorsTest, ReadsEveryDtypeAndEmptyTensors) {
-  const std::string data("\x01\x00\x02\x00" "\x00\x3c" "\x80\x3f" "\x05" "\x00\x02", 11);
-  const SafetensorsContents contents = ReadSafetensorsFromBuffer(Safetensors(
-      R"({"i16":{"dtype":"I16","shape":[2],"data_offsets":[0,4]},)"
-      R"("f16":{"dtype":"F16","shape":[],"data_offsets":[4,6]},)"
-      R"("bf16":{"dtype":"BF16","shape":[1],"data_offsets":[6,8]},)"
-      R"("u8":{"dtype":"U8","shape":[1,1],"data_offsets":[8,9]},)"
-      R"("empty":{"dtype":"F64","shape":[3,0],"data_offsets":[9,9]},)"
-      R"("bool":{"dtype":"BOOL","shape":[2],"data_offsets":[9,11]},)"
-      R"("__metadata__":{"format":"pt"}}   )",
-      data));
+  const std::string data(
+      "\x01\x00\x02\x00"
+      "\x00\x3c"
+      "\x80\x3f"
+      "\x05"
+      "\x00\x02",
+      11);
+  const SafetensorsContents contents = ReadSafetensorsFromBuffer(
+      Safetensors(R"({"i16":{"dtype":"I16","shape":[2],"data_offsets":[0,4]},)"
+                  R"("f16":{"dtype":"F16","shape":[],"data_offsets":[4,6]},)"
+                  R"("bf16":{"dtype":"BF16","shape":[1],"data_offsets":[6,8]},)"
+                  R"("u8":{"dtype":"U8","shape":[1,1],"data_offsets":[8,9]},)"
+                  R"("empty":{"dtype":"F64","shape":[3,0],"data_offsets":[9,9]},)"
+                  R"("bool":{"dtype":"BOOL","shape":[2],"data_offsets":[9,11]},)"
+                  R"("__metadata__":{"format":"pt"}}   )",
+                  data));
   EXPECT_EQ(contents.metadata.at("format"), "pt");
   EXPECT_EQ(contents.tensors.at("i16")[1].item<int>(), 2);
   EXPECT_EQ(contents.tensors.at("f16").item<float>(), 1.0f);
@@ -116,11 +122,10 @@ TEST(SafetensorsTest, RejectsInconsistentOffsets) {
                  "data buffer has 2");
   ExpectRejected(Safetensors(R"({"a":{"dtype":"U8","shape":[1],"data_offsets":[0,1]}})", "ab"),
                  "data buffer has 2");
-  ExpectRejected(
-      Safetensors(R"({"a":{"dtype":"F64","shape":[4294967296,4294967296],)"
-                  R"("data_offsets":[0,0]}})",
-                  ""),
-      "overflows");
+  ExpectRejected(Safetensors(R"({"a":{"dtype":"F64","shape":[4294967296,4294967296],)"
+                             R"("data_offsets":[0,0]}})",
+                             ""),
+                 "overflows");
 }
 
 TEST(SafetensorsTest, RejectsATruncatedFixture) {

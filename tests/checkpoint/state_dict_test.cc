@@ -13,7 +13,9 @@ namespace {
 using ::testing::HasSubstr;
 
 struct HeadImpl : torch::nn::Module {
-  HeadImpl() : conv(register_module("conv", torch::nn::Conv2d(torch::nn::Conv2dOptions(4, 2, 1).bias(false)))) {}
+  HeadImpl()
+      : conv(register_module("conv",
+                             torch::nn::Conv2d(torch::nn::Conv2dOptions(4, 2, 1).bias(false)))) {}
   torch::nn::Conv2d conv;
 };
 TORCH_MODULE(Head);
@@ -44,7 +46,8 @@ NamedTensors CheckpointFor(torch::ScalarType dtype = torch::kFloat) {
   return tensors;
 }
 
-std::string LoadError(Net& net, const NamedTensors& tensors, const LoadStateDictOptions& options = {}) {
+std::string LoadError(Net& net, const NamedTensors& tensors,
+                      const LoadStateDictOptions& options = {}) {
   try {
     LoadStateDict(*net, tensors, options);
   } catch (const CheckpointError& error) {
@@ -106,7 +109,8 @@ TEST(StateDictTest, AllowsUnexpectedKeysWhenAsked) {
   Net net;
   EXPECT_NO_THROW(LoadStateDict(*net, tensors, {"module.", /*allow_unexpected=*/true}));
   tensors.erase("module.conv.weight");
-  EXPECT_THAT(LoadError(net, tensors, {"module.", true}), HasSubstr("missing keys (1): conv.weight"));
+  EXPECT_THAT(LoadError(net, tensors, {"module.", true}),
+              HasSubstr("missing keys (1): conv.weight"));
 }
 
 TEST(StateDictTest, RejectsKeysThatCollideOnceStripped) {

@@ -1,11 +1,11 @@
 // ReadTorchCheckpoint and ReadCheckpoint on the shared fixtures (values
 // cross-checked with torch.load in Python) and on archives built here.
-#include <fstream>
-#include <string>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+
+#include <fstream>
+#include <string>
 
 #include "model/checkpoint/checkpoint.h"
 #include "model/checkpoint/read_file.h"
@@ -34,7 +34,8 @@ std::string FloatRecord(int count) {
 
 // A torch.save-like archive "ckpt/" around `body`, with storage "0" holding
 // four floats 0..3 unless `records` says otherwise.
-std::string Archive(const std::string& body, std::vector<ZipEntry> records = {{"ckpt/data/0", FloatRecord(4)}}) {
+std::string Archive(const std::string& body,
+                    std::vector<ZipEntry> records = {{"ckpt/data/0", FloatRecord(4)}}) {
   records.insert(records.begin(), {"ckpt/data.pkl", pickle::Program(body)});
   records.push_back({"ckpt/version", "3\n"});
   return WriteZip(records);
@@ -106,16 +107,22 @@ TEST(TorchCheckpointTest, ReadCheckpointDispatchesOnTheMagic) {
               ::testing::ThrowsMessage<CheckpointError>(HasSubstr("cannot open")));
 }
 
+TEST(TorchCheckpointTest, PointsTorchScriptArchivesToTheJit) {
+  DEPTH_REQUIRE_FIXTURE(path, "tiny_vfm.torchscript.pt");
+  EXPECT_THAT([&] { ReadCheckpoint(path); },
+              ::testing::ThrowsMessage<CheckpointError>(HasSubstr("torch::jit::load")));
+}
+
 TEST(TorchCheckpointTest, UnwrapsAndFlattensDicts) {
   pickle::TensorSpec half;
   half.size = {2};
   half.offset = 2;
   // {'model': {'a': <0..3>, 'sub': {'b': <2, 3>}, 'step': 7}, 'epoch': 3}
-  const NamedTensors tensors = ReadTorchCheckpointFromBuffer(Archive(pickle::Dict(
-      {{"model", pickle::Dict({{"a", pickle::Tensor({})},
-                               {"sub", pickle::Dict({{"b", pickle::Tensor(half)}})},
-                               {"step", pickle::Int(7)}})},
-       {"epoch", pickle::Int(3)}})));
+  const NamedTensors tensors = ReadTorchCheckpointFromBuffer(Archive(
+      pickle::Dict({{"model", pickle::Dict({{"a", pickle::Tensor({})},
+                                            {"sub", pickle::Dict({{"b", pickle::Tensor(half)}})},
+                                            {"step", pickle::Int(7)}})},
+                    {"epoch", pickle::Int(3)}})));
   ASSERT_EQ(tensors.size(), 2u);
   EXPECT_TRUE(tensors.at("a").equal(torch::arange(4).to(torch::kFloat)));
   EXPECT_TRUE(tensors.at("sub.b").equal(torch::tensor({2.0f, 3.0f})));
@@ -124,9 +131,9 @@ TEST(TorchCheckpointTest, UnwrapsAndFlattensDicts) {
 }
 
 TEST(TorchCheckpointTest, HonoursABigEndianByteorderRecord) {
-  const NamedTensors tensors = ReadTorchCheckpointFromBuffer(
-      Archive(pickle::Dict({{"w", pickle::Tensor({"0", "IntStorage", 2, 0, {2}, {1}})}}),
-              {{"ckpt/byteorder", "big"}, {"ckpt/data/0", std::string("\0\0\1\2\xff\xff\xff\xfe", 8)}}));
+  const NamedTensors tensors = ReadTorchCheckpointFromBuffer(Archive(
+      pickle::Dict({{"w", pickle::Tensor({"0", "IntStorage", 2, 0, {2}, {1}})}}),
+      {{"ckpt/byteorder", "big"}, {"ckpt/data/0", std::string("\0\0\1\2\xff\xff\xff\xfe", 8)}}));
   EXPECT_TRUE(tensors.at("w").equal(torch::tensor({258, -2}, torch::kInt)));
 }
 
@@ -135,27 +142,43 @@ TEST(TorchCheckpointTest, RejectsMalformedArchives) {
   ExpectRejected(WriteZip({{"ckpt/version", "3\n"}}), "without <folder>/data.pkl");
   ExpectRejected(WriteZip({{"a/data.pkl", "."}, {"b/data.pkl", "."}}), "more than one data.pkl");
   ExpectRejected(Archive(weight, {}), "storage record ckpt/data/0 is missing");
-  ExpectRejected(Archive(weight, {{"ckpt/data/0", FloatRecord(3)}}), "has 12 bytes, not 4 Float elements");
+  ExpectRejected(Archive(weight, {{"ckpt/data/0", FloatRecord(3)}}),
+                 "has 12 bytes, not 4 Float elements");
   ExpectRejected(Archive(weight, {{"ckpt/byteorder", "middle"}, {"ckpt/data/0", FloatRecord(4)}}),
                  "unknown byteorder");
-  ExpectRejected(Archive(pickle::Dict({{"w", pickle::Tensor({"0", "FloatStorage", 4, 2, {3}, {1}})}})),
-                 "reaches past its storage of 4 elements");
-  ExpectRejected(Archive(pickle::Dict({{"w", pickle::Tensor({})},
-                                       {"v", pickle::Tensor({"0", "IntStorage", 4, 0, {4}, {1}})}})),
-                 "storage 0 is referenced with different types or sizes");
+  ExpectRejected(
+      Archive(pickle::Dict({{"w", pickle::Tensor({"0", "FloatStorage", 4, 2, {3}, {1}})}})),
+      "reaches past its storage of 4 elements");
+  ExpectRejected(
+      Archive(pickle::Dict(
+          {{"w", pickle::Tensor({})}, {"v", pickle::Tensor({"0", "IntStorage", 4, 0, {4}, {1}})}})),
+      "storage 0 is referenced with different types or sizes");
   ExpectRejected(Archive(pickle::Dict({{"w", pickle::Tensor({})}, {"w", pickle::Tensor({})}})),
                  "tensor \"w\" appears twice");
   ExpectRejected(Archive("]"), "not a dict of tensors");
   ExpectRejected(Archive(pickle::Global("os", "system") + "(" + pickle::Str("true") + "tR"),
                  "global 'os.system'");
   // d = {}; d['self'] = d
-  ExpectRejected(Archive("}q\x00"s + pickle::Str("self") + "h\x00s"s), "nested deeper than");
+  ExpectRejected(Archive("}q\x00"s + pickle::Str("self") + "h\x00s"s),
+                 "dict under \"self.\" is referenced twice");
+  // d0 = {}; dK = {'a': dK-1, 'b': dK-1}: 2**30 paths to d0 if followed.
+  std::string shared = "}r" + testing::LittleEndian(0, 4);
+  for (int level = 1; level <= 30; ++level) {
+    shared = "}r" + testing::LittleEndian(level, 4) + "(" + pickle::Str("a") + shared +
+             pickle::Str("b") + "j" + testing::LittleEndian(level - 1, 4) + "u";
+  }
+  ExpectRejected(Archive("}" + pickle::Str("top") + shared + "s"), "referenced twice");
+  // {'k': {'k': ... {} ...}}, 40 deep.
+  std::string deep;
+  for (int level = 0; level < 40; ++level) deep += "}" + pickle::Str("k");
+  ExpectRejected(Archive(deep + "}" + std::string(40, 's')), "nested deeper than 32");
 }
 
 TEST(TorchCheckpointTest, RejectsTruncatedAndCorruptedFixtures) {
   DEPTH_REQUIRE_FIXTURE(path, "stereoanywhere_seeded.pth");
   const std::string bytes = ReadFileBytes(path);
-  for (const std::size_t size : {std::size_t{0}, std::size_t{100}, bytes.size() / 2, bytes.size() - 1}) {
+  for (const std::size_t size :
+       {std::size_t{0}, std::size_t{100}, bytes.size() / 2, bytes.size() - 1}) {
     EXPECT_THROW(ReadTorchCheckpointFromBuffer(bytes.substr(0, size)), CheckpointError) << size;
   }
   // The first tensor's storage is 64 floats; claim 65 in its persistent id.

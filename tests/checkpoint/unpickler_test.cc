@@ -36,11 +36,11 @@ void ExpectRejected(const std::string& bytes, const std::string& message) {
 TEST(UnpicklerTest, BuildsPlainData) {
   // {'a': [1, -2, 300, 70000, 2**40], 'b': (True, False, None, 0.5),
   //  'c': 'x', 'd': <the list of 'a', through the memo>}
-  const Unpickled result = UnpickleBody(
-      "}q\x00("s + pickle::Str("a") + "]q\x01(K\x01J\xfe\xff\xff\xffM\x2c\x01" +
-      pickle::Int(70000) + "\x8a\x06\x00\x00\x00\x00\x00\x01"s + "e" + pickle::Str("b") +
-      "(\x88\x89NG\x3f\xe0\x00\x00\x00\x00\x00\x00t"s + pickle::Str("c") + "\x8c\x01x" +
-      pickle::Str("d") + "h\x01" + "u");
+  const Unpickled result =
+      UnpickleBody("}q\x00("s + pickle::Str("a") + "]q\x01(K\x01J\xfe\xff\xff\xffM\x2c\x01" +
+                   pickle::Int(70000) + "\x8a\x06\x00\x00\x00\x00\x00\x01"s + "e" +
+                   pickle::Str("b") + "(\x88\x89NG\x3f\xe0\x00\x00\x00\x00\x00\x00t"s +
+                   pickle::Str("c") + "\x8c\x01x" + pickle::Str("d") + "h\x01" + "u");
   const PickleObject& root = result[result.root];
   ASSERT_EQ(root.kind, Kind::kDict);
   ASSERT_EQ(root.items.size(), 8u);
@@ -74,9 +74,9 @@ TEST(UnpicklerTest, RebuildsTensorViewsOfStorages) {
   EXPECT_TRUE(tensor.tensor.equal(torch::tensor({{1, 3, 5}, {6, 8, 10}}).to(torch::kFloat)));
 
   // _rebuild_parameter(tensor, True, OrderedDict()) is the tensor.
-  const Unpickled parameter = UnpickleBody(pickle::Global("torch._utils", "_rebuild_parameter") + "(" +
-                                  pickle::Tensor({}) + "\x88" +
-                                  pickle::Global("collections", "OrderedDict") + ")Rt" + "R");
+  const Unpickled parameter =
+      UnpickleBody(pickle::Global("torch._utils", "_rebuild_parameter") + "(" + pickle::Tensor({}) +
+                   "\x88" + pickle::Global("collections", "OrderedDict") + ")Rt" + "R");
   EXPECT_TRUE(parameter[parameter.root].tensor.equal(torch::arange(4).to(torch::kFloat)));
 }
 
@@ -119,8 +119,9 @@ TEST(UnpicklerTest, AcceptsEmptyViewsAtTheStorageEnd) {
 
 TEST(UnpicklerTest, RejectsUnknownGlobals) {
   // The classic exploit: os.system('...') through GLOBAL + REDUCE.
-  ExpectRejected(pickle::Program(pickle::Global("os", "system") + "(" + pickle::Str("touch /tmp/x") + "tR"),
-                 "global 'os.system', which this reader does not allow");
+  ExpectRejected(
+      pickle::Program(pickle::Global("os", "system") + "(" + pickle::Str("touch /tmp/x") + "tR"),
+      "global 'os.system', which this reader does not allow");
   ExpectRejected(pickle::Program(pickle::Str("builtins") + pickle::Str("eval") + "\x93"),
                  "global 'builtins.eval'");
   ExpectRejected(pickle::Program(pickle::Global("torch", "FloatStorage") + ")R"),
@@ -136,7 +137,9 @@ TEST(UnpicklerTest, RejectsMalformedPrograms) {
   ExpectRejected(pickle::Program("u"), "no MARK");
   ExpectRejected(pickle::Program("}(K\x01u"), "odd item count");
   ExpectRejected(pickle::Program("]}K\x01s"), "cannot add items to a list");
-  ExpectRejected(pickle::Program(")K\x01" "a"), "cannot add items to a tuple");
+  ExpectRejected(pickle::Program(")K\x01"
+                                 "a"),
+                 "cannot add items to a tuple");
   ExpectRejected(pickle::Program("h\x07"), "memo key 7 was never stored");
   ExpectRejected(pickle::Program("X\xff\xff\xff\x7f"), "truncated data");
   ExpectRejected(pickle::Program("\x8a\x09" + std::string(9, '\0')), "wider than 64 bits");
@@ -146,14 +149,17 @@ TEST(UnpicklerTest, RejectsMalformedPrograms) {
   ExpectRejected(pickle::Program("}}"), "2 objects on its stack");
   ExpectRejected(pickle::Program("(N"), "unclosed MARK");
   ExpectRejected(pickle::Program("NQ"), "persistent id must be a tuple");
-  ExpectRejected(pickle::Program("(" + pickle::Str("storage") + pickle::Global("collections", "OrderedDict") +
-                                 pickle::Str("0") + pickle::Str("cpu") + "K\x01tQ"),
-                 "'collections.OrderedDict' is not a storage type");
+  ExpectRejected(
+      pickle::Program("(" + pickle::Str("storage") + pickle::Global("collections", "OrderedDict") +
+                      pickle::Str("0") + pickle::Str("cpu") + "K\x01tQ"),
+      "'collections.OrderedDict' is not a storage type");
 }
 
 TEST(UnpicklerTest, SurvivesSelfReferences) {
   // l = []; l.append(l): ids make the cycle harmless.
-  const Unpickled result = UnpickleBody("]q\x00h\x00" "a"s);
+  const Unpickled result = UnpickleBody(
+      "]q\x00h\x00"
+      "a"s);
   EXPECT_EQ(result[result.root].items, std::vector<PickleId>{result.root});
 }
 

@@ -26,14 +26,16 @@ void ExpectRejected(const std::string& bytes, const std::string& message) {
 }
 
 const std::vector<ZipEntry> kEntries = {
-    {"archive/data.pkl", "pickle"}, {"archive/data/0", std::string("\0\1\2", 3)}, {"archive/version", "3\n"},
+    {"archive/data.pkl", "pickle"},
+    {"archive/data/0", std::string("\0\1\2", 3)},
+    {"archive/version", "3\n"},
 };
 
 TEST(ZipArchiveTest, ReadsStoredEntries) {
   for (const bool zip64 : {false, true}) {
     const std::string bytes = WriteZip(kEntries, {zip64, "a comment"});
     const ZipArchive archive(bytes);
-    EXPECT_EQ(archive.entries().size(), 3u);
+    EXPECT_EQ(archive.Names().size(), 3u);
     EXPECT_EQ(archive.Find("archive/data.pkl"), "pickle");
     EXPECT_EQ(archive.Find("archive/data/0"), std::string_view("\0\1\2", 3));
     EXPECT_EQ(archive.Find("archive/missing"), std::nullopt);
@@ -44,7 +46,7 @@ TEST(ZipArchiveTest, IndexesTheTorchFixture) {
   DEPTH_REQUIRE_FIXTURE(path, "stereoanywhere_seeded.pth");
   const std::string bytes = ReadFileBytes(path);
   const ZipArchive archive(bytes);
-  EXPECT_EQ(archive.entries().size(), 372u);
+  EXPECT_EQ(archive.Names().size(), 372u);
   EXPECT_EQ(archive.Find("stereoanywhere_seeded/version"), "3\n");
   EXPECT_EQ(archive.Find("stereoanywhere_seeded/data/0")->size(), 256u);
 }
@@ -61,8 +63,12 @@ TEST(ZipArchiveTest, RejectsTruncatedOrForeignBytes) {
   }
 }
 
-TEST(ZipArchiveTest, RejectsCompressedAndDuplicateEntries) {
-  ExpectRejected(WriteZip({{"a/data.pkl", "x", 8}}), "is compressed (method 8)");
+TEST(ZipArchiveTest, RefusesCompressedContentsAndDuplicateEntries) {
+  const std::string compressed = WriteZip({{"a/code.py", "x", 8}});
+  const ZipArchive archive(compressed);
+  EXPECT_TRUE(archive.Contains("a/code.py"));
+  EXPECT_THAT([&] { archive.Find("a/code.py"); },
+              ::testing::ThrowsMessage<CheckpointError>(HasSubstr("is compressed (method 8)")));
   ExpectRejected(WriteZip({{"a/x", "1"}, {"a/x", "2"}}), "lists \"a/x\" twice");
 }
 
@@ -75,7 +81,8 @@ TEST(ZipArchiveTest, RejectsDirectoriesThatPointOutside) {
 
   std::string bad_size = bytes;
   const std::size_t central = bytes.find("PK\x01\x02");
-  bad_size.replace(central + 20, 8, testing::LittleEndian(0x1000, 4) + testing::LittleEndian(0x1000, 4));
+  bad_size.replace(central + 20, 8,
+                   testing::LittleEndian(0x1000, 4) + testing::LittleEndian(0x1000, 4));
   ExpectRejected(bad_size, "truncated data");
 
   std::string bad_local = bytes;
