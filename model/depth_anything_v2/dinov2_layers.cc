@@ -1,8 +1,10 @@
 #include "model/depth_anything_v2/dinov2_layers.h"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
+#include <ATen/ops/_softmax.h>
 #include <torch/nn/functional/activation.h>
 
 namespace depth::model {
@@ -33,17 +35,39 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
   const int64_t batch = x.size(0);
   const int64_t tokens = x.size(1);
   const int64_t dim = x.size(2);
-  // 3 x B x heads x N x head_dim.
+  const int64_t head_dim = dim / num_heads_;
+  // B x N x {q, k, v} x heads x head_dim; k and v stay views of it.
   const torch::Tensor qkv_heads =
-      qkv->forward(x)
-          .reshape({batch, tokens, 3, num_heads_, dim / num_heads_})
-          .permute({2, 0, 3, 1, 4});
+      qkv->forward(x).view({batch, tokens, 3, num_heads_, head_dim});
   // Scaling q before the product (not the logits after) matches the
   // reference's rounding.
-  const torch::Tensor logits =
-      torch::matmul(qkv_heads[0] * scale_, qkv_heads[1].transpose(-2, -1));
-  const torch::Tensor mixed = torch::matmul(logits.softmax(-1), qkv_heads[2]);
-  return proj->forward(mixed.transpose(1, 2).reshape({batch, tokens, dim}));
+  const torch::Tensor q = qkv_heads.select(2, 0) * scale_;
+  const torch::Tensor k = qkv_heads.select(2, 1);
+  const torch::Tensor v = qkv_heads.select(2, 2);
+  // One head and a block of query rows at a time, in one reused buffer: the
+  // whole B x heads x N x N logits tensor (360 MB at 518 x 1036) is slow to
+  // allocate, fill and normalise, far out of cache. Heads are written straight
+  // into their columns of the B x N x D result, so nothing is transposed.
+  const int64_t block_rows = std::clamp<int64_t>(kLogitsBlockElements / tokens, 1, tokens);
+  torch::Tensor logits = torch::empty({block_rows, tokens}, x.options());
+  torch::Tensor mixed = torch::empty({batch, tokens, dim}, x.options());
+  for (int64_t b = 0; b < batch; ++b) {
+    for (int64_t h = 0; h < num_heads_; ++h) {
+      const torch::Tensor head_q = q[b].select(1, h);
+      const torch::Tensor head_k_t = k[b].select(1, h).t();
+      const torch::Tensor head_v = v[b].select(1, h);
+      const torch::Tensor head_out = mixed[b].slice(1, h * head_dim, (h + 1) * head_dim);
+      for (int64_t start = 0; start < tokens; start += block_rows) {
+        const int64_t end = std::min(start + block_rows, tokens);
+        torch::Tensor block = logits.slice(0, 0, end - start);
+        torch::mm_out(block, head_q.slice(0, start, end), head_k_t);
+        at::_softmax_out(block, block, /*dim=*/-1, /*half_to_float=*/false);
+        torch::Tensor out_rows = head_out.slice(0, start, end);
+        torch::mm_out(out_rows, block, head_v);
+      }
+    }
+  }
+  return proj->forward(mixed);
 }
 
 LayerScaleImpl::LayerScaleImpl(int64_t dim)
@@ -56,7 +80,10 @@ MlpImpl::MlpImpl(int64_t dim, int64_t hidden_dim)
       fc2(register_module("fc2", torch::nn::Linear(hidden_dim, dim))) {}
 
 torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
-  return fc2->forward(F::gelu(fc1->forward(x)));
+  torch::Tensor hidden = fc1->forward(x);
+  // In place: the hidden activations are the largest tensor of a block.
+  torch::gelu_(hidden);
+  return fc2->forward(hidden);
 }
 
 BlockImpl::BlockImpl(int64_t dim, int64_t num_heads)

@@ -36,6 +36,10 @@ class AttentionImpl : public torch::nn::Module {
   torch::nn::Linear proj{nullptr};
 
  private:
+  // Logits computed per block of query rows: about 4 MB in float, so a block
+  // stays in cache between its product, its softmax and its use.
+  static constexpr int64_t kLogitsBlockElements = int64_t{1} << 20;
+
   int64_t num_heads_;
   double scale_;
 };
