@@ -5,6 +5,7 @@
 #define DEPTH_MODEL_STEREOANYWHERE_EXTRACTOR_H_
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <torch/nn/module.h>

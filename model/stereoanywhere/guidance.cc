@@ -1,7 +1,6 @@
 #include "model/stereoanywhere/guidance.h"
 
 #include <cmath>
-#include <stdexcept>
 
 #include <torch/torch.h>
 

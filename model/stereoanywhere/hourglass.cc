@@ -123,7 +123,8 @@ HourglassImpl::HourglassImpl(int64_t in_channels, int64_t out_channels,
                              const std::vector<int64_t>& feature_channels)
     : number_of_scales_(static_cast<int64_t>(feature_channels.size())) {
   if (number_of_scales_ < 3) {
-    throw std::invalid_argument("Hourglass needs at least 3 scales");
+    throw std::runtime_error("Hourglass needs at least 3 scales, got " +
+                             std::to_string(number_of_scales_));
   }
   const int64_t n = number_of_scales_;
   // Channels at scale s > 0 are 2 * s * in_channels.
