@@ -1,0 +1,10 @@
+#!/bin/sh
+# Maps the container's environment to depth_server flags; extra arguments are
+# passed through (e.g. --max_batch_size=8). Weights live under /models.
+set -eu
+set -- --host="${HOST:-0.0.0.0}" --port="${PORT:-50051}" --metrics_port="${METRICS_PORT:-9464}" \
+  --device="${DEVICE:-cpu}" "$@"
+[ -n "${STEREO_WEIGHTS:-}" ] && set -- --stereo_weights="$STEREO_WEIGHTS" "$@"
+[ -n "${VFM_WEIGHTS:-}" ] && set -- --vfm_weights="$VFM_WEIGHTS" "$@"
+[ -n "${VFM_TORCHSCRIPT:-}" ] && set -- --vfm_torchscript="$VFM_TORCHSCRIPT" "$@"
+exec depth_server "$@"

@@ -1,0 +1,8 @@
+# GPU nodes: kubectl apply -k deploy/k8s/gpu. The image is the Dockerfile's
+# CUDA variant (LIBTORCH_URL build argument); one GPU per replica.
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+resources:
+  - ../base
+patches:
+  - path: deployment-gpu.yaml
