@@ -379,5 +379,36 @@ TEST_F(BadInputTest, StreamWithABadFrameFailsNamingTheFrame) {
   EXPECT_TRUE(server_->Serving());
 }
 
+// A response over max_message_bytes fails the call with RESOURCE_EXHAUSTED
+// after the compute (gRPC refuses to send it); the server keeps serving. Known
+// gap: the default limits (4096x4096 max_pixels, 64 MiB messages) admit
+// requests whose float32 disparity + confidence (128 MiB) can never be sent.
+TEST(ResponseSizeTest, ResponseOverTheMessageLimitIsResourceExhausted) {
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.max_message_bytes = 100 << 10;
+  InProcessServer server(std::move(options));
+  ASSERT_TRUE(server.ok());
+  // Flat images compress to a tiny request; their two float maps are 200 KiB.
+  const cv::Mat flat(160, 160, CV_8UC3, cv::Scalar(10, 20, 30));
+  StereoRequest request;
+  SetEncoded(EncodePng(flat), request.mutable_left());
+  SetEncoded(EncodePng(flat), request.mutable_right());
+  StereoResponse response;
+  const grpc::Status s = server.Stereo(request, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
+  EXPECT_NE(s.error_message().find("larger than max"), std::string::npos) << s.error_message();
+  EXPECT_TRUE(server.Serving());
+}
+
+// Known gap: libjpeg pads a JPEG cut inside its entropy-coded scan with gray
+// and only warns, so such a file is answered OK, with maps of the header size.
+TEST_F(BadInputTest, JpegCutInsideItsScanIsDecodedPadded) {
+  const std::string jpeg = EncodeJpeg(RandomRgb(kW, kH, 3));
+  StereoRequest request = RawPair(kW, kH, 1);
+  SetEncoded(jpeg.substr(0, jpeg.size() / 2), request.mutable_left());
+  SetEncoded(jpeg, request.mutable_right());
+  ExpectAnswered(request, kW, kH, "JPEG cut in its scan");
+}
+
 }  // namespace
 }  // namespace depth::testing
