@@ -31,7 +31,9 @@ function(depth_add_fuzzer name)
            COMMAND ${name} -max_total_time=${DEPTH_FUZZ_SMOKE_SECONDS} -timeout=10 -rss_limit_mb=4096
                    -artifact_prefix=${CMAKE_BINARY_DIR}/fuzz/${name}- ${work}
                    ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
-  set_tests_properties(${name}_smoke PROPERTIES TIMEOUT 300 LABELS fuzz)
+  # As scripts/fuzz.sh: uninstrumented LibTorch/OpenCV keep allocations to exit.
+  set_tests_properties(${name}_smoke PROPERTIES TIMEOUT 300 LABELS fuzz
+                       ENVIRONMENT ASAN_OPTIONS=detect_leaks=0)
 endfunction()
 
 set(DEPTH_FUZZ_SMOKE_SECONDS 5 CACHE STRING "Seconds each fuzzer runs under CTest")
