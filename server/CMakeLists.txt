@@ -5,6 +5,7 @@ add_library(depth_server_core STATIC
   depth_server.cc
   depth_service.cc
   image_decoding.cc
+  iteration_budget.cc
   map_encoding.cc
   server_credentials.cc
   server_metrics.cc

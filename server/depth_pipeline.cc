@@ -175,7 +175,23 @@ absl::Status DepthPipeline::SubmitStereoStage(
     StereoJob job, StereoJobResult partial,
     std::function<void(absl::StatusOr<StereoJobResult>)> done) {
   StereoPool::Item item;
-  item.batch_key = absl::StrCat(SizeKey(job.input.left_rgb), "/i", job.input.iterations);
+  if (job.input.deadline != absl::InfiniteFuture()) {
+    // Refuse at once what the estimate says cannot finish in time.
+    const int minimum = std::min(job.input.iterations, job.input.min_iterations);
+    const std::optional<absl::Duration> needed = stereo_factory_->EstimateCompute(
+        job.input.left_rgb.cols, job.input.left_rgb.rows, 1, minimum);
+    if (needed) {
+      const absl::Duration left = job.input.deadline - absl::Now();
+      if (*needed > left) {
+        return absl::DeadlineExceededError(absl::StrCat(
+            "the latency budget leaves ", absl::FormatDuration(left), " but ", minimum,
+            " iterations take an estimated ", absl::FormatDuration(*needed)));
+      }
+      item.min_compute = *needed;
+    }
+  }
+  item.batch_key = absl::StrCat(SizeKey(job.input.left_rgb), "/i", job.input.iterations,
+                                job.input.initial_disparity_low.empty() ? "" : "/warm");
   item.input = std::move(job.input);
   item.deadline = job.deadline;
   item.is_cancelled = std::move(job.is_cancelled);

@@ -165,6 +165,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   }
   info.set_vfm_input_size(uint32_t(options.vfm_input_size));
   info.set_default_iterations(options.service.limits.default_iterations);
+  info.set_min_iterations(options.service.limits.min_iterations);
   info.set_max_iterations(options.service.limits.max_iterations);
   info.set_max_pixels(options.service.limits.image.max_pixels);
   info.set_max_message_bytes(uint64_t(options.max_message_bytes));

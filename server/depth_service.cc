@@ -1,8 +1,9 @@
 #include "server/depth_service.h"
 
+#include <algorithm>
 #include <chrono>
 #include <map>
-#include <optional>
+#include <deque>
 #include <utility>
 
 #include "absl/base/thread_annotations.h"
@@ -10,6 +11,8 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include <opencv2/imgproc.hpp>
+
 #include "server/map_encoding.h"
 
 namespace depth::server {
@@ -22,6 +25,36 @@ absl::Time CallDeadline(const grpc::CallbackServerContext* context) {
   const auto deadline = context->deadline();
   if (deadline == std::chrono::system_clock::time_point::max()) return absl::InfiniteFuture();
   return absl::FromChrono(deadline);
+}
+
+// Mean absolute difference of 1/8-size gray views, in gray levels, above
+// which a stream's scene counts as changed and warm start resets.
+constexpr double kSceneChangeGrayLevels = 12.0;
+
+cv::Mat SceneThumbnail(const cv::Mat& rgb) {
+  cv::Mat gray, small;
+  cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
+  cv::resize(gray, small, cv::Size(std::max(1, rgb.cols / 8), std::max(1, rgb.rows / 8)), 0, 0,
+             cv::INTER_AREA);
+  return small;
+}
+
+bool SceneChanged(const cv::Mat& before, const cv::Mat& after) {
+  if (before.size() != after.size()) return true;
+  cv::Mat difference;
+  cv::absdiff(before, after, difference);
+  return cv::mean(difference)[0] > kSceneChangeGrayLevels;
+}
+
+// The tighter of the call's deadline and the request's latency budget
+// counted from `start`; it bounds queueing and refinement alike.
+absl::Time StereoDeadline(const grpc::CallbackServerContext* context,
+                          const depth::v1::StereoOptions& options, absl::Time start) {
+  absl::Time deadline = CallDeadline(context);
+  if (options.latency_budget_ms() > 0) {
+    deadline = std::min(deadline, start + absl::Milliseconds(options.latency_budget_ms()));
+  }
+  return deadline;
 }
 
 double MillisSince(absl::Time start) { return absl::ToDoubleMilliseconds(absl::Now() - start); }
@@ -91,6 +124,9 @@ static absl::Status CompleteStereo(absl::StatusOr<StereoJobResult> result, const
   if (result->vfm_ms > 0) metrics->RecordStage("vfm", t->vfm_ms() / 1e3);
   metrics->RecordStage("stereo", t->stereo_ms() / 1e3);
   metrics->RecordStage("encode", t->encode_ms() / 1e3);
+  if (result->output.iterations_run > 0) {
+    metrics->RecordIterations(result->output.iterations_run, result->output.budget_cut);
+  }
   return absl::OkStatus();
 }
 
@@ -115,7 +151,8 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerC
   }
   const double decode_ms = MillisSince(start);
   response->set_tag(request->tag());
-  prepared->job.deadline = CallDeadline(context);
+  prepared->job.deadline = StereoDeadline(context, request->options(), start);
+  prepared->job.input.deadline = prepared->job.deadline;
   prepared->job.is_cancelled = [context] { return context->IsCancelled(); };
   const ResponsePlan plan = prepared->plan;
   absl::Status submitted = pipeline_->SubmitStereo(
@@ -197,7 +234,10 @@ grpc::ServerUnaryReactor* DepthServiceImpl::GetServerInfo(grpc::CallbackServerCo
 // ALL submits every frame at once (several frames of a stream are in the
 // pipeline together: VFM of frame k+1 runs while stereo computes frame k);
 // LATEST keeps one frame computing and at most one waiting, replacing (and
-// answering as dropped) a waiting frame when a newer one arrives. Responses
+// answering as dropped) a waiting frame when a newer one arrives. With warm
+// start, a frame refines from its predecessor's low-resolution disparity, so
+// the stream's frames are computed one after the other; a scene change (mean
+// thumbnail difference) or reset_temporal_state starts cold again. Responses
 // are written one at a time in frame order. The reactor deletes itself in
 // OnDone, which gRPC calls only after Finish, itself called only once no job
 // of the stream is left in the pipeline.
@@ -258,6 +298,11 @@ class DepthServiceImpl::StreamReactor final
     std::string tag;
     absl::Time start;
     double decode_ms = 0;
+    // Small gray copy of the left view for the scene-change test.
+    cv::Mat thumbnail;
+    bool reset_temporal_state = false;
+    bool warm_started = false;
+    depth::v1::StereoOptions options;  // the frame's effective options
   };
 
   size_t OutstandingLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -307,17 +352,43 @@ class DepthServiceImpl::StreamReactor final
     }
     frame.decode_ms = MillisSince(frame.start);
     frame.prepared = *std::move(prepared);
-    if (policy_ == depth::v1::FRAME_POLICY_LATEST && jobs_in_pipeline_ > 0) {
-      if (waiting_) AnswerDroppedLocked(*waiting_);
-      waiting_ = std::move(frame);
+    frame.reset_temporal_state = request_.reset_temporal_state();
+    frame.options = options;
+    if (stream_options_.warm_start()) {
+      frame.thumbnail = SceneThumbnail(frame.prepared.job.input.left_rgb);
+    }
+    if (jobs_in_pipeline_ > 0 && policy_ == depth::v1::FRAME_POLICY_LATEST) {
+      for (const Frame& stale : waiting_) AnswerDroppedLocked(stale);
+      waiting_.clear();
+    }
+    // Warm-started frames need their predecessor's result, so they go one by
+    // one; cold ALL frames overlap in the pipeline.
+    if (jobs_in_pipeline_ > 0 &&
+        (policy_ == depth::v1::FRAME_POLICY_LATEST || stream_options_.warm_start())) {
+      waiting_.push_back(std::move(frame));
       return;
     }
     SubmitLocked(std::move(frame));
   }
 
   void SubmitLocked(Frame frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    frame.prepared.job.deadline = CallDeadline(context_);
-    frame.prepared.job.is_cancelled = [this] {
+    StereoJob& job = frame.prepared.job;
+    if (stream_options_.warm_start()) {
+      if (frame.reset_temporal_state || last_thumbnail_.empty() ||
+          SceneChanged(last_thumbnail_, frame.thumbnail)) {
+        last_disparity_low_.release();
+      }
+      if (!last_disparity_low_.empty()) {
+        job.input.initial_disparity_low = last_disparity_low_;
+        if (stream_options_.warm_start_iterations() > 0) {
+          job.input.iterations = int(stream_options_.warm_start_iterations());
+        }
+        frame.warm_started = true;
+      }
+    }
+    job.deadline = StereoDeadline(context_, frame.options, frame.start);
+    job.input.deadline = job.deadline;
+    job.is_cancelled = [this] {
       absl::MutexLock lock(&mu_);
       return !failed_.ok();
     };
@@ -338,6 +409,9 @@ class DepthServiceImpl::StreamReactor final
     StereoResponse response;
     response.set_tag(frame.tag);
     response.set_frame_index(frame.index);
+    response.set_warm_started(frame.warm_started);
+    cv::Mat disparity_low;
+    if (result.ok()) disparity_low = result->output.disparity_low;
     absl::Status status = CompleteStereo(std::move(result), frame.prepared.plan, frame.decode_ms,
                                          frame.start, service_->info_, service_->metrics_,
                                          &response);
@@ -351,11 +425,13 @@ class DepthServiceImpl::StreamReactor final
       ++frames_computed_;
       AddTimings(response.timings(), &timing_sum_);
       pending_[frame.index] = std::move(response);
+      last_disparity_low_ = disparity_low;
+      last_thumbnail_ = frame.thumbnail;
       WriteNextLocked();
     }
-    if (waiting_ && failed_.ok()) {
-      Frame next = std::move(*waiting_);
-      waiting_.reset();
+    if (!waiting_.empty() && failed_.ok()) {
+      Frame next = std::move(waiting_.front());
+      waiting_.pop_front();
       SubmitLocked(std::move(next));
     }
     MaybeFinishLocked();
@@ -382,7 +458,7 @@ class DepthServiceImpl::StreamReactor final
 
   void FailLocked(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (failed_.ok()) failed_ = std::move(status);
-    waiting_.reset();
+    waiting_.clear();
   }
 
   void MaybeFinishLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
@@ -392,7 +468,7 @@ class DepthServiceImpl::StreamReactor final
       Finish(ToGrpcStatus(failed_));
       return;
     }
-    if (!reads_done_ || reading_ || waiting_ || OutstandingLocked() > 0) return;
+    if (!reads_done_ || reading_ || !waiting_.empty() || OutstandingLocked() > 0) return;
     if (!stats_written_pending_) {
       // Every frame answered: one last message with the stream's statistics.
       stats_written_pending_ = true;
@@ -430,7 +506,11 @@ class DepthServiceImpl::StreamReactor final
   uint64_t frames_computed_ ABSL_GUARDED_BY(mu_) = 0;
   uint64_t frames_dropped_ ABSL_GUARDED_BY(mu_) = 0;
   int jobs_in_pipeline_ ABSL_GUARDED_BY(mu_) = 0;
-  std::optional<Frame> waiting_ ABSL_GUARDED_BY(mu_);
+  // Frames read but not yet submitted (LATEST keeps at most one).
+  std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
+  // Warm start: the last computed frame's engine state and thumbnail.
+  cv::Mat last_disparity_low_ ABSL_GUARDED_BY(mu_);
+  cv::Mat last_thumbnail_ ABSL_GUARDED_BY(mu_);
   std::map<uint64_t, StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
   depth::v1::Timings timing_sum_ ABSL_GUARDED_BY(mu_);
   StereoResponse stats_message_ ABSL_GUARDED_BY(mu_);

@@ -8,12 +8,14 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
 
 #include "absl/status/statusor.h"
+#include "absl/time/time.h"
 #include "absl/types/span.h"
 
 namespace depth::server {
@@ -34,6 +36,13 @@ struct StereoInput {
   cv::Mat mono_left;
   cv::Mat mono_right;
   int iterations = 0;  // refinement iterations (neural engines)
+  // Deadline-aware refinement (iterative engines): iterations stop once the
+  // next one would not fit before `deadline`, but never below min_iterations.
+  absl::Time deadline = absl::InfiniteFuture();
+  int min_iterations = 0;
+  // Temporal warm start (neural engines): a previous StereoOutput's
+  // disparity_low to refine from instead of the scaled mono map; may be empty.
+  cv::Mat initial_disparity_low;
 };
 
 // CV_32FC1 maps at the input size. Maps an engine does not produce are empty.
@@ -42,7 +51,11 @@ struct StereoOutput {
   cv::Mat confidence;    // [0, 1]; 0 on holes
   cv::Mat scaled_mono_left;
   cv::Mat scaled_mono_right;
+  // The engine's own low-resolution state after refinement, to warm-start the
+  // next frame of a stream; empty for engines without iterations.
+  cv::Mat disparity_low;
   int iterations_run = 0;
+  bool budget_cut = false;  // iterations_run < requested because of the deadline
 };
 
 class StereoEngine {
@@ -66,6 +79,12 @@ class StereoEngineFactory {
   virtual bool NeedsMono() const = 0;
   // Called once on each worker thread before its first batch (thread counts).
   virtual void InitWorkerThread(int threads_per_worker) const {}
+  // Expected compute time of one batch; empty when unknown (not measured yet,
+  // or not an iterative engine).
+  virtual std::optional<absl::Duration> EstimateCompute(int width, int height, int batch_size,
+                                                        int iterations) const {
+    return std::nullopt;
+  }
 };
 
 // A monocular model: CV_8UC3 RGB images of one size in, raw relative inverse

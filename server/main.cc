@@ -23,6 +23,7 @@ ABSL_FLAG(std::string, vfm_weights, "", "Depth Anything v2 checkpoint (vits/vitb
 ABSL_FLAG(std::string, vfm_torchscript, "", "Any TorchScript monocular model (see README)");
 ABSL_FLAG(int, vfm_input_size, 518, "VFM input size (shorter side, multiple of 14)");
 ABSL_FLAG(int, iters, 32, "Default refinement iterations of the neural engine");
+ABSL_FLAG(int, min_iters, 4, "Fewest iterations a latency budget may cut a request to");
 ABSL_FLAG(int, max_iters, 256, "Largest iteration count a request may ask for");
 ABSL_FLAG(int, max_batch_size, 4, "Largest batch per pool");
 ABSL_FLAG(int64_t, max_queue_delay_us, 2000, "Longest wait for batch companions");
@@ -93,6 +94,7 @@ int main(int argc, char** argv) {
   options.pipeline.vfm_pool =
       PoolOptions("vfm", absl::GetFlag(FLAGS_vfm_workers), absl::GetFlag(FLAGS_vfm_threads));
   options.service.limits.default_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_iters)));
+  options.service.limits.min_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_min_iters)));
   options.service.limits.max_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_max_iters)));
   options.service.limits.image.max_pixels = uint64_t(std::max<int64_t>(1, absl::GetFlag(FLAGS_max_pixels)));
   options.service.stream_window = uint32_t(std::max(1, absl::GetFlag(FLAGS_stream_window)));

@@ -65,6 +65,17 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
                      .Name("depth_model_info")
                      .Help("Loaded models (value 1), labelled with their identity")
                      .Register(*registry_);
+  iterations_run_ = &prometheus::BuildHistogram()
+                         .Name("depth_iterations_run")
+                         .Help("Refinement iterations run per request (neural engine)")
+                         .Register(*registry_)
+                         .Add({}, prometheus::Histogram::BucketBoundaries{
+                                      1, 2, 4, 6, 8, 12, 16, 20, 24, 28, 32, 48, 64});
+  budget_cut_ = &prometheus::BuildCounter()
+                     .Name("depth_budget_cut_requests_total")
+                     .Help("Requests whose latency budget cut their iterations")
+                     .Register(*registry_)
+                     .Add({});
   inflight_streams_ = &prometheus::BuildGauge()
                            .Name("depth_inflight_streams")
                            .Help("Open StreamStereo calls")
@@ -109,6 +120,11 @@ void ServerMetrics::RecordCacheEvent(const std::string& engine, CacheEvent event
 
 void ServerMetrics::RecordStreamFramesDropped(uint64_t frames) {
   stream_frames_dropped_->Increment(double(frames));
+}
+
+void ServerMetrics::RecordIterations(int iterations, bool budget_cut) {
+  iterations_run_->Observe(double(iterations));
+  if (budget_cut) budget_cut_->Increment();
 }
 
 void ServerMetrics::StreamOpened() { inflight_streams_->Increment(); }

@@ -37,6 +37,8 @@ class ServerMetrics final : public PoolObserver {
   void RecordStage(const std::string& stage, double seconds);
   void RecordCacheEvent(const std::string& engine, CacheEvent event);
   void RecordStreamFramesDropped(uint64_t frames);
+  // Refinement iterations a request ran, and whether its budget cut them.
+  void RecordIterations(int iterations, bool budget_cut);
   void StreamOpened();
   void StreamClosed();
   // A gauge set to 1 labelled with a loaded model's identity.
@@ -61,6 +63,8 @@ class ServerMetrics final : public PoolObserver {
   prometheus::Family<prometheus::Counter>* dropped_;
   prometheus::Family<prometheus::Counter>* cache_events_;
   prometheus::Family<prometheus::Gauge>* model_info_;
+  prometheus::Histogram* iterations_run_;
+  prometheus::Counter* budget_cut_;
   prometheus::Gauge* inflight_streams_;
   prometheus::Counter* stream_frames_dropped_;
 };

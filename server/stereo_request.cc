@@ -96,6 +96,7 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
   }
   input.iterations =
       int(options.iterations() == 0 ? limits.default_iterations : options.iterations());
+  input.min_iterations = int(limits.min_iterations);
   prepared.job.want_mono = plan->mono_left || plan->mono_right;
   return prepared;
 }
@@ -135,6 +136,7 @@ absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePla
     if (!s.ok()) return s;
   }
   response->set_iterations_run(uint32_t(out.iterations_run));
+  response->set_budget_cut(out.budget_cut);
   return absl::OkStatus();
 }
 

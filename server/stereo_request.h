@@ -20,6 +20,8 @@ struct RequestLimits {
   ImageLimits image;
   // Used when a request leaves iterations at 0.
   uint32_t default_iterations = 32;
+  // Fewest iterations a latency budget may cut a request to.
+  uint32_t min_iterations = 4;
   uint32_t max_iterations = 256;
 };
 

@@ -1,12 +1,15 @@
 #include "server/stereoanywhere_engine.h"
 
 #include <exception>
+#include <algorithm>
 #include <filesystem>
+#include <optional>
 
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
+#include "server/iteration_budget.h"
 #include "server/torch_tensors.h"
 
 namespace depth::server {
@@ -14,8 +17,9 @@ namespace {
 
 class StereoAnywhereEngine final : public StereoEngine {
  public:
-  StereoAnywhereEngine(model::StereoAnywhere net, torch::Device device)
-      : net_(std::move(net)), device_(device) {}
+  StereoAnywhereEngine(model::StereoAnywhere net, torch::Device device,
+                       std::shared_ptr<IterationCostModel> costs)
+      : net_(std::move(net)), device_(device), costs_(std::move(costs)) {}
 
   absl::StatusOr<std::vector<StereoOutput>> Run(
       absl::Span<const StereoInput* const> batch) override {
@@ -35,9 +39,29 @@ class StereoAnywhereEngine final : public StereoEngine {
     inputs.right = ImagesToTensor(right, device_);
     inputs.mono_left = MapsToTensor(mono_left, device_);
     inputs.mono_right = MapsToTensor(mono_right, device_);
-    // Pairs of a batch share their iteration count (the batch key says so).
-    const int iterations = batch.front()->iterations;
-    const model::StereoOutputs result = model::Infer(net_, inputs, iterations);
+    // Pairs of a batch share their iteration count and warm/cold start (the
+    // batch key says so).
+    model::PrepareOptions prepare;
+    if (!batch.front()->initial_disparity_low.empty()) {
+      std::vector<const cv::Mat*> initial;
+      for (const StereoInput* in : batch) initial.push_back(&in->initial_disparity_low);
+      prepare.initial_disparity_low = MapsToTensor(initial, device_);
+    }
+    // The batch obeys its tightest deadline (iteration_budget.h).
+    absl::Time deadline = absl::InfiniteFuture();
+    for (const StereoInput* in : batch) deadline = std::min(deadline, in->deadline);
+    const int requested = batch.front()->iterations;
+    const int minimum = std::min(requested, batch.front()->min_iterations);
+    std::optional<model::StereoAnywhereRun> run;
+    model::StereoOutputs result;
+    const BudgetedRun budgeted = RunWithinBudget(
+        *costs_,
+        ResolutionKey{int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0))},
+        deadline, requested, minimum,
+        {[&] { run.emplace(net_, inputs, prepare); }, [&] { run->Iterate(1); },
+         [&] { result = run->Finish(); }},
+        RealClock::Get());
+    const torch::Tensor disparity_low = run->disparity_low();
     std::vector<StereoOutput> out(batch.size());
     for (size_t i = 0; i < batch.size(); ++i) {
       const auto b = int64_t(i);
@@ -45,7 +69,9 @@ class StereoAnywhereEngine final : public StereoEngine {
       out[i].confidence = TensorToMap(result.confidence, b);
       out[i].scaled_mono_left = TensorToMap(result.scaled_mono_left, b);
       out[i].scaled_mono_right = TensorToMap(result.scaled_mono_right, b);
-      out[i].iterations_run = result.iterations;
+      out[i].disparity_low = TensorToMap(disparity_low, b);
+      out[i].iterations_run = budgeted.iterations;
+      out[i].budget_cut = budgeted.cut;
     }
     return out;
   }
@@ -53,6 +79,7 @@ class StereoAnywhereEngine final : public StereoEngine {
  private:
   model::StereoAnywhere net_;
   torch::Device device_;
+  std::shared_ptr<IterationCostModel> costs_;
 };
 
 class StereoAnywhereFactory final : public StereoEngineFactory {
@@ -61,7 +88,13 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
       : net_(std::move(net)), device_(device), identity_(std::move(identity)) {}
 
   absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
-    return std::make_unique<StereoAnywhereEngine>(net_, device_);
+    return std::make_unique<StereoAnywhereEngine>(net_, device_, costs_);
+  }
+  std::optional<absl::Duration> EstimateCompute(int width, int height, int batch_size,
+                                                int iterations) const override {
+    const std::optional<IterationCost> cost = costs_->Estimate({width, height, batch_size});
+    if (!cost) return std::nullopt;
+    return cost->For(iterations);
   }
   EngineIdentity Identity() const override { return identity_; }
   bool NeedsMono() const override { return true; }
@@ -73,6 +106,8 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
   model::StereoAnywhere net_;
   torch::Device device_;
   EngineIdentity identity_;
+  // Shared by every worker and by the pipeline's admission check.
+  std::shared_ptr<IterationCostModel> costs_ = std::make_shared<IterationCostModel>();
 };
 
 }  // namespace

@@ -43,6 +43,9 @@ struct WorkItem {
   // Items with different keys never share a batch.
   std::string batch_key;
   absl::Time deadline = absl::InfiniteFuture();
+  // Least compute time the item needs: it is dropped when its batch would
+  // start later than deadline - min_compute.
+  absl::Duration min_compute = absl::ZeroDuration();
   // Polled before compute; may be empty.
   std::function<bool()> is_cancelled;
   std::function<void(absl::StatusOr<Out>, const ItemTiming&)> done;
@@ -205,6 +208,10 @@ class WorkerPool {
         Drop(q, absl::CancelledError("cancelled while queued"), timing);
       } else if (start >= q.item.deadline) {
         Drop(q, absl::DeadlineExceededError("deadline passed while queued"), timing);
+      } else if (start + q.item.min_compute > q.item.deadline) {
+        Drop(q, absl::DeadlineExceededError(
+                    "the time left after queueing cannot cover the minimum iterations"),
+             timing);
       } else {
         live.push_back(&q);
       }

@@ -395,6 +395,34 @@ TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
   EXPECT_EQ(responses.back().stream_stats().dropped(), dropped);
 }
 
+TEST_F(DepthServiceTest, AClientThatStopsReadingBoundsTheServersWork) {
+  StartServer({.stream_window = 2});
+  const int computed_before = stereo_log_.items.load();
+  auto context = std::make_unique<grpc::ClientContext>();
+  auto stream = stub_->StreamStereo(context.get());
+  // 512x512 float maps (2 MB per response) quickly fill HTTP/2 flow control.
+  std::thread writer([&] {
+    for (int i = 0; i < 40; ++i) {
+      if (!stream->Write(PairRequest(512, 512, i))) break;
+    }
+  });
+  absl::SleepFor(absl::Seconds(2));
+  const int computed = stereo_log_.items.load() - computed_before;
+  EXPECT_GE(computed, 1);
+  // The window (2 unanswered frames) plus responses already handed to the
+  // transport before it pushed back.
+  EXPECT_LE(computed, 8);
+  context->TryCancel();
+  writer.join();
+  stream->Finish();
+  // Cancelling frees the stream: the in-flight gauge returns to 0.
+  for (int i = 0; i < 100 && server_->metrics().Serialize().find("depth_inflight_streams 0") ==
+                                 std::string::npos; ++i) {
+    absl::SleepFor(absl::Milliseconds(20));
+  }
+  EXPECT_NE(server_->metrics().Serialize().find("depth_inflight_streams 0"), std::string::npos);
+}
+
 TEST_F(DepthServiceTest, StreamWithChangingFrameSizeFails) {
   StartServer({});
   grpc::ClientContext context;

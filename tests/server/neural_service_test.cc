@@ -106,6 +106,95 @@ TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
 }
 
 
+// Client mono maps of the fixture, as a request would carry them.
+void SetFixtureMono(const model::NamedTensors& fixture, depth::v1::StereoRequest* request) {
+  for (auto [name, map] : {std::pair{"mono_left", request->mutable_mono_left()},
+                           std::pair{"mono_right", request->mutable_mono_right()}}) {
+    const torch::Tensor m = fixture.at(name).reshape({100, 150}).contiguous();
+    map->set_width(150);
+    map->set_height(100);
+    map->set_data(m.data_ptr<float>(), size_t(m.numel()) * 4);
+  }
+}
+
+TEST(NeuralServiceTest, WarmStartedStreamsRespectTheirIterationsAndReset) {
+  DEPTH_REQUIRE_FIXTURE(stereo_weights, "stereoanywhere_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(pipeline_path, "pipeline_shared.safetensors");
+  const model::NamedTensors fixture = model::ReadSafetensors(pipeline_path).tensors;
+  DepthServerOptions options;
+  options.stereo_weights = stereo_weights;
+  options.service.limits.default_iterations = 4;
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(*server);
+
+  const cv::Mat left = ImageFromFixture(fixture.at("left_u8"));
+  const cv::Mat right = ImageFromFixture(fixture.at("right_u8"));
+  cv::Mat other_left = 255 - left, other_right = 255 - right;  // an abrupt scene change
+  grpc::ClientContext context;
+  auto stream = stub->StreamStereo(&context);
+  auto frame = [&](const cv::Mat& l, const cv::Mat& r, bool reset) {
+    depth::v1::StereoRequest request;
+    SetRaw(l, request.mutable_left());
+    SetRaw(r, request.mutable_right());
+    SetFixtureMono(fixture, &request);
+    request.set_reset_temporal_state(reset);
+    return request;
+  };
+  depth::v1::StereoRequest first = frame(left, right, false);
+  first.mutable_options()->set_warm_start(true);
+  first.mutable_options()->set_warm_start_iterations(2);
+  ASSERT_TRUE(stream->Write(first));
+  ASSERT_TRUE(stream->Write(frame(left, right, false)));
+  ASSERT_TRUE(stream->Write(frame(left, right, false)));
+  ASSERT_TRUE(stream->Write(frame(left, right, true)));
+  ASSERT_TRUE(stream->Write(frame(other_left, other_right, false)));
+  stream->WritesDone();
+  std::vector<depth::v1::StereoResponse> responses;
+  depth::v1::StereoResponse r;
+  while (stream->Read(&r)) responses.push_back(r);
+  ASSERT_TRUE(stream->Finish().ok());
+  ASSERT_EQ(responses.size(), 6u);
+  const bool expected_warm[] = {false, true, true, false, false};
+  const uint32_t expected_iterations[] = {4, 2, 2, 4, 4};
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(responses[i].warm_started(), expected_warm[i]) << i;
+    EXPECT_EQ(responses[i].iterations_run(), expected_iterations[i]) << i;
+  }
+}
+
+TEST(NeuralServiceTest, ABudgetBelowTheMinimumIsRefusedAtOnce) {
+  DEPTH_REQUIRE_FIXTURE(stereo_weights, "stereoanywhere_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(pipeline_path, "pipeline_shared.safetensors");
+  const model::NamedTensors fixture = model::ReadSafetensors(pipeline_path).tensors;
+  DepthServerOptions options;
+  options.stereo_weights = stereo_weights;
+  options.service.limits.default_iterations = 4;
+  options.service.limits.min_iterations = 4;
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(*server);
+  depth::v1::StereoRequest request;
+  SetRaw(ImageFromFixture(fixture.at("left_u8")), request.mutable_left());
+  SetRaw(ImageFromFixture(fixture.at("right_u8")), request.mutable_right());
+  SetFixtureMono(fixture, &request);
+  {
+    // Teaches the server this size's costs.
+    depth::v1::StereoResponse response;
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub->EstimateStereo(&context, request, &response).ok());
+    EXPECT_EQ(response.iterations_run(), 4u);
+    EXPECT_FALSE(response.budget_cut());
+  }
+  request.mutable_options()->set_latency_budget_ms(1);
+  depth::v1::StereoResponse response;
+  grpc::ClientContext context;
+  grpc::Status status = stub->EstimateStereo(&context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  // The admission check's message: refused from the estimate, before compute.
+  EXPECT_NE(status.error_message().find("latency budget"), std::string::npos) << status.error_message();
+}
+
 // Full neural pipeline: images in, VFM pool -> stereo pool, every map out;
 // or, with client mono maps, the stereo pool alone.
 class NeuralPipelineTest : public ::testing::TestWithParam<bool> {};
