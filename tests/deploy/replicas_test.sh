@@ -16,8 +16,10 @@ for i in 0 1 2; do
 done
 targets=$(printf '127.0.0.1:%s,' "${ports[@]}")
 
+# The 640x480 calibration pair keeps calls short (SGBM on Aloe takes seconds
+# on a loaded machine), so the run spans many calls on every replica.
 start_process "$TEST_TMP/bench.log" "$DEPTHCTL" bench --server="ipv4:${targets%,}" \
-  --left="$ALOE/aloeL.jpg" --right="$ALOE/aloeR.jpg" --concurrency=3 --duration_s=20
+  --left="$ALOE/left01.jpg" --right="$ALOE/right01.jpg" --concurrency=3 --duration_s=60
 bench_pid=$STARTED_PID
 
 all_served() {
@@ -26,7 +28,7 @@ all_served() {
     (($(metric_value "$m" "$ok_requests") > 0)) || return 1
   done
 }
-wait_until 60 all_served || fail "round_robin did not reach every replica"
+wait_until 120 all_served || fail "round_robin did not reach every replica"
 
 kill -KILL "${pids[2]}"
 before=()
