@@ -11,7 +11,8 @@
 #     -t depth-server:cuda .
 #   docker run --gpus all -e DEVICE=cuda ... depth-server:cuda
 #
-# Every package name comes from scripts/packages.txt (tags build, runtime, cuda).
+# Every package name comes from scripts/packages.txt (tags build, runtime, cuda),
+# except the CUDA variant's toolkit: it is in non-free, which setup.sh does not use.
 ARG BASE_IMAGE=debian:bookworm
 
 FROM ${BASE_IMAGE} AS base
