@@ -4,3 +4,9 @@
 # with -DDEPTH_BUILD_SERVICE=OFF against an official LibTorch.
 add_executable(depth_model_bench depth_model_bench.cc)
 target_link_libraries(depth_model_bench PRIVATE depth_model)
+
+if(DEPTH_BUILD_SERVICE)
+  # Serving overhead, stream pipelining and latency budgets over loopback gRPC.
+  add_executable(depth_serving_bench serving_bench.cc)
+  target_link_libraries(depth_serving_bench PRIVATE depth_server_core absl::flags absl::flags_parse)
+endif()

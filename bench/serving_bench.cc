@@ -1,0 +1,208 @@
+// Serving benchmarks over loopback gRPC against an in-process server. Prints
+// key=value lines.
+//   --mode=overhead: end-to-end latency at concurrency 1 vs the engine's own
+//                    compute time, measured around the in-process engine call
+//                    in the worker (serving overhead: gRPC, decode, queue, encode).
+//   --mode=stream:   StreamStereo frames/s with the pools pipelined (window 4)
+//                    vs one frame at a time (window 1).
+//   --mode=budget:   p99 latency at a given concurrency with a latency budget
+//                    vs the fixed iteration count (neural engine).
+// Engine: SGBM by default; --stereo_weights (and --vfm_weights) for neural.
+#include <grpcpp/grpcpp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <thread>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "depth/v1/depth_service.grpc.pb.h"
+#include "server/depth_server.h"
+
+ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget");
+ABSL_FLAG(std::string, left, "/usr/share/doc/opencv-doc/examples/data/aloeL.jpg", "Left image");
+ABSL_FLAG(std::string, right, "/usr/share/doc/opencv-doc/examples/data/aloeR.jpg", "Right image");
+ABSL_FLAG(double, scale, 1.0, "Resize factor applied to both images");
+ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (neural engine)");
+ABSL_FLAG(std::string, vfm_weights, "", "Depth Anything v2 checkpoint");
+ABSL_FLAG(int, vfm_input_size, 518, "VFM input size");
+ABSL_FLAG(int, iters, 32, "Iterations per request");
+ABSL_FLAG(int, requests, 10, "Requests (overhead, budget) or frames (stream)");
+ABSL_FLAG(int, concurrency, 4, "Budget mode: calls in flight");
+ABSL_FLAG(int, budget_ms, 0, "Budget mode: latency budget per request");
+ABSL_FLAG(int, threads, 2, "Intra-op threads per worker");
+
+namespace {
+
+using depth::server::DepthServer;
+using depth::server::DepthServerOptions;
+
+cv::Mat LoadRgb(const std::string& path, double scale) {
+  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR), rgb;
+  if (bgr.empty()) {
+    std::fprintf(stderr, "cannot read %s\n", path.c_str());
+    std::exit(1);
+  }
+  if (scale != 1.0) cv::resize(bgr, bgr, cv::Size(), scale, scale, cv::INTER_AREA);
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+void SetRaw(const cv::Mat& rgb, depth::v1::Image* image) {
+  image->set_format(depth::v1::PIXEL_FORMAT_RGB8);
+  image->set_width(uint32_t(rgb.cols));
+  image->set_height(uint32_t(rgb.rows));
+  image->set_data(reinterpret_cast<const char*>(rgb.data), rgb.total() * 3);
+}
+
+std::unique_ptr<DepthServer> StartServer(int stream_window) {
+  DepthServerOptions options;
+  options.host = "127.0.0.1";
+  options.port = 0;
+  options.metrics_port = 0;
+  options.stereo_weights = absl::GetFlag(FLAGS_stereo_weights);
+  options.vfm_weights = absl::GetFlag(FLAGS_vfm_weights);
+  options.vfm_input_size = absl::GetFlag(FLAGS_vfm_input_size);
+  options.service.limits.default_iterations = uint32_t(absl::GetFlag(FLAGS_iters));
+  options.service.limits.min_iterations = 1;
+  options.service.stream_window = uint32_t(stream_window);
+  for (auto* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
+    pool->threads_per_worker = absl::GetFlag(FLAGS_threads);
+    pool->batching.max_queue_delay_us = 0;
+  }
+  auto server = DepthServer::Start(std::move(options));
+  if (!server.ok()) {
+    std::fprintf(stderr, "%s\n", server.status().ToString().c_str());
+    std::exit(1);
+  }
+  return std::move(*server);
+}
+
+std::unique_ptr<depth::v1::DepthService::Stub> Connect(const DepthServer& server) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(256 << 20);
+  args.SetMaxSendMessageSize(256 << 20);
+  return depth::v1::DepthService::NewStub(grpc::CreateCustomChannel(
+      absl::StrCat("127.0.0.1:", server.port()), grpc::InsecureChannelCredentials(), args));
+}
+
+double Percentile(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, size_t(p * double(v.size() - 1) + 0.5))];
+}
+
+double Median(std::vector<double> v) { return Percentile(std::move(v), 0.5); }
+
+void Overhead(const depth::v1::StereoRequest& request) {
+  std::unique_ptr<DepthServer> server = StartServer(4);
+  auto stub = Connect(*server);
+  const int n = absl::GetFlag(FLAGS_requests);
+  std::vector<double> e2e, engine;
+  for (int i = 0; i < n; ++i) {
+    depth::v1::StereoResponse response;
+    grpc::ClientContext context;
+    const absl::Time start = absl::Now();
+    grpc::Status s = stub->EstimateStereo(&context, request, &response);
+    if (!s.ok()) {
+      std::fprintf(stderr, "request failed: %s\n", s.error_message().c_str());
+      std::exit(1);
+    }
+    e2e.push_back(absl::ToDoubleMilliseconds(absl::Now() - start));
+    engine.push_back(response.timings().vfm_ms() + response.timings().stereo_ms());
+  }
+  const double e2e_ms = Median(e2e), engine_ms = Median(engine);
+  std::printf("engine=%s\nrequests=%d\nengine_ms=%.2f\ne2e_ms=%.2f\noverhead_ms=%.2f\noverhead_pct=%.2f\n",
+              server->info().stereo_model().engine().c_str(), n, engine_ms, e2e_ms,
+              e2e_ms - engine_ms, 100.0 * (e2e_ms - engine_ms) / engine_ms);
+}
+
+double StreamFps(const depth::v1::StereoRequest& frame, int window) {
+  std::unique_ptr<DepthServer> server = StartServer(window);
+  auto stub = Connect(*server);
+  const int n = absl::GetFlag(FLAGS_requests);
+  grpc::ClientContext context;
+  auto stream = stub->StreamStereo(&context);
+  int received = 0;
+  const absl::Time start = absl::Now();
+  std::thread reader([&] {
+    depth::v1::StereoResponse r;
+    while (stream->Read(&r)) received += !r.has_stream_stats();
+  });
+  for (int i = 0; i < n; ++i) stream->Write(frame);
+  stream->WritesDone();
+  reader.join();
+  const grpc::Status s = stream->Finish();
+  if (!s.ok() || received != n) {
+    std::fprintf(stderr, "stream failed: %s (%d frames)\n", s.error_message().c_str(), received);
+    std::exit(1);
+  }
+  return n / absl::ToDoubleSeconds(absl::Now() - start);
+}
+
+void Budget(const depth::v1::StereoRequest& base) {
+  std::unique_ptr<DepthServer> server = StartServer(4);
+  auto stub = Connect(*server);
+  const int n = absl::GetFlag(FLAGS_requests), c = absl::GetFlag(FLAGS_concurrency);
+  for (int budget : {0, absl::GetFlag(FLAGS_budget_ms)}) {
+    depth::v1::StereoRequest request = base;
+    request.mutable_options()->set_latency_budget_ms(uint32_t(budget));
+    std::vector<double> latencies;
+    std::vector<int> iterations;
+    absl::Mutex mu;
+    std::atomic<int> next{0}, failed{0};
+    std::vector<std::thread> clients;
+    for (int k = 0; k < c; ++k) {
+      clients.emplace_back([&] {
+        while (next++ < n) {
+          depth::v1::StereoResponse response;
+          grpc::ClientContext context;
+          const absl::Time start = absl::Now();
+          if (!stub->EstimateStereo(&context, request, &response).ok()) ++failed;
+          absl::MutexLock lock(&mu);
+          latencies.push_back(absl::ToDoubleMilliseconds(absl::Now() - start));
+          iterations.push_back(int(response.iterations_run()));
+        }
+      });
+    }
+    for (std::thread& t : clients) t.join();
+    double mean_iterations = 0;
+    for (int i : iterations) mean_iterations += i;
+    std::printf("budget_ms=%d concurrency=%d requests=%d errors=%d p50_ms=%.1f p99_ms=%.1f mean_iterations=%.1f\n",
+                budget, c, n, failed.load(), Percentile(latencies, 0.5), Percentile(latencies, 0.99),
+                mean_iterations / double(iterations.size()));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::ParseCommandLine(argc, argv);
+  const double scale = absl::GetFlag(FLAGS_scale);
+  const cv::Mat left = LoadRgb(absl::GetFlag(FLAGS_left), scale);
+  const cv::Mat right = LoadRgb(absl::GetFlag(FLAGS_right), scale);
+  depth::v1::StereoRequest request;
+  SetRaw(left, request.mutable_left());
+  SetRaw(right, request.mutable_right());
+  std::printf("width=%d\nheight=%d\n", left.cols, left.rows);
+  const std::string mode = absl::GetFlag(FLAGS_mode);
+  if (mode == "overhead") {
+    Overhead(request);
+  } else if (mode == "stream") {
+    const double pipelined = StreamFps(request, 4), sequential = StreamFps(request, 1);
+    std::printf("frames=%d\npipelined_fps=%.3f\nsequential_fps=%.3f\nspeedup=%.2f\n",
+                absl::GetFlag(FLAGS_requests), pipelined, sequential, pipelined / sequential);
+  } else if (mode == "budget") {
+    Budget(request);
+  } else {
+    std::fprintf(stderr, "--mode: overhead, stream or budget\n");
+    return 2;
+  }
+  return 0;
+}
