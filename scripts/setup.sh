@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 BUILD_DIR=${BUILD_DIR:-build}
-mapfile -t packages < <(awk '!/^#/ && NF == 2 {print $2}' scripts/packages.txt)
+# build, runtime and test packages; container_test.sh installs its own.
+mapfile -t packages < <(awk '$1 == "build" || $1 == "runtime" || $1 == "test" {print $2}' scripts/packages.txt)
 
 missing=()
 for p in "${packages[@]}"; do
