@@ -19,7 +19,7 @@ fi
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
   -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined -fno-omit-frame-pointer" \
-  -DDEPTH_BUILD_FUZZERS=ON -DDEPTH_BUILD_TESTS=OFF -DDEPTH_FUZZ_SMOKE_SECONDS="$FUZZ_SECONDS" >/dev/null
+  -DDEPTH_BUILD_FUZZERS=ON -DDEPTH_BUILD_TESTS=OFF >/dev/null
 cmake --build "$BUILD_DIR" --target "${TARGETS[@]}" -j"${BUILD_JOBS:-2}"
 
 # LibTorch and OpenCV are not instrumented: their allocations at exit are not ours.
