@@ -49,8 +49,9 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
   // allocate, fill and normalise, far out of cache. Heads are written straight
   // into their columns of the B x N x D result, so nothing is transposed.
   const int64_t block_rows = std::clamp<int64_t>(kLogitsBlockElements / tokens, 1, tokens);
-  torch::Tensor logits = torch::empty({block_rows, tokens}, x.options());
-  torch::Tensor mixed = torch::empty({batch, tokens, dim}, x.options());
+  // In the dtype of the projections, which CPU autocast may have lowered.
+  torch::Tensor logits = torch::empty({block_rows, tokens}, q.options());
+  torch::Tensor mixed = torch::empty({batch, tokens, dim}, q.options());
   for (int64_t b = 0; b < batch; ++b) {
     for (int64_t h = 0; h < num_heads_; ++h) {
       const torch::Tensor head_q = q[b].select(1, h);

@@ -1,8 +1,10 @@
 #include "model/depth_anything_v2/mono_model.h"
 
 #include <filesystem>
+#include <optional>
 #include <vector>
 
+#include <ATen/autocast_mode.h>
 #include <torch/csrc/jit/serialization/import.h>
 #include <torch/nn/functional/upsampling.h>
 
@@ -24,21 +26,52 @@ void CheckRgbBatch(const torch::Tensor& rgb01) {
   }
 }
 
+// CPU autocast to bfloat16 on this thread while alive; the thread's previous
+// autocast state comes back afterwards.
+class CpuBFloat16Autocast {
+ public:
+  CpuBFloat16Autocast()
+      : was_enabled_(at::autocast::is_cpu_enabled()),
+        previous_dtype_(at::autocast::get_autocast_cpu_dtype()) {
+    at::autocast::set_cpu_enabled(true);
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+  }
+  ~CpuBFloat16Autocast() {
+    // The bf16 copies of the weights cached during the forward.
+    at::autocast::clear_cache();
+    at::autocast::set_autocast_cpu_dtype(previous_dtype_);
+    at::autocast::set_cpu_enabled(was_enabled_);
+  }
+  CpuBFloat16Autocast(const CpuBFloat16Autocast&) = delete;
+  CpuBFloat16Autocast& operator=(const CpuBFloat16Autocast&) = delete;
+
+ private:
+  bool was_enabled_;
+  at::ScalarType previous_dtype_;
+};
+
 class DepthAnythingV2Vfm final : public MonoDepthModel {
  public:
-  DepthAnythingV2Vfm(DepthAnythingV2 net, int input_size, torch::Device device)
-      : net_(std::move(net)), input_size_(input_size), device_(device) {}
+  DepthAnythingV2Vfm(DepthAnythingV2 net, int input_size, torch::Device device,
+                     VfmPrecision precision)
+      : net_(std::move(net)),
+        input_size_(input_size),
+        device_(device),
+        precision_(precision) {}
 
   torch::Tensor PredictRaw(const torch::Tensor& rgb01) override {
     CheckRgbBatch(rgb01);
     c10::InferenceMode inference;
+    std::optional<CpuBFloat16Autocast> autocast;
+    if (precision_ == VfmPrecision::kBFloat16) autocast.emplace();
     const ImageSize image{rgb01.size(2), rgb01.size(3)};
     const torch::Tensor input = PrepareVfmInput(
         rgb01.to(device_, torch::kFloat),
         LowerBoundResizeShape(image, {input_size_, input_size_}));
     namespace F = torch::nn::functional;
+    // Back to float before resizing, whatever the precision of the network.
     const torch::Tensor raw = F::interpolate(
-        net_->forward(input).unsqueeze(1),
+        net_->forward(input).to(torch::kFloat).unsqueeze(1),
         F::InterpolateFuncOptions()
             .size(std::vector<int64_t>{image.height, image.width})
             .mode(torch::kBilinear)
@@ -53,6 +86,7 @@ class DepthAnythingV2Vfm final : public MonoDepthModel {
   DepthAnythingV2 net_;
   int64_t input_size_;
   torch::Device device_;
+  VfmPrecision precision_;
 };
 
 class TorchScriptVfm final : public MonoDepthModel {
@@ -100,19 +134,31 @@ torch::Tensor NormalizeRows(const torch::Tensor& rows) {
 
 }  // namespace
 
+VfmPrecision ParseVfmPrecision(const std::string& name) {
+  if (name == "fp32") return VfmPrecision::kFloat32;
+  if (name == "bf16") return VfmPrecision::kBFloat16;
+  throw MonoModelError("unknown VFM precision '" + name + "' (expected fp32 or bf16)");
+}
+
 std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(const std::string& path,
                                                     int input_size,
-                                                    torch::Device device) {
+                                                    torch::Device device,
+                                                    VfmPrecision precision) {
   if (input_size <= 0) {
     throw MonoModelError("VFM input size must be positive, got " +
                          std::to_string(input_size));
+  }
+  if (precision == VfmPrecision::kBFloat16 && !device.is_cpu()) {
+    throw MonoModelError("bf16 VFM precision is CPU autocast; device is " +
+                         device.str());
   }
   const NamedTensors state_dict = ReadCheckpoint(path);
   DepthAnythingV2 net(DepthAnythingV2ConfigFor(InferDepthAnythingV2Encoder(state_dict)));
   LoadStateDict(*net, state_dict);
   net->eval();
   net->to(device);
-  return std::make_unique<DepthAnythingV2Vfm>(std::move(net), input_size, device);
+  return std::make_unique<DepthAnythingV2Vfm>(std::move(net), input_size, device,
+                                              precision);
 }
 
 std::unique_ptr<MonoDepthModel> LoadTorchScriptVfm(const std::string& path,

@@ -1,10 +1,12 @@
 #include "model/depth_anything_v2/mono_model.h"
 
+#include <cstdio>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <ATen/Parallel.h>
+#include <ATen/autocast_mode.h>
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -13,6 +15,13 @@
 
 namespace depth::model {
 namespace {
+
+// bf16 against fp32 on the fixture's normalised (0..1) mono maps: measured
+// mean 0.0178, max 0.137, as the reference under torch.autocast("cpu",
+// bfloat16) gives (seeded, untrained weights); the bounds leave room for
+// other CPUs' kernels.
+constexpr float kBf16MeanTolerance = 0.03f;
+constexpr float kBf16MaxTolerance = 0.25f;
 
 float MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
   EXPECT_EQ(a.sizes(), b.sizes());
@@ -113,6 +122,44 @@ TEST(DepthAnythingV2VfmTest, MatchesReferenceMonoMaps) {
   const auto [left, right] = NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
   EXPECT_LE(MaxAbsDiff(left.unsqueeze(1), fixture.tensors.at("mono_left")), 1e-4);
   EXPECT_LE(MaxAbsDiff(right.unsqueeze(1), fixture.tensors.at("mono_right")), 1e-4);
+}
+
+TEST(VfmPrecisionTest, ParsesFlagValues) {
+  EXPECT_EQ(ParseVfmPrecision("fp32"), VfmPrecision::kFloat32);
+  EXPECT_EQ(ParseVfmPrecision("bf16"), VfmPrecision::kBFloat16);
+  EXPECT_THROW(ParseVfmPrecision("fp16"), MonoModelError);
+  EXPECT_THROW(ParseVfmPrecision("BF16"), MonoModelError);
+}
+
+// bf16 autocast stays close to the fp32 maps (the fixture's normalised maps
+// are in [0, 1]) and leaves the calling thread's autocast state as it was.
+TEST(DepthAnythingV2VfmTest, BFloat16StaysCloseToFloat32) {
+  DEPTH_REQUIRE_FIXTURE(weights, "depth_anything_v2_vits_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(pipeline, "pipeline_shared.safetensors");
+  at::set_num_threads(2);
+  const SafetensorsContents fixture = ReadSafetensors(pipeline);
+  const int input_size = std::stoi(fixture.metadata.at("mono_input_size"));
+  const auto vfm =
+      LoadDepthAnythingV2(weights, input_size, torch::kCPU, VfmPrecision::kBFloat16);
+
+  const torch::Tensor raw = vfm->PredictRaw(FixturePair(fixture.tensors));
+  EXPECT_FALSE(at::autocast::is_cpu_enabled());
+  ASSERT_EQ(raw.scalar_type(), torch::kFloat);
+  const auto [left, right] = NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
+  const torch::Tensor expected =
+      torch::cat({fixture.tensors.at("mono_left"), fixture.tensors.at("mono_right")});
+  const torch::Tensor error = (torch::cat({left, right}).unsqueeze(1) - expected).abs();
+  std::printf("bf16 vs fp32 mono maps: max_abs=%.4g mean_abs=%.4g\n",
+              error.max().item<float>(), error.mean().item<float>());
+  EXPECT_LE(error.mean().item<float>(), kBf16MeanTolerance);
+  EXPECT_LE(error.max().item<float>(), kBf16MaxTolerance);
+}
+
+TEST(DepthAnythingV2VfmTest, BFloat16OnlyOnCpu) {
+  // Refused before the file is read.
+  EXPECT_THROW(LoadDepthAnythingV2("absent.pth", 266, torch::Device(torch::kCUDA),
+                                   VfmPrecision::kBFloat16),
+               MonoModelError);
 }
 
 TEST(DepthAnythingV2VfmTest, RejectsNonCheckpoint) {

@@ -1,79 +1,66 @@
-// Times the native Depth Anything v2 forward, backbone and DPT head apart, on
-// random normalised inputs; prints key=value lines. Not a test: run it by hand
-// on an otherwise idle machine.
+// Times MonoDepthModel::PredictRaw of the native Depth Anything v2 in fp32 and
+// bf16 on a random batch of two images; prints key=value lines with the best
+// wall-clock and process CPU times. Not a test: run it by hand. CPU time is
+// the steadier of the two on a shared machine.
 //
-//   depth_vfm_timing WEIGHTS [REPS] [THREADS]
+//   depth_vfm_timing WEIGHTS [REPS=3] [THREADS=2] [HEIGHT=375] [WIDTH=750] [INPUT_SIZE=518]
 #include <algorithm>
 #include <chrono>
-#include <cstdint>
 #include <cstdio>
+#include <ctime>
 #include <string>
-#include <vector>
 
 #include <torch/torch.h>
 
-#include "model/checkpoint/checkpoint.h"
-#include "model/depth_anything_v2/depth_anything_v2.h"
+#include "model/depth_anything_v2/mono_model.h"
 
 namespace {
 
-using depth::model::DepthAnythingV2;
-using depth::model::DinoVisionTransformerImpl;
+using depth::model::VfmPrecision;
 
-template <typename Fn>
-double MinMilliseconds(int reps, Fn&& fn) {
-  double best = 1e30;
-  for (int i = 0; i < reps; ++i) {
-    const auto start = std::chrono::steady_clock::now();
-    fn();
-    const std::chrono::duration<double, std::milli> took =
-        std::chrono::steady_clock::now() - start;
-    best = std::min(best, took.count());
-  }
-  return best;
-}
-
-void TimeShape(DepthAnythingV2& net, int64_t batch, int64_t height, int64_t width,
-               int reps) {
-  torch::manual_seed(0);
-  const torch::Tensor image = torch::randn({batch, 3, height, width});
-  const int64_t grid_h = height / DinoVisionTransformerImpl::kPatchSize;
-  const int64_t grid_w = width / DinoVisionTransformerImpl::kPatchSize;
-  const std::vector<int64_t>& layers = net->config().intermediate_layers;
-  std::vector<torch::Tensor> tokens = net->pretrained->GetIntermediateLayers(image, layers);
-  net->depth_head->forward(tokens, grid_h, grid_w);  // warm-up
-
-  const double backbone_ms = MinMilliseconds(
-      reps, [&] { tokens = net->pretrained->GetIntermediateLayers(image, layers); });
-  const double head_ms =
-      MinMilliseconds(reps, [&] { net->depth_head->forward(tokens, grid_h, grid_w); });
-  const double forward_ms = MinMilliseconds(reps, [&] { net->forward(image); });
-  std::printf("shape=%ldx%ldx%ld backbone_ms=%.1f head_ms=%.1f forward_ms=%.1f\n",
-              static_cast<long>(batch), static_cast<long>(height),
-              static_cast<long>(width), backbone_ms, head_ms, forward_ms);
-  std::fflush(stdout);
+int IntArg(int argc, char** argv, int index, int fallback) {
+  return argc > index ? std::stoi(argv[index]) : fallback;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s WEIGHTS [REPS] [THREADS]\n", argv[0]);
+    std::fprintf(stderr,
+                 "usage: %s WEIGHTS [REPS] [THREADS] [HEIGHT] [WIDTH] [INPUT_SIZE]\n",
+                 argv[0]);
     return 2;
   }
-  const int reps = argc > 2 ? std::stoi(argv[2]) : 3;
-  at::set_num_threads(argc > 3 ? std::stoi(argv[3]) : 2);
-  std::printf("threads=%d mkldnn=%d\n", at::get_num_threads(),
-              static_cast<int>(torch::hasMKLDNN()));
+  const int reps = IntArg(argc, argv, 2, 3);
+  at::set_num_threads(IntArg(argc, argv, 3, 2));
+  const int height = IntArg(argc, argv, 4, 375);
+  const int width = IntArg(argc, argv, 5, 750);
+  const int input_size = IntArg(argc, argv, 6, 518);
+  torch::manual_seed(0);
+  const torch::Tensor rgb01 = torch::rand({2, 3, height, width});
 
-  const depth::model::NamedTensors state_dict = depth::model::ReadCheckpoint(argv[1]);
-  DepthAnythingV2 net(depth::model::DepthAnythingV2ConfigFor(
-      depth::model::InferDepthAnythingV2Encoder(state_dict)));
-  depth::model::LoadStateDict(*net, state_dict);
-  net->eval();
-
-  c10::InferenceMode inference;
-  TimeShape(net, 2, 518, 1036, reps);
-  TimeShape(net, 2, 266, 392, reps);
+  for (const char* precision : {"fp32", "bf16"}) {
+    const auto vfm = depth::model::LoadDepthAnythingV2(
+        argv[1], input_size, torch::kCPU, depth::model::ParseVfmPrecision(precision));
+    vfm->PredictRaw(rgb01);  // warm-up
+    double wall_ms = 1e30;
+    double cpu_ms = 1e30;
+    for (int i = 0; i < reps; ++i) {
+      const auto wall_start = std::chrono::steady_clock::now();
+      const std::clock_t cpu_start = std::clock();
+      vfm->PredictRaw(rgb01);
+      cpu_ms = std::min(cpu_ms, 1e3 * static_cast<double>(std::clock() - cpu_start) /
+                                    CLOCKS_PER_SEC);
+      wall_ms = std::min(
+          wall_ms, std::chrono::duration<double, std::milli>(
+                       std::chrono::steady_clock::now() - wall_start)
+                       .count());
+    }
+    std::printf(
+        "native precision=%s threads=%d images=2x%dx%d input_size=%d wall_ms=%.1f "
+        "cpu_ms=%.1f\n",
+        precision, at::get_num_threads(), height, width, input_size, wall_ms, cpu_ms);
+    std::fflush(stdout);
+  }
   return 0;
 }
