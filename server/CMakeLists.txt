@@ -7,6 +7,7 @@ add_library(depth_server_core STATIC
   image_decoding.cc
   iteration_budget.cc
   map_encoding.cc
+  metrics_http_server.cc
   server_credentials.cc
   server_metrics.cc
   sgbm_engine.cc
@@ -21,7 +22,7 @@ target_link_libraries(depth_server_core PUBLIC
   depth_model
   gRPC::grpc++ gRPC::grpc++_reflection
   ${OpenCV_LIBS}
-  prometheus-cpp::core prometheus-cpp::pull
+  prometheus-cpp::core
   absl::status absl::statusor absl::strings absl::synchronization absl::time
   absl::flat_hash_map absl::span
   Threads::Threads)

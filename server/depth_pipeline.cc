@@ -13,6 +13,23 @@ namespace {
 
 std::string SizeKey(const cv::Mat& image) { return absl::StrCat(image.cols, "x", image.rows); }
 
+// A pool whose workers each wrap one engine instance of `factory` in a Runner.
+template <typename Pool, typename Runner, typename Factory>
+absl::StatusOr<std::unique_ptr<Pool>> CreateEnginePool(const WorkerPoolOptions& options,
+                                                       Factory* factory,
+                                                       PoolObserver* observer) {
+  const int threads = options.threads_per_worker;
+  return Pool::Create(
+      options,
+      [factory, threads](int) -> absl::StatusOr<std::unique_ptr<typename Pool::Runner>> {
+        factory->InitWorkerThread(threads);
+        auto engine = factory->CreateInstance();
+        if (!engine.ok()) return engine.status();
+        return std::make_unique<Runner>(std::move(*engine));
+      },
+      observer);
+}
+
 }  // namespace
 
 std::vector<cv::Mat> NormalizeJointly(const std::vector<cv::Mat>& maps, float* min_out,
@@ -87,30 +104,13 @@ absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(const Pipel
                                                                      PoolObserver* observer) {
   if (stereo == nullptr) return absl::InvalidArgumentError("a stereo engine is required");
   std::unique_ptr<DepthPipeline> pipeline(new DepthPipeline(options, stereo));
-  const int stereo_threads = options.stereo_pool.threads_per_worker;
-  auto stereo_pool = StereoPool::Create(
-      options.stereo_pool,
-      [stereo, stereo_threads](int) -> absl::StatusOr<std::unique_ptr<StereoPool::Runner>> {
-        stereo->InitWorkerThread(stereo_threads);
-        absl::StatusOr<std::unique_ptr<StereoEngine>> engine = stereo->CreateInstance();
-        if (!engine.ok()) return engine.status();
-        return std::make_unique<StereoRunner>(std::move(*engine));
-      },
-      observer);
+  auto stereo_pool =
+      CreateEnginePool<StereoPool, StereoRunner>(options.stereo_pool, stereo, observer);
   if (!stereo_pool.ok()) return stereo_pool.status();
   pipeline->stereo_pool_ = std::move(*stereo_pool);
 
   if (vfm != nullptr) {
-    const int vfm_threads = options.vfm_pool.threads_per_worker;
-    auto vfm_pool = VfmPool::Create(
-        options.vfm_pool,
-        [vfm, vfm_threads](int) -> absl::StatusOr<std::unique_ptr<VfmPool::Runner>> {
-          vfm->InitWorkerThread(vfm_threads);
-          absl::StatusOr<std::unique_ptr<MonoEngine>> engine = vfm->CreateInstance();
-          if (!engine.ok()) return engine.status();
-          return std::make_unique<VfmRunner>(std::move(*engine));
-        },
-        observer);
+    auto vfm_pool = CreateEnginePool<VfmPool, VfmRunner>(options.vfm_pool, vfm, observer);
     if (!vfm_pool.ok()) return vfm_pool.status();
     pipeline->vfm_pool_ = std::move(*vfm_pool);
   }

@@ -93,6 +93,14 @@ void DepthServiceImpl::Stop() {
   if (pipeline_) pipeline_->Shutdown();
 }
 
+std::function<void(const absl::Status&)> DepthServiceImpl::UnaryFinisher(
+    const char* rpc, grpc::ServerUnaryReactor* reactor, absl::Time start) const {
+  return [metrics = metrics_, rpc, reactor, start](const absl::Status& status) {
+    metrics->RecordRequest(rpc, status.code(), MillisSince(start) / 1e3);
+    reactor->Finish(ToGrpcStatus(status));
+  };
+}
+
 absl::Status DepthServiceImpl::CheckAccepting() const {
   if (draining_.load()) return absl::UnavailableError("server is shutting down");
   if (!ready_.load(std::memory_order_acquire)) {
@@ -135,10 +143,7 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerC
                                                            StereoResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const absl::Time start = absl::Now();
-  auto finish = [this, reactor, start](const absl::Status& status) {
-    metrics_->RecordRequest("EstimateStereo", status.code(), MillisSince(start) / 1e3);
-    reactor->Finish(ToGrpcStatus(status));
-  };
+  const auto finish = UnaryFinisher("EstimateStereo", reactor, start);
   if (absl::Status s = CheckAccepting(); !s.ok()) {
     finish(s);
     return reactor;
@@ -169,10 +174,7 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerCon
                                                          depth::v1::MonoResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const absl::Time start = absl::Now();
-  auto finish = [this, reactor, start](const absl::Status& status) {
-    metrics_->RecordRequest("EstimateMono", status.code(), MillisSince(start) / 1e3);
-    reactor->Finish(ToGrpcStatus(status));
-  };
+  const auto finish = UnaryFinisher("EstimateMono", reactor, start);
   if (absl::Status s = CheckAccepting(); !s.ok()) {
     finish(s);
     return reactor;

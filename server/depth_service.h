@@ -9,9 +9,11 @@
 #define DEPTH_SERVER_DEPTH_SERVICE_H_
 
 #include <atomic>
+#include <functional>
 #include <memory>
 
 #include "absl/status/status.h"
+#include "absl/time/time.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "server/depth_pipeline.h"
 #include "server/server_metrics.h"
@@ -59,6 +61,10 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
 
   // OK when calls are accepted now.
   absl::Status CheckAccepting() const;
+  // Ends a unary call with `status`, recording it in the metrics.
+  std::function<void(const absl::Status&)> UnaryFinisher(const char* rpc,
+                                                         grpc::ServerUnaryReactor* reactor,
+                                                         absl::Time start) const;
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;

@@ -1,13 +1,10 @@
 #include "server/server_metrics.h"
 
 #include <prometheus/counter.h>
-#include <prometheus/exposer.h>
 #include <prometheus/gauge.h>
 #include <prometheus/histogram.h>
 #include <prometheus/registry.h>
 #include <prometheus/text_serializer.h>
-
-#include <exception>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
@@ -90,16 +87,12 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
 
 ServerMetrics::~ServerMetrics() = default;
 
-absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& bind_address) {
-  try {
-    exposer_ = std::make_unique<prometheus::Exposer>(bind_address);
-  } catch (const std::exception& e) {
-    return absl::UnavailableError(
-        absl::StrCat("cannot serve metrics on ", bind_address, ": ", e.what()));
-  }
-  exposer_->RegisterCollectable(registry_);
-  const std::vector<int> ports = exposer_->GetListeningPorts();
-  return ports.empty() ? 0 : ports.front();
+absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& host, int port) {
+  absl::StatusOr<std::unique_ptr<MetricsHttpServer>> server =
+      MetricsHttpServer::Start(host, port, [this] { return Serialize(); });
+  if (!server.ok()) return server.status();
+  exposer_ = std::move(*server);
+  return exposer_->port();
 }
 
 void ServerMetrics::RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds) {

@@ -9,12 +9,12 @@
 
 #include "absl/status/statusor.h"
 #include "server/engine.h"
+#include "server/metrics_http_server.h"
 #include "server/resolution_cache.h"
 #include "server/worker_pool.h"
 
 namespace prometheus {
 class Registry;
-class Exposer;
 template <typename T>
 class Family;
 class Counter;
@@ -29,9 +29,8 @@ class ServerMetrics final : public PoolObserver {
   ServerMetrics();
   ~ServerMetrics() override;
 
-  // Serves /metrics on `bind_address` ("127.0.0.1:9464"; port 0 picks one).
-  // Returns the bound port.
-  absl::StatusOr<int> StartExposer(const std::string& bind_address);
+  // Serves /metrics on host:port (port 0 picks one). Returns the bound port.
+  absl::StatusOr<int> StartExposer(const std::string& host, int port);
 
   void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds);
   void RecordStage(const std::string& stage, double seconds);
@@ -54,7 +53,7 @@ class ServerMetrics final : public PoolObserver {
 
  private:
   std::shared_ptr<prometheus::Registry> registry_;
-  std::unique_ptr<prometheus::Exposer> exposer_;
+  std::unique_ptr<MetricsHttpServer> exposer_;
   prometheus::Family<prometheus::Counter>* requests_;
   prometheus::Family<prometheus::Histogram>* request_latency_;
   prometheus::Family<prometheus::Histogram>* stage_latency_;

@@ -220,15 +220,7 @@ TEST_P(NeuralPipelineTest, MatchesTheReferencePipeline) {
   depth::v1::StereoRequest request;
   SetRaw(ImageFromFixture(expected.at("left_u8")), request.mutable_left());
   SetRaw(ImageFromFixture(expected.at("right_u8")), request.mutable_right());
-  if (client_mono) {
-    for (auto [name, map] : {std::pair{"mono_left", request.mutable_mono_left()},
-                             std::pair{"mono_right", request.mutable_mono_right()}}) {
-      const torch::Tensor m = expected.at(name).reshape({100, 150}).contiguous();
-      map->set_width(150);
-      map->set_height(100);
-      map->set_data(m.data_ptr<float>(), size_t(m.numel()) * 4);
-    }
-  }
+  if (client_mono) SetFixtureMono(expected, &request);
   auto* opts = request.mutable_options();
   opts->set_iterations(uint32_t(std::stoi(fixture.metadata.at("iters"))));
   for (auto o : {depth::v1::OUTPUT_DISPARITY, depth::v1::OUTPUT_CONFIDENCE,

@@ -1,0 +1,61 @@
+#include "server/metrics_http_server.h"
+
+#include <arpa/inet.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "server/server_metrics.h"
+
+namespace depth::server {
+namespace {
+
+std::string Get(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(uint16_t(port));
+  inet_pton(AF_INET, "127.0.0.1", &address.sin_addr);
+  EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)), 0);
+  const std::string request = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
+  EXPECT_EQ(send(fd, request.data(), request.size(), 0), ssize_t(request.size()));
+  std::string response;
+  char chunk[4096];
+  for (ssize_t n; (n = recv(fd, chunk, sizeof(chunk), 0)) > 0;) response.append(chunk, size_t(n));
+  close(fd);
+  return response;
+}
+
+TEST(MetricsHttpServerTest, ServesMetricsAndRefusesOtherPaths) {
+  auto server = MetricsHttpServer::Start("127.0.0.1", 0, [] { return std::string("up 1\n"); });
+  ASSERT_TRUE(server.ok()) << server.status();
+  ASSERT_GT((*server)->port(), 0);
+  const std::string ok = Get((*server)->port(), "/metrics");
+  EXPECT_EQ(ok.rfind("HTTP/1.0 200 OK", 0), 0u) << ok;
+  EXPECT_NE(ok.find("\r\n\r\nup 1\n"), std::string::npos);
+  EXPECT_EQ(Get((*server)->port(), "/").rfind("HTTP/1.0 404", 0), 0u);
+}
+
+TEST(MetricsHttpServerTest, ServerMetricsAreScrapeable) {
+  ServerMetrics metrics;
+  metrics.RecordRequest("EstimateStereo", absl::StatusCode::kOk, 0.02);
+  metrics.OnBatch("stereo", 3);
+  absl::StatusOr<int> port = metrics.StartExposer("127.0.0.1", 0);
+  ASSERT_TRUE(port.ok()) << port.status();
+  const std::string body = Get(*port, "/metrics");
+  EXPECT_NE(body.find("depth_requests_total{code=\"OK\",rpc=\"EstimateStereo\"} 1"), std::string::npos)
+      << body;
+  EXPECT_NE(body.find("depth_batch_size_sum{pool=\"stereo\"} 3"), std::string::npos);
+}
+
+TEST(MetricsHttpServerTest, ABusyPortIsAClearError) {
+  auto first = MetricsHttpServer::Start("127.0.0.1", 0, [] { return std::string(); });
+  ASSERT_TRUE(first.ok());
+  auto second = MetricsHttpServer::Start("127.0.0.1", (*first)->port(), [] { return std::string(); });
+  ASSERT_FALSE(second.ok());
+  EXPECT_NE(second.status().message().find("cannot serve metrics"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace depth::server
