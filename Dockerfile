@@ -48,7 +48,9 @@ ARG LIBTORCH_URL=""
 # 11.8, in non-free: pair it with a cu118 LibTorch).
 ARG CUDA_TOOLKIT=nvidia-cuda-toolkit
 RUN if [ -n "$LIBTORCH_URL" ]; then \
-      echo "deb http://deb.debian.org/debian bookworm contrib non-free" > /etc/apt/sources.list.d/non-free.list \
+      sed -i -e 's/^\(deb .* bookworm\) main$/\1 main contrib non-free/' /etc/apt/sources.list 2>/dev/null; \
+      sed -i -e 's/^Components: main$/Components: main contrib non-free/' /etc/apt/sources.list.d/debian.sources 2>/dev/null; \
+      true \
       && SKIP_PACKAGES='^libtorch' install-packages build cuda \
       && apt-get update -qq && apt-get install -y -q --no-install-recommends "$CUDA_TOOLKIT" \
       && rm -rf /var/lib/apt/lists/* \

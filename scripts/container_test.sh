@@ -49,7 +49,7 @@ if ! podman image exists "$BASE_IMAGE"; then
   if [[ ! -f $CACHE_DIR/bookworm-minbase.tar ]]; then
     log "bootstrapping $BASE_IMAGE into $CACHE_DIR"
     rootfs=$(mktemp -d "$CACHE_DIR/rootfs.XXXXXX")
-    debootstrap --variant=minbase bookworm "$rootfs" http://deb.debian.org/debian >"$CACHE_DIR/debootstrap.log"
+    debootstrap --variant=minbase bookworm "$rootfs" >"$CACHE_DIR/debootstrap.log"
     tar -C "$rootfs" -cf "$CACHE_DIR/bookworm-minbase.tar.tmp" .
     mv "$CACHE_DIR/bookworm-minbase.tar.tmp" "$CACHE_DIR/bookworm-minbase.tar"
     rm -rf "$rootfs"
