@@ -32,6 +32,14 @@ absl::StatusOr<EncodedSize> PeekPngSize(absl::string_view bytes, absl::string_vi
   return EncodedSize{int(w), int(h)};
 }
 
+// FF D9, possibly followed by zero padding.
+bool EndsWithEndOfImage(absl::string_view bytes) {
+  size_t end = bytes.size();
+  while (end > 0 && bytes[end - 1] == '\0') --end;
+  return end >= 2 && static_cast<unsigned char>(bytes[end - 2]) == 0xFF &&
+         static_cast<unsigned char>(bytes[end - 1]) == 0xD9;
+}
+
 absl::StatusOr<EncodedSize> PeekJpegSize(absl::string_view bytes, absl::string_view field) {
   const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
   size_t i = 2;
@@ -52,6 +60,10 @@ absl::StatusOr<EncodedSize> PeekJpegSize(absl::string_view bytes, absl::string_v
                                  marker != 0xC8 && marker != 0xCC;
     if (is_frame_header) {
       if (i + 9 > bytes.size()) break;
+      if (!EndsWithEndOfImage(bytes)) {
+        // libjpeg would pad a file cut inside its scan with grey, silently.
+        return Invalid(field, "truncated JPEG: no end-of-image marker");
+      }
       return EncodedSize{BigEndian16(p + i + 7), BigEndian16(p + i + 5)};
     }
     i += 2 + length;

@@ -400,14 +400,13 @@ TEST(ResponseSizeTest, ResponseOverTheMessageLimitIsResourceExhausted) {
   EXPECT_TRUE(server.Serving());
 }
 
-// Known gap: libjpeg pads a JPEG cut inside its entropy-coded scan with gray
-// and only warns, so such a file is answered OK, with maps of the header size.
-TEST_F(BadInputTest, JpegCutInsideItsScanIsDecodedPadded) {
+// libjpeg would pad a JPEG cut inside its entropy-coded scan with grey and
+// only warn: the server refuses a JPEG without its end-of-image marker.
+TEST_F(BadInputTest, JpegCutInsideItsScanIsRejected) {
   const std::string jpeg = EncodeJpeg(RandomRgb(kW, kH, 3));
-  StereoRequest request = RawPair(kW, kH, 1);
-  SetEncoded(jpeg.substr(0, jpeg.size() / 2), request.mutable_left());
-  SetEncoded(jpeg, request.mutable_right());
-  ExpectAnswered(request, kW, kH, "JPEG cut in its scan");
+  ExpectRejected({"JPEG cut in its scan",
+                  [&](StereoRequest* r) { SetEncoded(jpeg.substr(0, jpeg.size() / 2), r->mutable_left()); },
+                  grpc::StatusCode::INVALID_ARGUMENT, "end-of-image"});
 }
 
 }  // namespace

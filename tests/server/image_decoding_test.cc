@@ -85,6 +85,10 @@ TEST(ImageDecodingTest, RejectsBadInputNamingTheField) {
   EXPECT_EQ(CodeOf(Encoded("")), absl::StatusCode::kInvalidArgument);
   const std::string jpg = Encode(TestPattern(16, 16), ".jpg");
   EXPECT_EQ(CodeOf(Encoded(jpg.substr(0, 20))), absl::StatusCode::kInvalidArgument);
+  // Cut inside the scan: the header is whole, the end-of-image marker is gone.
+  EXPECT_NE(DecodeImage(Encoded(jpg.substr(0, jpg.size() - 10)), "left", {}).status().message().find(
+                "end-of-image"),
+            absl::string_view::npos);
 
   Image raw;
   raw.set_format(depth::v1::PIXEL_FORMAT_RGB8);
