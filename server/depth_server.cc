@@ -55,6 +55,7 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> MakeMonoEngine(const DepthSer
   mono.torchscript_path = options.vfm_torchscript;
   mono.input_size = options.vfm_input_size;
   mono.device = options.device;
+  mono.precision = options.precision;
   return CreateTorchMonoEngine(mono);
 }
 

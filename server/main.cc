@@ -36,6 +36,8 @@ ABSL_FLAG(int64_t, max_pixels, 4096ll * 4096ll, "Largest width x height accepted
 ABSL_FLAG(int64_t, max_message_bytes, 64ll << 20, "Largest gRPC message");
 ABSL_FLAG(int, stream_window, 4, "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(std::string, device, "cpu", "cpu, cuda or cuda:N");
+ABSL_FLAG(std::string, precision, "fp32",
+          "VFM precision: fp32 (exact) or bf16 (CPU autocast, faster on AVX-512 BF16 CPUs)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM server private key");
 ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certificates (mTLS)");
@@ -84,6 +86,7 @@ int main(int argc, char** argv) {
   options.vfm_torchscript = absl::GetFlag(FLAGS_vfm_torchscript);
   options.vfm_input_size = absl::GetFlag(FLAGS_vfm_input_size);
   options.device = absl::GetFlag(FLAGS_device);
+  options.precision = absl::GetFlag(FLAGS_precision);
   options.max_message_bytes = absl::GetFlag(FLAGS_max_message_bytes);
   options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);
   options.security.tls_key = absl::GetFlag(FLAGS_tls_key);

@@ -19,6 +19,10 @@ struct TorchMonoOptions {
   int input_size = 518;
   // "cpu", "cuda", "cuda:N".
   std::string device = "cpu";
+  // Depth Anything v2 compute precision: "fp32" (exact to the reference) or
+  // "bf16" (CPU autocast; faster on CPUs with AVX-512 BF16, maps differ by
+  // about 0.02 on average).
+  std::string precision = "fp32";
 };
 
 // Loads the model (INVALID_ARGUMENT for bad options, NOT_FOUND / INTERNAL

@@ -94,6 +94,19 @@ TEST(NeuralServiceTest, TorchScriptVfmMonoMatchesTheFixture) {
   EXPECT_LE(MaxAbs(TensorOf(stereo_response.mono_right()), joint[1]), 1e-4);
 }
 
+TEST(NeuralServiceTest, UnknownVfmPrecisionIsRefused) {
+  DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
+  DepthServerOptions options;
+  options.vfm_weights = vfm_weights;
+  options.precision = "fp16";
+  options.port = 0;
+  options.metrics_port = 0;
+  auto server = DepthServer::Start(std::move(options));
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(server.status().message().find("--precision"), std::string::npos);
+}
+
 TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
   DepthServerOptions options;
   options.vfm_torchscript = "/nonexistent/model.pt";
