@@ -32,6 +32,7 @@ ABSL_FLAG(std::string, right, "/usr/share/doc/opencv-doc/examples/data/aloeR.jpg
 ABSL_FLAG(double, scale, 1.0, "Resize factor applied to both images");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (neural engine)");
 ABSL_FLAG(std::string, vfm_weights, "", "Depth Anything v2 checkpoint");
+ABSL_FLAG(std::string, vfm_torchscript, "", "TorchScript VFM");
 ABSL_FLAG(int, vfm_input_size, 518, "VFM input size");
 ABSL_FLAG(int, iters, 32, "Iterations per request");
 ABSL_FLAG(int, requests, 10, "Requests (overhead, budget) or frames (stream)");
@@ -69,6 +70,7 @@ std::unique_ptr<DepthServer> StartServer(int stream_window) {
   options.metrics_port = 0;
   options.stereo_weights = absl::GetFlag(FLAGS_stereo_weights);
   options.vfm_weights = absl::GetFlag(FLAGS_vfm_weights);
+  options.vfm_torchscript = absl::GetFlag(FLAGS_vfm_torchscript);
   options.vfm_input_size = absl::GetFlag(FLAGS_vfm_input_size);
   options.service.limits.default_iterations = uint32_t(absl::GetFlag(FLAGS_iters));
   options.service.limits.min_iterations = 1;
