@@ -17,9 +17,10 @@ done
 targets=$(printf '127.0.0.1:%s,' "${ports[@]}")
 
 # The 640x480 calibration pair keeps calls short (SGBM on Aloe takes seconds
-# on a loaded machine), so the run spans many calls on every replica.
+# on a loaded machine); a fixed request count (not a duration) leaves most of
+# the run after the kill, however long the replicas took to be reached.
 start_process "$TEST_TMP/bench.log" "$DEPTHCTL" bench --server="ipv4:${targets%,}" \
-  --left="$ALOE/left01.jpg" --right="$ALOE/right01.jpg" --concurrency=3 --duration_s=60
+  --left="$ALOE/left01.jpg" --right="$ALOE/right01.jpg" --concurrency=3 --requests=150
 bench_pid=$STARTED_PID
 
 all_served() {
