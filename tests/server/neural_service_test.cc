@@ -94,28 +94,30 @@ TEST(NeuralServiceTest, TorchScriptVfmMonoMatchesTheFixture) {
   EXPECT_LE(MaxAbs(TensorOf(stereo_response.mono_right()), joint[1]), 1e-4);
 }
 
+// The status a server start fails with (OK if it unexpectedly starts).
+absl::Status StartFailure(DepthServerOptions options) {
+  options.host = "127.0.0.1";
+  options.port = 0;
+  options.metrics_port = 0;
+  return DepthServer::Start(std::move(options)).status();
+}
+
 TEST(NeuralServiceTest, UnknownVfmPrecisionIsRefused) {
   DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
   DepthServerOptions options;
   options.vfm_weights = vfm_weights;
   options.precision = "fp16";
-  options.port = 0;
-  options.metrics_port = 0;
-  auto server = DepthServer::Start(std::move(options));
-  ASSERT_FALSE(server.ok());
-  EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(server.status().message().find("--precision"), std::string::npos);
+  const absl::Status status = StartFailure(std::move(options));
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("--precision"), std::string::npos);
 }
 
 TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
   DepthServerOptions options;
   options.vfm_torchscript = "/nonexistent/model.pt";
-  options.port = 0;
-  options.metrics_port = 0;
-  auto server = DepthServer::Start(std::move(options));
-  ASSERT_FALSE(server.ok());
-  EXPECT_EQ(server.status().code(), absl::StatusCode::kNotFound);
-  EXPECT_NE(server.status().message().find("/nonexistent/model.pt"), std::string::npos);
+  const absl::Status status = StartFailure(std::move(options));
+  EXPECT_EQ(status.code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(status.message().find("/nonexistent/model.pt"), std::string::npos);
 }
 
 
