@@ -3,9 +3,13 @@
 //   depth_model_bench --stereo_weights=PATH --height=H --width=W --iters=N
 //                     --repeats=R --threads=T [--batch=B] [--device=cpu|cuda]
 //                     [--vfm_weights=PATH --vfm_input_size=S]
+//                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
 //
 // Each *_ms value is the minimum over the repeats, after one warm-up run.
-// Without --stereo_weights the network keeps its random initialisation.
+// Without --stereo_weights the network keeps its random initialisation. With
+// --parity_fixture (and the seeded weights it was made with) the same loaded
+// networks are also checked against the reference's outputs, within the
+// tolerances of the parity tests: *_parity_max_abs and parity_ok=0|1.
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -16,10 +20,12 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
+#include "model/checkpoint/checkpoint.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 
@@ -77,19 +83,92 @@ depth::model::StereoInputs SyntheticInputs(int batch, int height, int width,
           ramp.flip({3}).contiguous()};
 }
 
-void BenchStereo(const Flags& flags, const torch::Device& device) {
+double MaxAbsDiff(const torch::Tensor& actual, const torch::Tensor& expected) {
+  return (actual.to(torch::kCPU, torch::kFloat) - expected.to(torch::kFloat))
+      .abs()
+      .max()
+      .item<double>();
+}
+
+// The reference run recorded in a pipeline fixture (REFERENCE.md section 6).
+struct ParityFixture {
+  depth::model::NamedTensors tensors;
+  int iterations = 0;
+  int mono_input_size = 0;
+
+  const torch::Tensor& at(const std::string& name) const { return tensors.at(name); }
+  torch::Tensor Rgb01(const std::string& name, const torch::Device& device) const {
+    return (at(name).to(torch::kFloat) / 255).to(device);
+  }
+};
+
+std::optional<ParityFixture> LoadParityFixture(const Flags& flags) {
+  const std::string path = flags.String("parity_fixture", "");
+  if (path.empty()) return std::nullopt;
+  depth::model::SafetensorsContents contents = depth::model::ReadSafetensors(path);
+  ParityFixture fixture;
+  fixture.tensors = std::move(contents.tensors);
+  fixture.iterations = std::stoi(contents.metadata.at("iters"));
+  fixture.mono_input_size = std::stoi(contents.metadata.at("mono_input_size"));
+  return fixture;
+}
+
+struct ParityFigure {
+  std::string name;
+  double max_abs_diff;
+  double tolerance;  // as in the parity tests
+};
+
+// Prints the figures; false when one is outside its tolerance.
+bool ReportParity(const std::string& prefix, const std::vector<ParityFigure>& figures) {
+  bool ok = true;
+  for (const ParityFigure& f : figures) {
+    std::cout << prefix << "_parity_" << f.name << "_max_abs=" << f.max_abs_diff << "\n";
+    ok = ok && f.max_abs_diff <= f.tolerance;
+  }
+  return ok;
+}
+
+bool CheckStereoParity(const depth::model::StereoAnywhere& model, const ParityFixture& fixture,
+                       const torch::Device& device) {
+  const depth::model::StereoInputs inputs{
+      fixture.Rgb01("left_u8", device), fixture.Rgb01("right_u8", device),
+      fixture.at("mono_left").to(device), fixture.at("mono_right").to(device)};
+  const depth::model::StereoOutputs out = Infer(model, inputs, fixture.iterations);
+  return ReportParity(
+      "stereo",
+      {{"disparity", MaxAbsDiff(out.disparity, fixture.at("disparity")), 2e-3},
+       {"confidence", MaxAbsDiff(out.confidence, fixture.at("confidence")), 5e-5},
+       {"scaled_mono_left", MaxAbsDiff(out.scaled_mono_left, fixture.at("scaled_mono_left")),
+        2e-3}});
+}
+
+bool CheckVfmParity(const std::string& weights, const ParityFixture& fixture,
+                    const torch::Device& device) {
+  const auto vfm = depth::model::LoadDepthAnythingV2(weights, fixture.mono_input_size, device);
+  const torch::Tensor raw = vfm->PredictRaw(
+      torch::cat({fixture.Rgb01("left_u8", device), fixture.Rgb01("right_u8", device)}));
+  const auto [left, right] =
+      depth::model::NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
+  return ReportParity(
+      "vfm", {{"mono_left", MaxAbsDiff(left.unsqueeze(1), fixture.at("mono_left")), 1e-4},
+              {"mono_right", MaxAbsDiff(right.unsqueeze(1), fixture.at("mono_right")), 1e-4}});
+}
+
+depth::model::StereoAnywhere LoadStereo(const Flags& flags, const torch::Device& device) {
+  const std::string weights = flags.String("stereo_weights", "");
+  if (!weights.empty()) return depth::model::LoadStereoAnywhere(weights, device);
+  depth::model::StereoAnywhere model;
+  model->to(device);
+  model->eval();
+  return model;
+}
+
+void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
+                 const torch::Device& device) {
   const int height = flags.Int("height", 256), width = flags.Int("width", 512);
   const int iters = flags.Int("iters", 32), repeats = flags.Int("repeats", 3);
   const int batch = flags.Int("batch", 1);
-  const std::string weights = flags.String("stereo_weights", "");
-  depth::model::StereoAnywhere model{nullptr};
-  if (weights.empty()) {
-    model = depth::model::StereoAnywhere();
-    model->to(device);
-    model->eval();
-  } else {
-    model = depth::model::LoadStereoAnywhere(weights, device);
-  }
   const depth::model::StereoInputs inputs =
       SyntheticInputs(batch, height, width, device);
 
@@ -142,8 +221,16 @@ int main(int argc, char** argv) {
     const torch::Device device(flags.String("device", "cpu"));
     std::cout << "threads=" << threads << "\ndevice=" << device << "\n";
     torch::NoGradGuard no_grad;
-    BenchStereo(flags, device);
-    if (!flags.String("vfm_weights", "").empty()) BenchVfm(flags, device);
+    const depth::model::StereoAnywhere stereo = LoadStereo(flags, device);
+    BenchStereo(stereo, flags, device);
+    const std::string vfm_weights = flags.String("vfm_weights", "");
+    if (!vfm_weights.empty()) BenchVfm(flags, device);
+    if (const std::optional<ParityFixture> fixture = LoadParityFixture(flags)) {
+      bool ok = CheckStereoParity(stereo, *fixture, device);
+      if (!vfm_weights.empty()) ok = CheckVfmParity(vfm_weights, *fixture, device) && ok;
+      std::cout << "parity_ok=" << ok << "\n";
+      if (!ok) return 1;
+    }
   } catch (const std::exception& e) {
     std::cerr << "depth_model_bench: " << e.what() << "\n";
     return 1;

@@ -38,19 +38,13 @@ target_link_libraries(depthctl PRIVATE depthctl_commands absl::flags absl::flags
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 set(DEPTH_CLIENT_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/DepthClient)
-# depth_proto (proto/) publishes its generated-code folder, a build-tree path
-# an exported target must not carry: keep it for the build tree only.
-get_target_property(depth_proto_includes depth_proto INTERFACE_INCLUDE_DIRECTORIES)
-set_target_properties(depth_proto PROPERTIES EXPORT_NAME proto
-  INTERFACE_INCLUDE_DIRECTORIES
-  "$<BUILD_INTERFACE:${depth_proto_includes}>;$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>")
 install(TARGETS depth_client depth_proto EXPORT DepthClientTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT depth_client)
 install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT depth_client)
 install(FILES channel.h client_options.h depth_client.h file_bytes.h grpc_status.h
   map_io.h messages.h stereo_stream.h wire_format.h
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client COMPONENT depth_client)
-install(DIRECTORY ${depth_proto_includes}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+install(DIRECTORY ${DEPTH_PROTO_GEN_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
   COMPONENT depth_client FILES_MATCHING PATTERN "*.h")
 install(EXPORT DepthClientTargets NAMESPACE depth:: DESTINATION ${DEPTH_CLIENT_CMAKE_DIR}
   COMPONENT depth_client)

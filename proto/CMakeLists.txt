@@ -21,7 +21,11 @@ foreach(p IN LISTS protos)
   list(APPEND generated ${out})
 endforeach()
 
+include(GNUInstallDirs)
 add_library(depth_proto STATIC ${generated})
-target_include_directories(depth_proto PUBLIC ${DEPTH_PROTO_GEN_DIR})
+# Installed, the generated headers sit beside the client's (client/CMakeLists.txt).
+target_include_directories(depth_proto PUBLIC
+  $<BUILD_INTERFACE:${DEPTH_PROTO_GEN_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(depth_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
-set_target_properties(depth_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
+set_target_properties(depth_proto PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME proto)
+set(DEPTH_PROTO_GEN_DIR ${DEPTH_PROTO_GEN_DIR} PARENT_SCOPE)

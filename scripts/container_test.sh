@@ -19,20 +19,8 @@ ALOE=/usr/share/doc/opencv-doc/examples/data
 
 log() { echo "container_test: $*"; }
 
-install_container_packages() {
-  mapfile -t packages < <(awk '$1 == "container" {print $2}' scripts/packages.txt)
-  local missing=()
-  for p in "${packages[@]}"; do
-    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-  done
-  ((${#missing[@]} == 0)) && return 0
-  [[ $(id -u) -eq 0 ]] || return 1
-  log "installing ${missing[*]}"
-  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}"
-}
-
 if [[ ${1:-} == --check ]]; then
-  install_container_packages >&2 || true
+  ./scripts/install_packages.sh container >&2 || true
   command -v buildah >/dev/null && command -v podman >/dev/null && command -v debootstrap >/dev/null
   exit
 fi

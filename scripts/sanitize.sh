@@ -9,6 +9,7 @@ cd "$(dirname "$0")/.."
 MODES=("$@")
 [ ${#MODES[@]} -gt 0 ] || MODES=(asan tsan)
 JOBS=${BUILD_JOBS:-2}
+source scripts/ccache_env.sh
 
 ASAN_TESTS=(server_unit_test sgbm_engine_test depth_service_test depth_server_process_test
             depth_checkpoint_test client_map_io_test client_wire_format_test client_channel_test

@@ -5,20 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 BUILD_DIR=${BUILD_DIR:-build}
-# build, runtime and test packages; container_test.sh installs its own.
-mapfile -t packages < <(awk '$1 == "build" || $1 == "runtime" || $1 == "test" {print $2}' scripts/packages.txt)
-
-missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if ((${#missing[@]})); then
-  echo "setup: installing ${missing[*]}"
-  SUDO=""
-  [[ $(id -u) -ne 0 ]] && SUDO=sudo
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
-fi
+# fuzz.sh and container_test.sh install their own tags.
+./scripts/install_packages.sh build runtime test
 
 # Debian's default BLAS alternative is the slow reference one: pick OpenBLAS.
 for alt in libblas.so.3 liblapack.so.3; do
@@ -29,10 +17,7 @@ for alt in libblas.so.3 liblapack.so.3; do
   fi
 done
 
-export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
-# Paths relative to the clone, so every fresh clone (CI) hits the same cache.
-export CCACHE_BASEDIR=$PWD
-mkdir -p "$CCACHE_DIR"
+source scripts/ccache_env.sh
 ccache --max-size=8G >/dev/null
 
 if [[ ! -f "$BUILD_DIR/CMakeCache.txt" ]]; then

@@ -114,6 +114,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
       MakeServerCredentials(options.security);
   if (!credentials.ok()) return credentials.status();
 
+  options.service.limits.max_response_bytes = options.max_message_bytes;
   // Listen first, NOT_SERVING, so that probes see the server while it loads.
   server->service_ = std::make_unique<DepthServiceImpl>(options.service, server->metrics_.get());
   grpc::EnableDefaultHealthCheckService(true);

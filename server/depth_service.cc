@@ -192,6 +192,13 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerCon
     finish(image.status());
     return reactor;
   }
+  if (absl::Status fits =
+          CheckResponseFits(1, request->encoding(), image->cols, image->rows,
+                            int64_t(request->tag().size()), options_.limits);
+      !fits.ok()) {
+    finish(fits);
+    return reactor;
+  }
   const double decode_ms = MillisSince(start);
   response->set_tag(request->tag());
   absl::Status submitted = pipeline_->SubmitMono(

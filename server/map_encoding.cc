@@ -8,6 +8,16 @@
 
 namespace depth::server {
 
+std::optional<int64_t> RawMapBytes(depth::v1::MapEncoding encoding, int width, int height) {
+  const int64_t pixels = int64_t(width) * height;
+  switch (encoding) {
+    case depth::v1::MAP_ENCODING_UNSPECIFIED:
+    case depth::v1::MAP_ENCODING_FLOAT32: return pixels * 4;
+    case depth::v1::MAP_ENCODING_FLOAT16: return pixels * 2;
+    default: return std::nullopt;
+  }
+}
+
 absl::Status EncodeMap(const cv::Mat& map, depth::v1::MapEncoding encoding, float png16_scale,
                        depth::v1::Map* out) {
   if (map.type() != CV_32FC1) return absl::InternalError("EncodeMap expects CV_32FC1");

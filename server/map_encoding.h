@@ -3,6 +3,9 @@
 #ifndef DEPTH_SERVER_MAP_ENCODING_H_
 #define DEPTH_SERVER_MAP_ENCODING_H_
 
+#include <cstdint>
+#include <optional>
+
 #include <opencv2/core/mat.hpp>
 
 #include "absl/status/status.h"
@@ -16,6 +19,11 @@ inline constexpr float kDefaultPng16Scale = 256.0f;
 // png16_scale <= 0 selects kDefaultPng16Scale.
 absl::Status EncodeMap(const cv::Mat& map, depth::v1::MapEncoding encoding,
                        float png16_scale, depth::v1::Map* out);
+
+// The payload size of a width x height map in `encoding`, known before the
+// map is computed for the raw encodings; nullopt for PNG16 (known only once
+// compressed).
+std::optional<int64_t> RawMapBytes(depth::v1::MapEncoding encoding, int width, int height);
 
 }  // namespace depth::server
 

@@ -29,6 +29,16 @@ std::string Response(const char* status, const char* type, const std::string& bo
                       "\r\nContent-Length: ", body.size(), "\r\nConnection: close\r\n\r\n", body);
 }
 
+// Half-closes, then waits (bounded by the receive timeout) for the client to
+// close, so the kernel ends the connection with FIN rather than RST.
+void CloseGracefully(int fd) {
+  shutdown(fd, SHUT_WR);
+  char sink[256];
+  while (recv(fd, sink, sizeof(sink), 0) > 0) {
+  }
+  close(fd);
+}
+
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(
@@ -77,7 +87,7 @@ void MetricsHttpServer::Serve() {
     const int connection = accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC);
     if (connection < 0) continue;
     Answer(connection);
-    close(connection);
+    CloseGracefully(connection);
   }
 }
 
@@ -87,7 +97,9 @@ void MetricsHttpServer::Answer(int connection) const {
   setsockopt(connection, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
   std::string request;
   char chunk[1024];
-  while (request.find("\r\n") == std::string::npos && request.size() < 8192) {
+  // The whole head is read: closing with unread bytes would send a reset that
+  // can discard the response before the client reads it.
+  while (request.find("\r\n\r\n") == std::string::npos && request.size() < 8192) {
     const ssize_t n = recv(connection, chunk, sizeof(chunk), 0);
     if (n <= 0) return;
     request.append(chunk, size_t(n));

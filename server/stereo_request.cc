@@ -79,6 +79,15 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
   }
   input.left_rgb = std::move(*left);
   input.right_rgb = std::move(*right);
+  const ResponsePlan& p = *plan;
+  const int maps = p.disparity + p.confidence + p.scaled_mono_left + p.scaled_mono_right +
+                   p.mono_left + p.mono_right + p.depth;
+  if (absl::Status fits = CheckResponseFits(maps, p.encoding, input.left_rgb.cols,
+                                            input.left_rgb.rows, int64_t(request.tag().size()),
+                                            limits);
+      !fits.ok()) {
+    return fits;
+  }
 
   if (request.has_mono_left() != request.has_mono_right()) {
     return absl::InvalidArgumentError(request.has_mono_left() ? "mono_right: missing (send both)"
@@ -99,6 +108,22 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
   input.min_iterations = int(limits.min_iterations);
   prepared.job.want_mono = plan->mono_left || plan->mono_right;
   return prepared;
+}
+
+absl::Status CheckResponseFits(int maps, depth::v1::MapEncoding encoding, int width, int height,
+                               int64_t other_bytes, const RequestLimits& limits) {
+  // Room for the fields other than map payloads (sizes, timings, identities).
+  constexpr int64_t kFixedFieldsBytes = 4096;
+  if (encoding == depth::v1::MAP_ENCODING_UNSPECIFIED) encoding = depth::v1::MAP_ENCODING_FLOAT32;
+  const std::optional<int64_t> per_map = RawMapBytes(encoding, width, height);
+  if (limits.max_response_bytes <= 0 || !per_map) return absl::OkStatus();
+  const int64_t total = maps * *per_map + other_bytes + kFixedFieldsBytes;
+  if (total <= limits.max_response_bytes) return absl::OkStatus();
+  return absl::ResourceExhaustedError(absl::StrCat(
+      "response: ", maps, " map(s) of ", width, "x", height, " as ",
+      depth::v1::MapEncoding_Name(encoding), " make a response of ", total,
+      " bytes, larger than the server's max message size of ", limits.max_response_bytes,
+      " bytes; ask for fewer outputs, FLOAT16 or PNG16"));
 }
 
 cv::Mat DepthFromDisparity(const cv::Mat& disparity, double focal_baseline) {

@@ -23,6 +23,10 @@ struct RequestLimits {
   // Fewest iterations a latency budget may cut a request to.
   uint32_t min_iterations = 4;
   uint32_t max_iterations = 256;
+  // Largest response the transport will send (its max message size); a
+  // request whose raw-encoded maps cannot fit is refused before any compute.
+  // 0: no limit.
+  int64_t max_response_bytes = 0;
 };
 
 // Which maps to return and how.
@@ -55,6 +59,11 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
 // caller's. Returns INTERNAL when encoding fails.
 absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePlan& plan,
                                 depth::v1::StereoResponse* response);
+
+// RESOURCE_EXHAUSTED when `maps` maps of width x height in `encoding` (plus
+// `other_bytes`) cannot fit in limits.max_response_bytes; PNG16 always passes.
+absl::Status CheckResponseFits(int maps, depth::v1::MapEncoding encoding, int width, int height,
+                               int64_t other_bytes, const RequestLimits& limits);
 
 // Disparity to metric depth: focal_baseline / d, 0 where d <= 0.
 cv::Mat DepthFromDisparity(const cv::Mat& disparity, double focal_baseline);

@@ -1,8 +1,7 @@
 # Tests for client/, against the in-process FakeDepthService.
 add_library(depth_client_fake STATIC fake_depth_service.cc)
 target_include_directories(depth_client_fake PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(depth_client_fake PUBLIC depth_client gRPC::grpc++)
-target_compile_definitions(depth_client_fake PRIVATE DEPTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(depth_client_fake PUBLIC depth_client gRPC::grpc++ depth_test_paths)
 
 depth_add_gtest(client_map_io_test SOURCES map_io_test.cc LIBS depth_client)
 depth_add_gtest(client_wire_format_test SOURCES wire_format_test.cc LIBS depth_client)

@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/file_bytes.h"
 #include "client/wire_format.h"
+#include "tests/support/build_paths.h"
 
 namespace depth::client::testing {
 namespace {
@@ -248,7 +249,7 @@ grpc::Status FakeDepthService::GetServerInfo(grpc::ServerContext* context,
 }
 
 std::string TlsFile(const std::string& name) {
-  return absl::StrCat(DEPTH_SOURCE_DIR, "/tests/client/testdata/tls/", name);
+  return absl::StrCat(depth::testing::SourceDir(), "/tests/client/testdata/tls/", name);
 }
 
 std::shared_ptr<grpc::ServerCredentials> MutualTlsCredentials() {

@@ -8,6 +8,9 @@ fail() {
   exit 1
 }
 
+# A command that stops a test under `set -e` says which one it was.
+trap 'echo "FAIL: line $LINENO: \"$BASH_COMMAND\" exited $?" >&2' ERR
+
 skip_unless_aloe() {
   if [[ ! -f $ALOE/aloeL.jpg ]]; then
     echo "SKIP: the Aloe pair (Debian's opencv-doc) is not installed"
@@ -40,7 +43,10 @@ http_get() {
 # label matchers as they appear in the text, e.g. 'depth_requests_total{code="OK"')
 # on that server's /metrics; 0 when absent.
 metric_value() {
-  http_get "$1" /metrics | awk -v series="$2" 'index($0, series) == 1 {sum += $NF} END {print sum + 0}'
+  local body
+  body=$(http_get "$1" /metrics) || body=$(sleep 0.5 && http_get "$1" /metrics) ||
+    fail "no /metrics answer on port $1"
+  awk -v series="$2" 'index($0, series) == 1 {sum += $NF} END {print sum + 0}' <<<"$body"
 }
 
 # wait_until SECONDS COMMAND...: retries COMMAND every 0.2 s until it succeeds.
@@ -78,9 +84,7 @@ trap stop_processes EXIT
 TEST_TMP=$(mktemp -d)
 
 # start_depth_server LOG PORT METRICS_PORT [FLAGS...]: an SGBM depth_server
-# ($DEPTH_SERVER), waited for until it prints its ready line. It keeps the
-# default --host: with --host=127.0.0.1 the metrics exposer (civetweb) fails to
-# start; the tests still reach it on loopback only.
+# ($DEPTH_SERVER), waited for until it prints its ready line.
 start_depth_server() {
   local log=$1 port=$2 metrics_port=$3
   shift 3

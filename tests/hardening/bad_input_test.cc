@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "tests/hardening/hardening_server.h"
 
 namespace depth::testing {
@@ -379,11 +382,19 @@ TEST_F(BadInputTest, StreamWithABadFrameFailsNamingTheFrame) {
   EXPECT_TRUE(server_->Serving());
 }
 
-// A response over max_message_bytes fails the call with RESOURCE_EXHAUSTED
-// after the compute (gRPC refuses to send it); the server keeps serving. Known
-// gap: the default limits (4096x4096 max_pixels, 64 MiB messages) admit
-// requests whose float32 disparity + confidence (128 MiB) can never be sent.
-TEST(ResponseSizeTest, ResponseOverTheMessageLimitIsResourceExhausted) {
+// The lines of the server's metrics that count computed batches.
+std::string BatchCounts(InProcessServer& server) {
+  std::string counts;
+  for (absl::string_view line : absl::StrSplit(server.server().metrics().Serialize(), '\n')) {
+    if (absl::StartsWith(line, "depth_batch_size_count")) absl::StrAppend(&counts, line, "\n");
+  }
+  return counts;
+}
+
+// A request whose raw maps cannot fit in max_message_bytes is refused with
+// RESOURCE_EXHAUSTED before any compute; PNG16 maps, whose size is known only
+// once compressed, are computed and fit here. The server keeps serving.
+TEST(ResponseSizeTest, ResponseThatCannotFitIsRefusedBeforeCompute) {
   server::DepthServerOptions options = SgbmServerOptions();
   options.max_message_bytes = 100 << 10;
   InProcessServer server(std::move(options));
@@ -393,11 +404,22 @@ TEST(ResponseSizeTest, ResponseOverTheMessageLimitIsResourceExhausted) {
   StereoRequest request;
   SetEncoded(EncodePng(flat), request.mutable_left());
   SetEncoded(EncodePng(flat), request.mutable_right());
+  const std::string batches_before = BatchCounts(server);
+  ASSERT_FALSE(batches_before.empty());
   StereoResponse response;
-  const grpc::Status s = server.Stereo(request, &response);
+  grpc::Status s = server.Stereo(request, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
-  EXPECT_NE(s.error_message().find("larger than max"), std::string::npos) << s.error_message();
+  EXPECT_NE(s.error_message().find("2 map(s) of 160x160 as MAP_ENCODING_FLOAT32"),
+            std::string::npos)
+      << s.error_message();
+  EXPECT_EQ(BatchCounts(server), batches_before) << "the refused request was computed";
   EXPECT_TRUE(server.Serving());
+
+  request.mutable_options()->set_encoding(depth::v1::MAP_ENCODING_PNG16);
+  s = server.Stereo(request, &response);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(response.disparity().width(), 160u);
+  EXPECT_NE(BatchCounts(server), batches_before);
 }
 
 // libjpeg would pad a JPEG cut inside its entropy-coded scan with grey and

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cstring>
 
 #include <opencv2/core.hpp>
@@ -110,8 +111,11 @@ TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIteratio
   asked.iterations = 2;
   const StereoOutput plain = RunOne(asked);
   EXPECT_FALSE(plain.budget_cut);
-  EXPECT_EQ(cv::norm(cut.disparity, plain.disparity, cv::NORM_INF), 0.0);
-  EXPECT_EQ(cv::norm(cut.confidence, plain.confidence, cv::NORM_INF), 0.0);
+  // Same code path, but BLAS kernels may round differently with buffer
+  // alignment, so equality is to float noise: a few ulps of the largest value.
+  const double noise = 1e-6 * std::max(1.0, cv::norm(plain.disparity, cv::NORM_INF));
+  EXPECT_LE(cv::norm(cut.disparity, plain.disparity, cv::NORM_INF), noise);
+  EXPECT_LE(cv::norm(cut.confidence, plain.confidence, cv::NORM_INF), 1e-6);
 
   StereoInput generous = input_;
   generous.iterations = 3;
@@ -120,6 +124,8 @@ TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIteratio
   const StereoOutput full = RunOne(generous);
   EXPECT_EQ(full.iterations_run, 3);
   EXPECT_FALSE(full.budget_cut);
+  // One more iteration moves the estimate far beyond that noise.
+  EXPECT_GT(cv::norm(full.disparity, plain.disparity, cv::NORM_INF), 100 * noise);
   // The estimate is known now for this size.
   EXPECT_TRUE(factory_->EstimateCompute(150, 100, 1, 4).has_value());
   EXPECT_FALSE(factory_->EstimateCompute(150, 100, 2, 4).has_value());

@@ -5,3 +5,7 @@ depth_add_gtest(stereo_anywhere_test
 depth_add_gtest(stereo_ops_test
   SOURCES correlation_test.cc guidance_test.cc
   LIBS depth_stereoanywhere)
+add_test(NAME depth_model_bench_parity
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/model_bench_parity_test.sh
+          $<TARGET_FILE:depth_model_bench> ${PROJECT_SOURCE_DIR})
+set_tests_properties(depth_model_bench_parity PROPERTIES TIMEOUT 600)

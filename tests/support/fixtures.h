@@ -7,12 +7,14 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/build_paths.h"
+
 namespace depth::testing {
 
 // The shared folder beside the checkout, or "" when it is absent.
 inline std::string SharedDir() {
   const std::filesystem::path dir =
-      std::filesystem::path(DEPTH_SOURCE_DIR).parent_path() / "shared";
+      std::filesystem::path(SourceDir()).parent_path() / "shared";
   return std::filesystem::is_directory(dir) ? dir.string() : std::string();
 }
 
@@ -27,7 +29,7 @@ inline std::string StereoAnywhereFixture(const std::string& name) {
 
 // Path of an executable built into <build>/bin.
 inline std::string BuiltBinary(const std::string& name) {
-  return (std::filesystem::path(DEPTH_BINARY_DIR) / "bin" / name).string();
+  return (std::filesystem::path(BinaryDir()) / "bin" / name).string();
 }
 
 }  // namespace depth::testing
