@@ -4,6 +4,7 @@
 //                     --repeats=R --threads=T [--batch=B] [--device=cpu|cuda]
 //                     [--vfm_weights=PATH --vfm_input_size=S]
 //                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
+//                     [--default_allocator=1]
 //
 // Each *_ms value is the minimum over the repeats, after one warm-up run.
 // Without --stereo_weights the network keeps its random initialisation. With
@@ -27,6 +28,7 @@
 
 #include "model/checkpoint/checkpoint.h"
 #include "model/depth_anything_v2/mono_model.h"
+#include "model/host_memory.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 
 namespace {
@@ -216,6 +218,10 @@ void BenchVfm(const Flags& flags, const torch::Device& device) {
 int main(int argc, char** argv) {
   try {
     const Flags flags(argc, argv);
+    // As depth_server runs; --default_allocator=1 measures glibc's defaults.
+    const bool tuned_allocator =
+        flags.Int("default_allocator", 0) == 0 && depth::model::KeepFreedTensorMemory();
+    std::cout << "tuned_allocator=" << tuned_allocator << "\n";
     const int threads = flags.Int("threads", 2);
     at::set_num_threads(threads);
     const torch::Device device(flags.String("device", "cpu"));

@@ -24,6 +24,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
+#include "model/host_memory.h"
 #include "server/depth_server.h"
 
 ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget");
@@ -186,6 +187,7 @@ void Budget(const depth::v1::StereoRequest& base) {
 
 int main(int argc, char** argv) {
   absl::ParseCommandLine(argc, argv);
+  depth::model::KeepFreedTensorMemory();  // as depth_server
   const double scale = absl::GetFlag(FLAGS_scale);
   const cv::Mat left = LoadRgb(absl::GetFlag(FLAGS_left), scale);
   const cv::Mat right = LoadRgb(absl::GetFlag(FLAGS_right), scale);

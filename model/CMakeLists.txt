@@ -4,5 +4,10 @@ add_subdirectory(checkpoint)
 add_subdirectory(stereoanywhere)
 add_subdirectory(depth_anything_v2)
 
+# Process-wide allocator setting for large CPU tensors (host_memory.h).
+add_library(depth_host_memory STATIC host_memory.cc)
+target_include_directories(depth_host_memory PUBLIC ${PROJECT_SOURCE_DIR})
+
 add_library(depth_model INTERFACE)
-target_link_libraries(depth_model INTERFACE depth_checkpoint depth_stereoanywhere depth_vfm)
+target_link_libraries(depth_model INTERFACE depth_checkpoint depth_stereoanywhere depth_vfm
+  depth_host_memory)

@@ -11,6 +11,7 @@
 #include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
+#include "model/host_memory.h"
 #include "server/depth_server.h"
 
 ABSL_FLAG(std::string, host, "0.0.0.0", "Address to listen on");
@@ -68,6 +69,9 @@ depth::server::WorkerPoolOptions PoolOptions(const std::string& name, int worker
 int main(int argc, char** argv) {
   absl::SetProgramUsageMessage("Stereo Anywhere depth estimation over gRPC");
   absl::ParseCommandLine(argc, argv);
+  if (!depth::model::KeepFreedTensorMemory()) {
+    std::fprintf(stderr, "depth_server: the allocator kept its default settings\n");
+  }
 
   // Signals go to a dedicated sigwait below, never to a worker thread.
   sigset_t signals;

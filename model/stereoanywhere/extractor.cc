@@ -1,6 +1,7 @@
 #include "model/stereoanywhere/extractor.h"
 
 #include <string>
+#include <utility>
 
 #include <torch/torch.h>
 
@@ -14,16 +15,22 @@ nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel, int64_t stride = 1)
       nn::Conv2dOptions(in, out, kernel).stride(stride).padding(kernel / 2));
 }
 
-// Instance norm (no parameters) from per-map statistics, in the input's
-// memory layout (at::instance_norm would copy channels-last maps to NCHW); a
-// folded batch norm is already part of the preceding convolution.
-torch::Tensor ApplyNorm(const torch::Tensor& x, NormKind kind,
-                        nn::BatchNorm2d batch_norm, bool folded) {
-  if (kind == NormKind::kInstance) {
-    const auto [var, mean] =
-        torch::var_mean(x, {2, 3}, /*unbiased=*/false, /*keepdim=*/true);
-    return (x - mean).mul_(torch::rsqrt(var + 1e-5));
-  }
+// Instance norm (no parameters), in place and in the input's memory layout
+// (at::instance_norm would copy channels-last maps to NCHW). Two passes (mean,
+// then the mean square of the centred maps) are as exact as the reference's
+// and, being plain vectorised reductions, several times faster than
+// var_mean's Welford loop.
+torch::Tensor InstanceNormInPlace(torch::Tensor x) {
+  x.sub_(x.mean({2, 3}, /*keepdim=*/true));
+  const torch::Tensor var = x.square().mean({2, 3}, /*keepdim=*/true);
+  return x.mul_(torch::rsqrt(var + 1e-5));
+}
+
+// `x` is a fresh convolution output, normalised in place; a folded batch norm
+// is already part of that convolution.
+torch::Tensor ApplyNorm(torch::Tensor x, NormKind kind, nn::BatchNorm2d batch_norm,
+                        bool folded) {
+  if (kind == NormKind::kInstance) return InstanceNormInPlace(std::move(x));
   return folded ? x : batch_norm->forward(x);
 }
 
@@ -67,8 +74,8 @@ ResidualBlockImpl::ResidualBlockImpl(int64_t in_planes, int64_t planes,
 }
 
 torch::Tensor ResidualBlockImpl::Normalize(
-    const torch::Tensor& x, const nn::BatchNorm2d& batch_norm) const {
-  return ApplyNorm(x, norm_, batch_norm, norm_folded_);
+    torch::Tensor x, const nn::BatchNorm2d& batch_norm) const {
+  return ApplyNorm(std::move(x), norm_, batch_norm, norm_folded_);
 }
 
 torch::Tensor ResidualBlockImpl::forward(const torch::Tensor& x) {

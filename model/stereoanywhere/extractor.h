@@ -41,8 +41,8 @@ class ResidualBlockImpl : public torch::nn::Module {
   void FoldBatchNorm();
 
  private:
-  torch::Tensor Normalize(const torch::Tensor& x,
-                          const torch::nn::BatchNorm2d& batch_norm) const;
+  // Normalises `x`, a fresh convolution output, in place.
+  torch::Tensor Normalize(torch::Tensor x, const torch::nn::BatchNorm2d& batch_norm) const;
 
   NormKind norm_;
   bool norm_folded_ = false;

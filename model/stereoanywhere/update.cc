@@ -36,20 +36,24 @@ ConvGRUImpl::ConvGRUImpl(int64_t hidden_dim, int64_t input_dim) {
 torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
                                    const GateContext& context,
                                    const std::vector<torch::Tensor>& inputs) {
-  const torch::Tensor x = torch::cat(inputs, 1);
-  const torch::Tensor hx = torch::cat({h, x}, 1);
+  std::vector<torch::Tensor> parts{h};
+  parts.insert(parts.end(), inputs.begin(), inputs.end());
+  torch::Tensor hx = torch::cat(parts, 1);
   // z and r read the same input: one convolution with both kernels.
   const torch::Tensor zr =
-      (torch::conv2d(hx, torch::cat({convz_->weight, convr_->weight}),
-                     torch::cat({convz_->bias, convr_->bias}), 1, 1) +
-       context.zr)
+      torch::conv2d(hx, torch::cat({convz_->weight, convr_->weight}),
+                    torch::cat({convz_->bias, convr_->bias}), 1, 1)
+          .add_(context.zr)
           .sigmoid_();
   const int64_t hidden = h.size(1);
   const torch::Tensor z = zr.narrow(1, 0, hidden);
   const torch::Tensor r = zr.narrow(1, hidden, hidden);
-  const torch::Tensor q =
-      (convq_->forward(torch::cat({r * h, x}, 1)) + context.q).tanh_();
-  return (1 - z) * h + z * q;
+  // q reads [r * h, x]: the buffer of [h, x] with its h part overwritten.
+  torch::Tensor h_part = hx.narrow(1, 0, hidden);
+  torch::mul_out(h_part, r, h);
+  const torch::Tensor q = convq_->forward(hx).add_(context.q).tanh_();
+  // (1 - z) * h + z * q
+  return q.sub_(h).mul_(z).add_(h);
 }
 
 BasicMotionEncoderImpl::BasicMotionEncoderImpl(int64_t corr_planes,

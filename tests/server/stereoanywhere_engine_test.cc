@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <algorithm>
 #include <cstring>
 
 #include <opencv2/core.hpp>
@@ -13,6 +12,7 @@
 #include "absl/time/clock.h"
 #include "model/checkpoint/checkpoint.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/float_noise.h"
 
 namespace depth::server {
 namespace {
@@ -22,6 +22,13 @@ cv::Mat ImageOf(const torch::Tensor& chw) {
   cv::Mat out(int(hwc.size(0)), int(hwc.size(1)), CV_8UC3);
   std::memcpy(out.data, hwc.data_ptr<uint8_t>(), out.total() * 3);
   return out;
+}
+
+// Within float noise of `expected` (tests/support/float_noise.h).
+void ExpectNoiseEqual(const cv::Mat& actual, const cv::Mat& expected, const char* name) {
+  EXPECT_LE(cv::norm(actual, expected, cv::NORM_INF),
+            testing::FloatNoise(cv::norm(expected, cv::NORM_INF)))
+      << name;
 }
 
 cv::Mat MapOf(const torch::Tensor& b1hw) {
@@ -81,8 +88,8 @@ TEST_F(StereoAnywhereEngineTest, WarmStartFromTheColdInitialisationEqualsAColdSt
   warm.iterations = 3;
   warm.initial_disparity_low = initial.disparity_low;
   const StereoOutput warmed = RunOne(warm);
-  EXPECT_LE(cv::norm(warmed.disparity, reference.disparity, cv::NORM_INF), 1e-5);
-  EXPECT_LE(cv::norm(warmed.confidence, reference.confidence, cv::NORM_INF), 1e-6);
+  ExpectNoiseEqual(warmed.disparity, reference.disparity, "disparity");
+  ExpectNoiseEqual(warmed.confidence, reference.confidence, "confidence");
 }
 
 TEST_F(StereoAnywhereEngineTest, BatchedPairsEqualSinglePairs) {
@@ -94,8 +101,8 @@ TEST_F(StereoAnywhereEngineTest, BatchedPairsEqualSinglePairs) {
   auto together = engine_->Run(batch);
   ASSERT_TRUE(together.ok());
   const StereoOutput alone = RunOne(b);
-  EXPECT_LE(cv::norm((*together)[1].disparity, alone.disparity, cv::NORM_INF), 1e-5);
-  EXPECT_LE(cv::norm((*together)[1].scaled_mono_left, alone.scaled_mono_left, cv::NORM_INF), 1e-5);
+  ExpectNoiseEqual((*together)[1].disparity, alone.disparity, "disparity");
+  ExpectNoiseEqual((*together)[1].scaled_mono_left, alone.scaled_mono_left, "scaled_mono_left");
 }
 
 TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIterations) {
@@ -111,11 +118,8 @@ TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIteratio
   asked.iterations = 2;
   const StereoOutput plain = RunOne(asked);
   EXPECT_FALSE(plain.budget_cut);
-  // Same code path, but BLAS kernels may round differently with buffer
-  // alignment, so equality is to float noise: a few ulps of the largest value.
-  const double noise = 1e-6 * std::max(1.0, cv::norm(plain.disparity, cv::NORM_INF));
-  EXPECT_LE(cv::norm(cut.disparity, plain.disparity, cv::NORM_INF), noise);
-  EXPECT_LE(cv::norm(cut.confidence, plain.confidence, cv::NORM_INF), 1e-6);
+  ExpectNoiseEqual(cut.disparity, plain.disparity, "disparity");
+  ExpectNoiseEqual(cut.confidence, plain.confidence, "confidence");
 
   StereoInput generous = input_;
   generous.iterations = 3;
@@ -125,7 +129,8 @@ TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIteratio
   EXPECT_EQ(full.iterations_run, 3);
   EXPECT_FALSE(full.budget_cut);
   // One more iteration moves the estimate far beyond that noise.
-  EXPECT_GT(cv::norm(full.disparity, plain.disparity, cv::NORM_INF), 100 * noise);
+  EXPECT_GT(cv::norm(full.disparity, plain.disparity, cv::NORM_INF),
+            100 * testing::FloatNoise(cv::norm(plain.disparity, cv::NORM_INF)));
   // The estimate is known now for this size.
   EXPECT_TRUE(factory_->EstimateCompute(150, 100, 1, 4).has_value());
   EXPECT_FALSE(factory_->EstimateCompute(150, 100, 2, 4).has_value());

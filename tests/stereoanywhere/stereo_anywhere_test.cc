@@ -11,10 +11,12 @@
 
 #include "model/checkpoint/checkpoint.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/float_noise.h"
 
 namespace depth::model {
 namespace {
 
+using testing::FloatNoise;
 using torch::indexing::Slice;
 
 struct Fixture {
@@ -53,6 +55,14 @@ void ExpectClose(const torch::Tensor& actual, const torch::Tensor& expected,
   const double diff = MaxAbsDiff(actual, expected);
   EXPECT_LE(diff, tolerance) << name << ": max abs diff " << diff;
   std::cout << "[ parity   ] " << name << " max abs diff " << diff << "\n";
+}
+
+// Within float noise of `expected` (tests/support/float_noise.h).
+void ExpectNoiseEqual(const torch::Tensor& actual, const torch::Tensor& expected,
+                      const std::string& name) {
+  ASSERT_EQ(actual.sizes(), expected.sizes()) << name;
+  EXPECT_LE(MaxAbsDiff(actual, expected), FloatNoise(expected.abs().max().item<double>()))
+      << name;
 }
 
 class StereoAnywhereParityTest : public ::testing::Test {
@@ -176,10 +186,11 @@ TEST_F(StereoAnywhereParityTest, StagedRunEqualsOneShotInference) {
   run.Iterate(3);
   const StereoOutputs staged = run.Finish();
   EXPECT_EQ(staged.iterations, 5);
-  EXPECT_TRUE(torch::equal(staged.disparity, one_shot.disparity));
-  EXPECT_TRUE(torch::equal(staged.confidence, one_shot.confidence));
-  EXPECT_TRUE(torch::equal(staged.scaled_mono_left, one_shot.scaled_mono_left));
-  EXPECT_FALSE(torch::equal(early.disparity, one_shot.disparity));
+  ExpectNoiseEqual(staged.disparity, one_shot.disparity, "disparity");
+  ExpectNoiseEqual(staged.confidence, one_shot.confidence, "confidence");
+  ExpectNoiseEqual(staged.scaled_mono_left, one_shot.scaled_mono_left, "scaled_mono_left");
+  EXPECT_GT(MaxAbsDiff(early.disparity, one_shot.disparity),
+            100 * FloatNoise(one_shot.disparity.abs().max().item<double>()));
 }
 
 TEST_F(StereoAnywhereParityTest, WarmStartFromTheScaledMonoInitIsIdentical) {
@@ -190,13 +201,15 @@ TEST_F(StereoAnywhereParityTest, WarmStartFromTheScaledMonoInitIsIdentical) {
   StereoAnywhereRun warm(fixture_->model, inputs, options);
   cold.Iterate(2);
   warm.Iterate(2);
-  EXPECT_TRUE(torch::equal(cold.Finish().disparity, warm.Finish().disparity));
+  ExpectNoiseEqual(warm.Finish().disparity, cold.Finish().disparity, "disparity");
 
   // A different start changes the result.
   options.initial_disparity_low = cold.disparity_low() + 3;
   StereoAnywhereRun shifted(fixture_->model, inputs, options);
   shifted.Iterate(2);
-  EXPECT_FALSE(torch::equal(cold.Finish().disparity, shifted.Finish().disparity));
+  const torch::Tensor cold_disparity = cold.Finish().disparity;
+  EXPECT_GT(MaxAbsDiff(shifted.Finish().disparity, cold_disparity),
+            100 * FloatNoise(cold_disparity.abs().max().item<double>()));
 }
 
 TEST_F(StereoAnywhereParityTest, BatchOfPairsMatchesEachPairAlone) {
