@@ -7,6 +7,8 @@
 //                    vs one frame at a time (window 1).
 //   --mode=budget:   p99 latency at a given concurrency with a latency budget
 //                    vs the fixed iteration count (neural engine).
+//   --mode=batching: per-request latency and throughput at a given concurrency
+//                    with batches of up to --concurrency requests vs no batching.
 // Engine: SGBM by default; --stereo_weights (and --vfm_weights) for neural.
 #include <grpcpp/grpcpp.h>
 
@@ -27,7 +29,7 @@
 #include "model/host_memory.h"
 #include "server/depth_server.h"
 
-ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget");
+ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget | batching");
 ABSL_FLAG(std::string, left, "/usr/share/doc/opencv-doc/examples/data/aloeL.jpg", "Left image");
 ABSL_FLAG(std::string, right, "/usr/share/doc/opencv-doc/examples/data/aloeR.jpg", "Right image");
 ABSL_FLAG(double, scale, 1.0, "Resize factor applied to both images");
@@ -64,7 +66,8 @@ void SetRaw(const cv::Mat& rgb, depth::v1::Image* image) {
   image->set_data(reinterpret_cast<const char*>(rgb.data), rgb.total() * 3);
 }
 
-std::unique_ptr<DepthServer> StartServer(int stream_window) {
+std::unique_ptr<DepthServer> StartServer(int stream_window, size_t max_batch_size = 4,
+                                         int64_t max_queue_delay_us = 0) {
   DepthServerOptions options;
   options.host = "127.0.0.1";
   options.port = 0;
@@ -78,7 +81,8 @@ std::unique_ptr<DepthServer> StartServer(int stream_window) {
   options.service.stream_window = uint32_t(stream_window);
   for (auto* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
     pool->threads_per_worker = absl::GetFlag(FLAGS_threads);
-    pool->batching.max_queue_delay_us = 0;
+    pool->batching.max_batch_size = max_batch_size;
+    pool->batching.max_queue_delay_us = max_queue_delay_us;
   }
   auto server = DepthServer::Start(std::move(options));
   if (!server.ok()) {
@@ -149,6 +153,56 @@ double StreamFps(const depth::v1::StereoRequest& frame, int window) {
   return n / absl::ToDoubleSeconds(absl::Now() - start);
 }
 
+struct LoadResult {
+  std::vector<double> latencies_ms;
+  std::vector<int> iterations;
+  int failed = 0;
+  double seconds = 0;
+};
+
+// `n` calls of `request`, `c` in flight at once.
+LoadResult RunLoad(depth::v1::DepthService::Stub& stub, const depth::v1::StereoRequest& request,
+                   int n, int c) {
+  LoadResult result;
+  absl::Mutex mu;
+  std::atomic<int> next{0}, failed{0};
+  std::vector<std::thread> clients;
+  const absl::Time start = absl::Now();
+  for (int k = 0; k < c; ++k) {
+    clients.emplace_back([&] {
+      while (next++ < n) {
+        depth::v1::StereoResponse response;
+        grpc::ClientContext context;
+        const absl::Time call_start = absl::Now();
+        if (!stub.EstimateStereo(&context, request, &response).ok()) ++failed;
+        absl::MutexLock lock(&mu);
+        result.latencies_ms.push_back(absl::ToDoubleMilliseconds(absl::Now() - call_start));
+        result.iterations.push_back(int(response.iterations_run()));
+      }
+    });
+  }
+  for (std::thread& t : clients) t.join();
+  result.seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  result.failed = failed.load();
+  return result;
+}
+
+void Batching(const depth::v1::StereoRequest& request) {
+  const int n = absl::GetFlag(FLAGS_requests), c = absl::GetFlag(FLAGS_concurrency);
+  for (size_t max_batch : {size_t{1}, size_t(c)}) {
+    std::unique_ptr<DepthServer> server = StartServer(4, max_batch, /*max_queue_delay_us=*/2000);
+    auto stub = Connect(*server);
+    RunLoad(*stub, request, c, c);  // warm-up: the first batch of this size
+    const LoadResult r = RunLoad(*stub, request, n, c);
+    double mean = 0;
+    for (double l : r.latencies_ms) mean += l / double(r.latencies_ms.size());
+    std::printf("max_batch_size=%zu concurrency=%d requests=%d errors=%d mean_ms=%.1f p50_ms=%.1f "
+                "requests_per_s=%.3f\n",
+                max_batch, c, n, r.failed, mean, Percentile(r.latencies_ms, 0.5),
+                double(n) / r.seconds);
+  }
+}
+
 void Budget(const depth::v1::StereoRequest& base) {
   std::unique_ptr<DepthServer> server = StartServer(4);
   auto stub = Connect(*server);
@@ -156,30 +210,12 @@ void Budget(const depth::v1::StereoRequest& base) {
   for (int budget : {0, absl::GetFlag(FLAGS_budget_ms)}) {
     depth::v1::StereoRequest request = base;
     request.mutable_options()->set_latency_budget_ms(uint32_t(budget));
-    std::vector<double> latencies;
-    std::vector<int> iterations;
-    absl::Mutex mu;
-    std::atomic<int> next{0}, failed{0};
-    std::vector<std::thread> clients;
-    for (int k = 0; k < c; ++k) {
-      clients.emplace_back([&] {
-        while (next++ < n) {
-          depth::v1::StereoResponse response;
-          grpc::ClientContext context;
-          const absl::Time start = absl::Now();
-          if (!stub->EstimateStereo(&context, request, &response).ok()) ++failed;
-          absl::MutexLock lock(&mu);
-          latencies.push_back(absl::ToDoubleMilliseconds(absl::Now() - start));
-          iterations.push_back(int(response.iterations_run()));
-        }
-      });
-    }
-    for (std::thread& t : clients) t.join();
+    const LoadResult r = RunLoad(*stub, request, n, c);
     double mean_iterations = 0;
-    for (int i : iterations) mean_iterations += i;
+    for (int i : r.iterations) mean_iterations += i;
     std::printf("budget_ms=%d concurrency=%d requests=%d errors=%d p50_ms=%.1f p99_ms=%.1f mean_iterations=%.1f\n",
-                budget, c, n, failed.load(), Percentile(latencies, 0.5), Percentile(latencies, 0.99),
-                mean_iterations / double(iterations.size()));
+                budget, c, n, r.failed, Percentile(r.latencies_ms, 0.5),
+                Percentile(r.latencies_ms, 0.99), mean_iterations / double(r.iterations.size()));
   }
 }
 
@@ -204,8 +240,10 @@ int main(int argc, char** argv) {
                 absl::GetFlag(FLAGS_requests), pipelined, sequential, pipelined / sequential);
   } else if (mode == "budget") {
     Budget(request);
+  } else if (mode == "batching") {
+    Batching(request);
   } else {
-    std::fprintf(stderr, "--mode: overhead, stream or budget\n");
+    std::fprintf(stderr, "--mode: overhead, stream, budget or batching\n");
     return 2;
   }
   return 0;

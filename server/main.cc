@@ -9,6 +9,7 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "model/host_memory.h"
@@ -26,7 +27,9 @@ ABSL_FLAG(int, vfm_input_size, 518, "VFM input size (shorter side, multiple of 1
 ABSL_FLAG(int, iters, 32, "Default refinement iterations of the neural engine");
 ABSL_FLAG(int, min_iters, 4, "Fewest iterations a latency budget may cut a request to");
 ABSL_FLAG(int, max_iters, 256, "Largest iteration count a request may ask for");
-ABSL_FLAG(int, max_batch_size, 4, "Largest batch per pool");
+ABSL_FLAG(int, max_batch_size, 0,
+          "Largest batch per pool; 0: 1 on the CPU (where a batch only loses the overlap of "
+          "the VFM and stereo pools: measured slower per request), 4 on a GPU");
 ABSL_FLAG(int64_t, max_queue_delay_us, 2000, "Longest wait for batch companions");
 ABSL_FLAG(int, max_queue, 64, "Requests queued per pool before UNAVAILABLE");
 ABSL_FLAG(int, stereo_workers, 1, "Stereo worker threads");
@@ -58,7 +61,9 @@ depth::server::WorkerPoolOptions PoolOptions(const std::string& name, int worker
   pool.name = name;
   pool.workers = workers;
   pool.threads_per_worker = DefaultThreads(threads, workers);
-  pool.batching.max_batch_size = size_t(std::max(1, absl::GetFlag(FLAGS_max_batch_size)));
+  const int max_batch = absl::GetFlag(FLAGS_max_batch_size);
+  const bool gpu = absl::StartsWith(absl::GetFlag(FLAGS_device), "cuda");
+  pool.batching.max_batch_size = size_t(max_batch > 0 ? max_batch : gpu ? 4 : 1);
   pool.batching.max_queue_delay_us = absl::GetFlag(FLAGS_max_queue_delay_us);
   pool.batching.max_queue = size_t(std::max(1, absl::GetFlag(FLAGS_max_queue)));
   return pool;

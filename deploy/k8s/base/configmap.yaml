@@ -10,7 +10,6 @@ data:
   depth_server.flags: |
     --stereo_weights=/models/stereoanywhere_sceneflow.pth
     --vfm_weights=/models/depth_anything_v2_vitl.pth
-    --max_batch_size=4
     --max_queue_delay_us=2000
     --max_queue=64
     --stereo_workers=1
