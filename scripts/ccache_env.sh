@@ -3,4 +3,7 @@
 # fresh clone (CI) hits the same entries.
 export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
 export CCACHE_BASEDIR=$PWD
+# Builds with debug info (fuzz, sanitizers) would otherwise hash the build
+# directory's absolute path and miss in every new clone.
+export CCACHE_NOHASHDIR=true
 mkdir -p "$CCACHE_DIR"

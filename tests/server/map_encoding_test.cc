@@ -16,6 +16,13 @@ cv::Mat Ramp() {
   return m;
 }
 
+TEST(RawMapBytesTest, KnownBeforeComputeForRawEncodingsOnly) {
+  EXPECT_EQ(RawMapBytes(depth::v1::MAP_ENCODING_FLOAT32, 3, 2), 24);
+  EXPECT_EQ(RawMapBytes(depth::v1::MAP_ENCODING_UNSPECIFIED, 3, 2), 24);
+  EXPECT_EQ(RawMapBytes(depth::v1::MAP_ENCODING_FLOAT16, 3, 2), 12);
+  EXPECT_EQ(RawMapBytes(depth::v1::MAP_ENCODING_PNG16, 3, 2), std::nullopt);
+}
+
 TEST(MapEncodingTest, Float32IsExact) {
   depth::v1::Map out;
   ASSERT_TRUE(EncodeMap(Ramp(), depth::v1::MAP_ENCODING_UNSPECIFIED, 0, &out).ok());
