@@ -24,6 +24,16 @@ find_package(Torch REQUIRED)
 
 add_subdirectory(model)
 
+# Sanitizer builds (scripts/sanitize.sh), e.g. -DDEPTH_SANITIZE_FLAGS="-fsanitize=thread".
+# model/ above stays uninstrumented, so it shares the compiler cache with the
+# main build; its hostile input (checkpoints) is the fuzzers' (fuzz/).
+set(DEPTH_SANITIZE_FLAGS "" CACHE STRING "Sanitizer flags for everything but model/")
+if(DEPTH_SANITIZE_FLAGS)
+  separate_arguments(depth_sanitize UNIX_COMMAND "${DEPTH_SANITIZE_FLAGS}")
+  add_compile_options(${depth_sanitize} -fno-omit-frame-pointer -g)
+  add_link_options(${depth_sanitize})
+endif()
+
 if(DEPTH_BUILD_SERVICE)
   find_package(Threads REQUIRED)
   find_package(Protobuf REQUIRED)

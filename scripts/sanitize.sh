@@ -2,7 +2,8 @@
 # Sanitizer runs (GCC): ASan + UBSan over the server, client, checkpoint and
 # hardening tests; TSan over the batcher, pools and streaming tests.
 # LibTorch-heavy tests (neural engines, native networks) are left out: they
-# take minutes uninstrumented and only exercise LibTorch under ASan.
+# take minutes uninstrumented and only exercise LibTorch under ASan; model/
+# itself is built uninstrumented (see DEPTH_SANITIZE_FLAGS in CMakeLists.txt).
 #   scripts/sanitize.sh [asan|tsan]...   (default: both)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,9 +22,7 @@ TSAN_TESTS=(server_unit_test depth_service_test fault_test)
 configure_and_build() {
   local dir=$1 flags=$2
   shift 2
-  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS="$flags -fno-omit-frame-pointer" \
-    -DCMAKE_EXE_LINKER_FLAGS="$flags" >/dev/null
+  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DDEPTH_SANITIZE_FLAGS="$flags" >/dev/null
   cmake --build "$dir" --target "$@" depth_server depthctl -j"$JOBS"
 }
 
@@ -50,7 +49,10 @@ for mode in "${MODES[@]}"; do
     asan)
       configure_and_build build-asan "-fsanitize=address,undefined -fno-sanitize-recover=undefined" "${ASAN_TESTS[@]}"
       # Leak checks on; the suppressions cover one-time allocations of
-      # uninstrumented libraries (gRPC, protobuf, OpenCV, LibTorch).
+      # uninstrumented libraries (gRPC, protobuf, OpenCV, LibTorch). OpenCV's
+      # gPhoto2 camera probe (libgphoto2 over libusb) leaks on every open of a
+      # video file: that backend is off for these runs.
+      OPENCV_VIDEOIO_PRIORITY_GPHOTO2=0 \
       ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:strict_string_checks=1} \
       LSAN_OPTIONS=suppressions=$PWD/tests/hardening/lsan.supp:print_suppressions=0 \
       UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
