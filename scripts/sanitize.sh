@@ -59,6 +59,11 @@ for mode in "${MODES[@]}"; do
         run_tests build-asan "${ASAN_TESTS[@]}" || status=1
       ;;
     tsan)
+      # Known limit: Debian's Abseil and gRPC are not built with TSan, and
+      # absl::Mutex synchronises through its own futex code that TSan cannot
+      # see, so every access guarded by an absl::Mutex is reported (thousands
+      # of reports, none of them a race). A meaningful run needs Abseil (and
+      # gRPC) rebuilt with -fsanitize=thread.
       configure_and_build build-tsan "-fsanitize=thread" "${TSAN_TESTS[@]}"
       TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" suppressions=$PWD/tests/hardening/tsan.supp" \
         run_tests build-tsan "${TSAN_TESTS[@]}" || status=1
