@@ -1,5 +1,6 @@
 #include "server/depth_server.h"
 
+#include <algorithm>
 #include <future>
 #include <utility>
 
@@ -9,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "server/sgbm_engine.h"
 #include "server/stereoanywhere_engine.h"
 #include "server/torch_mono_engine.h"
@@ -181,14 +183,16 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   return server;
 }
 
-void DepthServer::Shutdown(absl::Duration drain_timeout) {
+void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duck) {
   if (shut_down_) return;
   shut_down_ = true;
+  const absl::Time deadline = absl::Now() + drain_timeout;
   if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
     health->SetServingStatus(false);
   }
   service_->StartDraining();
-  server_->Shutdown(absl::ToChronoTime(absl::Now() + drain_timeout));
+  absl::SleepFor(std::min(lame_duck, drain_timeout));
+  server_->Shutdown(absl::ToChronoTime(deadline));
   service_->Stop();
 }
 

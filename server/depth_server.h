@@ -62,9 +62,12 @@ class DepthServer {
   ServerMetrics& metrics() { return *metrics_; }
   const depth::v1::ServerInfo& info() const { return info_; }
 
-  // Health turns NOT_SERVING, new calls are refused, accepted calls get until
-  // `drain_timeout` to finish (then they are cancelled), the pools stop.
-  void Shutdown(absl::Duration drain_timeout);
+  // Health turns NOT_SERVING and new calls are refused with UNAVAILABLE; for
+  // `lame_duck` the transport stays open so that calls in flight to this
+  // server are refused (and retried elsewhere) rather than cancelled by the
+  // transport's shutdown; then accepted calls get the rest of `drain_timeout`
+  // to finish (then they are cancelled), and the pools stop. Blocks.
+  void Shutdown(absl::Duration drain_timeout, absl::Duration lame_duck = absl::ZeroDuration());
 
  private:
   DepthServer() = default;

@@ -47,6 +47,9 @@ ABSL_FLAG(std::string, tls_key, "", "PEM server private key");
 ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certificates (mTLS)");
 ABSL_FLAG(std::string, auth_token_file, "", "Accepted bearer tokens, one per line (needs TLS)");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
+ABSL_FLAG(int, lame_duck_ms, 1000,
+          "On SIGTERM, how long new calls are refused with UNAVAILABLE (retryable on another "
+          "replica) before the transport closes; part of the drain timeout");
 
 namespace {
 
@@ -125,7 +128,8 @@ int main(int argc, char** argv) {
   sigwait(&signals, &signal_number);
   std::printf("depth_server: signal %d, draining\n", signal_number);
   std::fflush(stdout);
-  (*server)->Shutdown(absl::Seconds(absl::GetFlag(FLAGS_drain_timeout_s)));
+  (*server)->Shutdown(absl::Seconds(absl::GetFlag(FLAGS_drain_timeout_s)),
+                      absl::Milliseconds(absl::GetFlag(FLAGS_lame_duck_ms)));
   std::printf("depth_server: stopped\n");
   return 0;
 }
