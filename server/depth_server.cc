@@ -9,6 +9,7 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <opencv2/core.hpp>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "server/sgbm_engine.h"
@@ -148,6 +149,10 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
     auto mono = MakeMonoEngine(options);
     if (!mono.ok()) return mono.status();
     server->mono_factory_ = std::move(*mono);
+  }
+  const bool gpu = absl::StartsWith(server->stereo_factory_->Identity().device, "cuda");
+  for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
+    if (pool->batching.max_batch_size == 0) pool->batching.max_batch_size = gpu ? 4 : 1;
   }
   auto pipeline = DepthPipeline::Create(options.pipeline, server->stereo_factory_.get(),
                                         server->mono_factory_.get(), server->metrics_.get());

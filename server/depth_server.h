@@ -45,6 +45,9 @@ struct DepthServerOptions {
   SecurityOptions security;
   // Largest gRPC message in either direction.
   int64_t max_message_bytes = 64ll << 20;
+  // A pool's batching.max_batch_size of 0 picks it from the engine's device:
+  // 1 on the CPU (a batch only loses the VFM / stereo overlap there: measured
+  // slower per request), 4 on a GPU.
   PipelineOptions pipeline;
   ServiceOptions service;
   // Tests inject engines; when set they replace the configured ones.

@@ -9,7 +9,6 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "model/host_memory.h"
@@ -64,9 +63,7 @@ depth::server::WorkerPoolOptions PoolOptions(const std::string& name, int worker
   pool.name = name;
   pool.workers = workers;
   pool.threads_per_worker = DefaultThreads(threads, workers);
-  const int max_batch = absl::GetFlag(FLAGS_max_batch_size);
-  const bool gpu = absl::StartsWith(absl::GetFlag(FLAGS_device), "cuda");
-  pool.batching.max_batch_size = size_t(max_batch > 0 ? max_batch : gpu ? 4 : 1);
+  pool.batching.max_batch_size = size_t(std::max(0, absl::GetFlag(FLAGS_max_batch_size)));
   pool.batching.max_queue_delay_us = absl::GetFlag(FLAGS_max_queue_delay_us);
   pool.batching.max_queue = size_t(std::max(1, absl::GetFlag(FLAGS_max_queue)));
   return pool;

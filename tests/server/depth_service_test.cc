@@ -465,6 +465,17 @@ TEST_F(DepthServiceTest, HealthServesAndInfoDescribesTheServer) {
   EXPECT_EQ(info.pools(0).max_queue_delay_us(), 1500u);
 }
 
+// max_batch_size 0 is resolved from the engine's device: no batching off a GPU.
+TEST_F(DepthServiceTest, AutomaticBatchSizeIsOneOffAGpu) {
+  StartServer({.max_batch_size = 0});
+  depth::v1::ServerInfo info;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
+  ASSERT_EQ(info.pools_size(), 2);
+  EXPECT_EQ(info.pools(0).max_batch_size(), 1u);
+  EXPECT_EQ(info.pools(1).max_batch_size(), 1u);
+}
+
 TEST_F(DepthServiceTest, ShutdownFinishesAcceptedCallsAndRefusesNewOnes) {
   StartServer({.stereo_delay_ms = 300});
   StereoResponse in_flight;
