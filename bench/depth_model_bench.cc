@@ -4,13 +4,16 @@
 //                     --repeats=R --threads=T [--batch=B] [--device=cpu|cuda]
 //                     [--vfm_weights=PATH --vfm_input_size=S]
 //                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
-//                     [--default_allocator=1]
+//                     [--default_allocator=1] [--precision=fp32|bf16|fp16]
 //
 // Each *_ms value is the minimum over the repeats, after one warm-up run.
 // Without --stereo_weights the network keeps its random initialisation. With
 // --parity_fixture (and the seeded weights it was made with) the same loaded
 // networks are also checked against the reference's outputs, within the
-// tolerances of the parity tests: *_parity_max_abs and parity_ok=0|1.
+// tolerances of the parity tests: *_parity_max_abs and parity_ok=0|1. That
+// check runs in fp32; with another --precision the networks' outputs at that
+// precision are also compared with the reference's fp32 ones, ungated:
+// *_<precision>_drift_{max,mean}_abs.
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -85,11 +88,12 @@ depth::model::StereoInputs SyntheticInputs(int batch, int height, int width,
           ramp.flip({3}).contiguous()};
 }
 
+torch::Tensor AbsDiff(const torch::Tensor& actual, const torch::Tensor& expected) {
+  return (actual.to(torch::kCPU, torch::kFloat) - expected.to(torch::kFloat)).abs();
+}
+
 double MaxAbsDiff(const torch::Tensor& actual, const torch::Tensor& expected) {
-  return (actual.to(torch::kCPU, torch::kFloat) - expected.to(torch::kFloat))
-      .abs()
-      .max()
-      .item<double>();
+  return AbsDiff(actual, expected).max().item<double>();
 }
 
 // The reference run recorded in a pipeline fixture (REFERENCE.md section 6).
@@ -117,16 +121,26 @@ std::optional<ParityFixture> LoadParityFixture(const Flags& flags) {
 
 struct ParityFigure {
   std::string name;
-  double max_abs_diff;
+  torch::Tensor actual, expected;
   double tolerance;  // as in the parity tests
 };
 
-// Prints the figures; false when one is outside its tolerance.
-bool ReportParity(const std::string& prefix, const std::vector<ParityFigure>& figures) {
+// fp32: prints *_parity_<name>_max_abs and returns false when one is outside
+// its tolerance. Other precisions: prints *_<precision>_drift_{max,mean}_abs.
+bool ReportParity(const std::string& prefix, depth::model::Precision precision,
+                  const std::vector<ParityFigure>& figures) {
   bool ok = true;
   for (const ParityFigure& f : figures) {
-    std::cout << prefix << "_parity_" << f.name << "_max_abs=" << f.max_abs_diff << "\n";
-    ok = ok && f.max_abs_diff <= f.tolerance;
+    const torch::Tensor diff = AbsDiff(f.actual, f.expected);
+    const double max_abs = diff.max().item<double>();
+    if (precision == depth::model::Precision::kFloat32) {
+      std::cout << prefix << "_parity_" << f.name << "_max_abs=" << max_abs << "\n";
+      ok = ok && max_abs <= f.tolerance;
+    } else {
+      const std::string key = prefix + "_" + depth::model::PrecisionName(precision) + "_drift_" + f.name;
+      std::cout << key << "_max_abs=" << max_abs << "\n"
+                << key << "_mean_abs=" << diff.mean().item<double>() << "\n";
+    }
   }
   return ok;
 }
@@ -138,31 +152,31 @@ bool CheckStereoParity(const depth::model::StereoAnywhere& model, const ParityFi
       fixture.at("mono_left").to(device), fixture.at("mono_right").to(device)};
   const depth::model::StereoOutputs out = Infer(model, inputs, fixture.iterations);
   return ReportParity(
-      "stereo",
-      {{"disparity", MaxAbsDiff(out.disparity, fixture.at("disparity")), 2e-3},
-       {"confidence", MaxAbsDiff(out.confidence, fixture.at("confidence")), 5e-5},
-       {"scaled_mono_left", MaxAbsDiff(out.scaled_mono_left, fixture.at("scaled_mono_left")),
-        2e-3}});
+      "stereo", model->precision(),
+      {{"disparity", out.disparity, fixture.at("disparity"), 2e-3},
+       {"confidence", out.confidence, fixture.at("confidence"), 5e-5},
+       {"scaled_mono_left", out.scaled_mono_left, fixture.at("scaled_mono_left"), 2e-3}});
 }
 
-bool CheckVfmParity(const std::string& weights, const ParityFixture& fixture,
-                    const torch::Device& device) {
-  const auto vfm = depth::model::LoadDepthAnythingV2(weights, fixture.mono_input_size, device);
-  const torch::Tensor raw = vfm->PredictRaw(
+bool CheckVfmParity(depth::model::MonoDepthModel& vfm, depth::model::Precision precision,
+                    const ParityFixture& fixture, const torch::Device& device) {
+  const torch::Tensor raw = vfm.PredictRaw(
       torch::cat({fixture.Rgb01("left_u8", device), fixture.Rgb01("right_u8", device)}));
   const auto [left, right] =
       depth::model::NormalizePairJointly(raw.slice(0, 0, 1), raw.slice(0, 1, 2));
-  return ReportParity(
-      "vfm", {{"mono_left", MaxAbsDiff(left.unsqueeze(1), fixture.at("mono_left")), 1e-4},
-              {"mono_right", MaxAbsDiff(right.unsqueeze(1), fixture.at("mono_right")), 1e-4}});
+  return ReportParity("vfm", precision,
+                      {{"mono_left", left.unsqueeze(1), fixture.at("mono_left"), 1e-4},
+                       {"mono_right", right.unsqueeze(1), fixture.at("mono_right"), 1e-4}});
 }
 
-depth::model::StereoAnywhere LoadStereo(const Flags& flags, const torch::Device& device) {
+depth::model::StereoAnywhere LoadStereo(const Flags& flags, const torch::Device& device,
+                                        depth::model::Precision precision) {
   const std::string weights = flags.String("stereo_weights", "");
-  if (!weights.empty()) return depth::model::LoadStereoAnywhere(weights, device);
+  if (!weights.empty()) return depth::model::LoadStereoAnywhere(weights, device, {}, precision);
   depth::model::StereoAnywhere model;
   model->to(device);
   model->eval();
+  model->set_precision(precision);
   return model;
 }
 
@@ -196,12 +210,13 @@ void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
             << "\nstereo_forward_ms=" << best_total << "\n";
 }
 
-void BenchVfm(const Flags& flags, const torch::Device& device) {
+void BenchVfm(const Flags& flags, const torch::Device& device,
+              depth::model::Precision precision) {
   const int height = flags.Int("height", 256), width = flags.Int("width", 512);
   const int repeats = flags.Int("repeats", 3);
   const int input_size = flags.Int("vfm_input_size", 518);
   const auto vfm = depth::model::LoadDepthAnythingV2(flags.String("vfm_weights", ""),
-                                                     input_size, device);
+                                                     input_size, device, precision);
   // Both views of one pair, as the pipeline runs them.
   const torch::Tensor images =
       torch::rand({2, 3, height, width}, torch::TensorOptions().device(device));
@@ -225,15 +240,30 @@ int main(int argc, char** argv) {
     const int threads = flags.Int("threads", 2);
     at::set_num_threads(threads);
     const torch::Device device(flags.String("device", "cpu"));
-    std::cout << "threads=" << threads << "\ndevice=" << device << "\n";
+    const depth::model::Precision precision =
+        depth::model::ParsePrecision(flags.String("precision", "fp32"));
+    std::cout << "threads=" << threads << "\ndevice=" << device
+              << "\nprecision=" << depth::model::PrecisionName(precision) << "\n";
     torch::NoGradGuard no_grad;
-    const depth::model::StereoAnywhere stereo = LoadStereo(flags, device);
+    depth::model::StereoAnywhere stereo = LoadStereo(flags, device, precision);
     BenchStereo(stereo, flags, device);
     const std::string vfm_weights = flags.String("vfm_weights", "");
-    if (!vfm_weights.empty()) BenchVfm(flags, device);
+    if (!vfm_weights.empty()) BenchVfm(flags, device, precision);
     if (const std::optional<ParityFixture> fixture = LoadParityFixture(flags)) {
-      bool ok = CheckStereoParity(stereo, *fixture, device);
-      if (!vfm_weights.empty()) ok = CheckVfmParity(vfm_weights, *fixture, device) && ok;
+      // The benchmarked precision (its drift), then the gated fp32 check.
+      std::vector<depth::model::Precision> checked{precision};
+      if (precision != depth::model::Precision::kFloat32) {
+        checked.push_back(depth::model::Precision::kFloat32);
+      }
+      bool ok = true;
+      for (const depth::model::Precision p : checked) {
+        stereo->set_precision(p);
+        ok = CheckStereoParity(stereo, *fixture, device) && ok;
+        if (vfm_weights.empty()) continue;
+        const auto vfm = depth::model::LoadDepthAnythingV2(vfm_weights, fixture->mono_input_size,
+                                                           device, p);
+        ok = CheckVfmParity(*vfm, p, *fixture, device) && ok;
+      }
       std::cout << "parity_ok=" << ok << "\n";
       if (!ok) return 1;
     }

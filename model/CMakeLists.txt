@@ -1,5 +1,11 @@
 # Native networks and checkpoint reading. Links LibTorch alone (no gRPC, no
 # OpenCV), so it also builds against an official LibTorch 2.x distribution.
+# Compute precision and autocast (precision.h), shared by both networks.
+add_library(depth_precision STATIC precision.cc)
+target_link_libraries(depth_precision PUBLIC ${TORCH_LIBRARIES})
+target_include_directories(depth_precision PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(depth_precision PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 add_subdirectory(checkpoint)
 add_subdirectory(stereoanywhere)
 add_subdirectory(depth_anything_v2)

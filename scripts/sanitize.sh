@@ -10,6 +10,7 @@ cd "$(dirname "$0")/.."
 MODES=("$@")
 [ ${#MODES[@]} -gt 0 ] || MODES=(asan tsan)
 JOBS=${BUILD_JOBS:-2}
+./scripts/install_packages.sh build test sanitize
 source scripts/ccache_env.sh
 
 ASAN_TESTS=(server_unit_test sgbm_engine_test depth_service_test depth_server_process_test
@@ -43,6 +44,37 @@ run_tests() {
   return $failed
 }
 
+# build_tsan_abseil: Debian's Abseil source package, its patches applied,
+# built as shared libraries with -fsanitize=thread into a cache outside the
+# clone (once per version); prints the directory holding the libraries.
+build_tsan_abseil() {
+  local version upstream cache src
+  version=$(dpkg-query -W -f='${source:Version}' libabsl-dev)
+  upstream=${version%%-*}
+  cache=${XDG_CACHE_HOME:-$HOME/.cache}/depth-sanitize/abseil-$version-tsan
+  if [ ! -f "$cache/done" ]; then
+    rm -rf "$cache" && mkdir -p "$cache/download"
+    local pool=http://deb.debian.org/debian/pool/main/a/abseil
+    curl -fsSL -o "$cache/download/orig.tar.gz" "$pool/abseil_$upstream.orig.tar.gz"
+    curl -fsSL -o "$cache/download/debian.tar.xz" "$pool/abseil_$version.debian.tar.xz"
+    mkdir -p "$cache/src"
+    tar xf "$cache/download/orig.tar.gz" -C "$cache/src" --strip-components=1
+    tar xf "$cache/download/debian.tar.xz" -C "$cache/src"
+    src=$cache/src
+    while read -r p; do
+      [ -n "$p" ] && patch -d "$src" -p1 -s <"$src/debian/patches/$p"
+    done <"$src/debian/patches/series"
+    cmake -S "$src" -B "$cache/build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_STANDARD=17 \
+      -DBUILD_SHARED_LIBS=ON -DBUILD_TESTING=OFF -DCMAKE_CXX_FLAGS=-fsanitize=thread \
+      -DCMAKE_SHARED_LINKER_FLAGS=-fsanitize=thread -DCMAKE_CXX_COMPILER_LAUNCHER=ccache >/dev/null
+    cmake --build "$cache/build" -j"$JOBS" >&2
+    mkdir -p "$cache/lib"
+    find "$cache/build" -name 'libabsl_*.so*' -exec cp -P {} "$cache/lib/" \;
+    touch "$cache/done"
+  fi
+  echo "$cache/lib"
+}
+
 status=0
 for mode in "${MODES[@]}"; do
   case $mode in
@@ -59,12 +91,14 @@ for mode in "${MODES[@]}"; do
         run_tests build-asan "${ASAN_TESTS[@]}" || status=1
       ;;
     tsan)
-      # Known limit: Debian's Abseil and gRPC are not built with TSan, and
-      # absl::Mutex synchronises through its own futex code that TSan cannot
-      # see, so every access guarded by an absl::Mutex is reported (thousands
-      # of reports, none of them a race). A meaningful run needs Abseil (and
-      # gRPC) rebuilt with -fsanitize=thread.
+      # absl::Mutex tells TSan about its locking only when Abseil itself is
+      # built with TSan; Debian's is not, so every access guarded by an
+      # absl::Mutex would be reported. The tests run against Debian's own
+      # Abseil source rebuilt with TSan (same version, patches and ABI), which
+      # replaces the system one for our code and for gRPC alike.
+      tsan_abseil=$(build_tsan_abseil)
       configure_and_build build-tsan "-fsanitize=thread" "${TSAN_TESTS[@]}"
+      LD_LIBRARY_PATH=$tsan_abseil${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH} \
       TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" suppressions=$PWD/tests/hardening/tsan.supp" \
         run_tests build-tsan "${TSAN_TESTS[@]}" || status=1
       ;;

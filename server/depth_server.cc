@@ -40,6 +40,7 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> MakeStereoEngine(
     StereoAnywhereEngineOptions neural;
     neural.weights = options.stereo_weights;
     neural.device = options.device;
+    neural.precision = options.precision;
     return CreateStereoAnywhereEngine(neural);
   }
   return absl::InvalidArgumentError(

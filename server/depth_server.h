@@ -39,7 +39,8 @@ struct DepthServerOptions {
   std::string vfm_torchscript;  // any TorchScript VFM (see README)
   int vfm_input_size = 518;
   std::string device = "cpu";
-  // VFM precision, "fp32" or "bf16" (see TorchMonoOptions).
+  // Precision of both native networks: "fp32", "bf16" or "fp16" (CUDA); see
+  // StereoAnywhereEngineOptions and TorchMonoOptions.
   std::string precision = "fp32";
   // TLS, mutual TLS and bearer tokens; plaintext by default.
   SecurityOptions security;

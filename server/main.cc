@@ -40,7 +40,8 @@ ABSL_FLAG(int64_t, max_message_bytes, 64ll << 20, "Largest gRPC message");
 ABSL_FLAG(int, stream_window, 4, "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(std::string, device, "cpu", "cpu, cuda or cuda:N");
 ABSL_FLAG(std::string, precision, "fp32",
-          "VFM precision: fp32 (exact) or bf16 (CPU autocast, faster on AVX-512 BF16 CPUs)");
+          "Native networks' precision: fp32 (exact), bf16 (autocast; faster on AVX-512 BF16 "
+          "CPUs) or fp16 (CUDA autocast)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM server private key");
 ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certificates (mTLS)");

@@ -119,12 +119,16 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
   }
   absl::StatusOr<torch::Device> device = ParseDevice(options.device);
   if (!device.ok()) return device.status();
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  if (!precision.ok()) return precision.status();
   try {
-    model::StereoAnywhere net = model::LoadStereoAnywhere(options.weights, *device);
+    model::StereoAnywhere net =
+        model::LoadStereoAnywhere(options.weights, *device, {}, *precision);
     EngineIdentity identity;
     identity.engine = "stereoanywhere";
     identity.model = std::filesystem::path(options.weights).filename().string();
     identity.device = device->str();
+    identity.dtype = PrecisionDtypeName(*precision);
     return std::unique_ptr<StereoEngineFactory>(
         new StereoAnywhereFactory(std::move(net), *device, std::move(identity)));
   } catch (const std::exception& e) {

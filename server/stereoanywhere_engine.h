@@ -16,6 +16,9 @@ struct StereoAnywhereEngineOptions {
   std::string weights;
   // "cpu", "cuda", "cuda:N".
   std::string device = "cpu";
+  // "fp32" (exact to the reference), "bf16" or "fp16" (CUDA) autocast; see
+  // StereoAnywhereImpl::set_precision.
+  std::string precision = "fp32";
 };
 
 // NOT_FOUND when the file is missing, INTERNAL when it does not load.

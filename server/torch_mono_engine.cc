@@ -68,16 +68,15 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
     return absl::InvalidArgumentError(
         absl::StrCat("--vfm_input_size: ", options.input_size, " is below one 14-pixel patch"));
   }
-  if (options.precision != "fp32" && options.precision != "bf16") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--precision: '", options.precision, "' is not fp32 or bf16"));
-  }
   absl::StatusOr<torch::Device> device = ParseDevice(options.device);
   if (!device.ok()) return device.status();
+  // TorchScript modules run as they were scripted.
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  if (!precision.ok()) return precision.status();
   std::shared_ptr<model::MonoDepthModel> model;
   try {
     model = native ? model::LoadDepthAnythingV2(path, options.input_size, *device,
-                                                model::ParseVfmPrecision(options.precision))
+                                                *precision)
                    : model::LoadTorchScriptVfm(path, *device);
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("cannot load ", path, ": ", e.what()));
@@ -86,7 +85,7 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
   identity.engine = native ? "depth_anything_v2" : "torchscript";
   identity.model = std::filesystem::path(path).filename().string();
   identity.device = device->str();
-  identity.dtype = native && options.precision == "bf16" ? "bfloat16" : "float32";
+  identity.dtype = PrecisionDtypeName(native ? *precision : model::Precision::kFloat32);
   identity.encoder = model->Encoder();
   return std::unique_ptr<MonoEngineFactory>(
       new TorchMonoFactory(std::move(model), *device, std::move(identity)));

@@ -19,9 +19,9 @@ struct TorchMonoOptions {
   int input_size = 518;
   // "cpu", "cuda", "cuda:N".
   std::string device = "cpu";
-  // Depth Anything v2 compute precision: "fp32" (exact to the reference) or
-  // "bf16" (CPU autocast; faster on CPUs with AVX-512 BF16, maps differ by
-  // about 0.02 on average).
+  // Depth Anything v2 compute precision: "fp32" (exact to the reference),
+  // "bf16" (autocast; faster on CPUs with AVX-512 BF16, maps differ by about
+  // 0.02 on average) or "fp16" (CUDA autocast).
   std::string precision = "fp32";
 };
 

@@ -54,6 +54,26 @@ absl::StatusOr<torch::Device> ParseDevice(const std::string& device) {
   }
 }
 
+absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
+                                                   const torch::Device& device) {
+  try {
+    const model::Precision parsed = model::ParsePrecision(precision);
+    model::CheckPrecisionSupported(parsed, device);
+    return parsed;
+  } catch (const model::PrecisionError& e) {
+    return absl::InvalidArgumentError(absl::StrCat("--precision: ", e.what()));
+  }
+}
+
+std::string PrecisionDtypeName(model::Precision precision) {
+  switch (precision) {
+    case model::Precision::kBFloat16: return "bfloat16";
+    case model::Precision::kFloat16: return "float16";
+    case model::Precision::kFloat32: break;
+  }
+  return "float32";
+}
+
 void SetTorchThreads(int threads) { at::set_num_threads(threads); }
 
 }  // namespace depth::server

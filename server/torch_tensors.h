@@ -11,6 +11,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/types/span.h"
+#include "model/precision.h"
 
 namespace depth::server {
 
@@ -24,6 +25,14 @@ torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::D
 cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index);
 
 absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
+
+// --precision for the native networks on `device`: INVALID_ARGUMENT naming the
+// flag for an unknown value or one the device cannot run (fp16 off CUDA).
+absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
+                                                   const torch::Device& device);
+
+// The dtype name the native networks compute in ("float32", "bfloat16", "float16").
+std::string PrecisionDtypeName(model::Precision precision);
 
 // Intra-op threads for the calling worker thread.
 void SetTorchThreads(int threads);

@@ -22,6 +22,7 @@ function(depth_add_gtest name)
 endfunction()
 
 add_subdirectory(checkpoint)
+add_subdirectory(model)
 add_subdirectory(stereoanywhere)
 add_subdirectory(depth_anything_v2)
 add_subdirectory(server)

@@ -7,10 +7,7 @@ add_library(depth_vfm STATIC
   mono_model.cc
   preprocess.cc
 )
-target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint)
+target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint depth_precision)
 target_include_directories(depth_vfm PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_vfm PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-# Hand-run timing of the native forward (see tools/vfm_timing.cc).
-add_executable(depth_vfm_timing tools/vfm_timing.cc)
-target_link_libraries(depth_vfm_timing PRIVATE depth_vfm)

@@ -4,7 +4,6 @@
 #include <optional>
 #include <vector>
 
-#include <ATen/autocast_mode.h>
 #include <torch/csrc/jit/serialization/import.h>
 #include <torch/nn/functional/upsampling.h>
 
@@ -26,34 +25,10 @@ void CheckRgbBatch(const torch::Tensor& rgb01) {
   }
 }
 
-// CPU autocast to bfloat16 on this thread while alive; the thread's previous
-// autocast state comes back afterwards.
-class CpuBFloat16Autocast {
- public:
-  CpuBFloat16Autocast()
-      : was_enabled_(at::autocast::is_cpu_enabled()),
-        previous_dtype_(at::autocast::get_autocast_cpu_dtype()) {
-    at::autocast::set_cpu_enabled(true);
-    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
-  }
-  ~CpuBFloat16Autocast() {
-    // The bf16 copies of the weights cached during the forward.
-    at::autocast::clear_cache();
-    at::autocast::set_autocast_cpu_dtype(previous_dtype_);
-    at::autocast::set_cpu_enabled(was_enabled_);
-  }
-  CpuBFloat16Autocast(const CpuBFloat16Autocast&) = delete;
-  CpuBFloat16Autocast& operator=(const CpuBFloat16Autocast&) = delete;
-
- private:
-  bool was_enabled_;
-  at::ScalarType previous_dtype_;
-};
-
 class DepthAnythingV2Vfm final : public MonoDepthModel {
  public:
   DepthAnythingV2Vfm(DepthAnythingV2 net, int input_size, torch::Device device,
-                     VfmPrecision precision)
+                     Precision precision)
       : net_(std::move(net)),
         input_size_(input_size),
         device_(device),
@@ -62,8 +37,7 @@ class DepthAnythingV2Vfm final : public MonoDepthModel {
   torch::Tensor PredictRaw(const torch::Tensor& rgb01) override {
     CheckRgbBatch(rgb01);
     c10::InferenceMode inference;
-    std::optional<CpuBFloat16Autocast> autocast;
-    if (precision_ == VfmPrecision::kBFloat16) autocast.emplace();
+    const AutocastScope autocast(precision_, device_);
     const ImageSize image{rgb01.size(2), rgb01.size(3)};
     const torch::Tensor input = PrepareVfmInput(
         rgb01.to(device_, torch::kFloat),
@@ -86,7 +60,7 @@ class DepthAnythingV2Vfm final : public MonoDepthModel {
   DepthAnythingV2 net_;
   int64_t input_size_;
   torch::Device device_;
-  VfmPrecision precision_;
+  Precision precision_;
 };
 
 class TorchScriptVfm final : public MonoDepthModel {
@@ -134,24 +108,15 @@ torch::Tensor NormalizeRows(const torch::Tensor& rows) {
 
 }  // namespace
 
-VfmPrecision ParseVfmPrecision(const std::string& name) {
-  if (name == "fp32") return VfmPrecision::kFloat32;
-  if (name == "bf16") return VfmPrecision::kBFloat16;
-  throw MonoModelError("unknown VFM precision '" + name + "' (expected fp32 or bf16)");
-}
-
 std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(const std::string& path,
                                                     int input_size,
                                                     torch::Device device,
-                                                    VfmPrecision precision) {
+                                                    Precision precision) {
   if (input_size <= 0) {
     throw MonoModelError("VFM input size must be positive, got " +
                          std::to_string(input_size));
   }
-  if (precision == VfmPrecision::kBFloat16 && !device.is_cpu()) {
-    throw MonoModelError("bf16 VFM precision is CPU autocast; device is " +
-                         device.str());
-  }
+  CheckPrecisionSupported(precision, device);
   const NamedTensors state_dict = ReadCheckpoint(path);
   DepthAnythingV2 net(DepthAnythingV2ConfigFor(InferDepthAnythingV2Encoder(state_dict)));
   LoadStateDict(*net, state_dict);

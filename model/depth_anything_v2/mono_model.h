@@ -11,6 +11,8 @@
 
 #include <torch/types.h>
 
+#include "model/precision.h"
+
 namespace depth::model {
 
 // A VFM that cannot be loaded, or whose input or output breaks the contract.
@@ -33,26 +35,15 @@ class MonoDepthModel {
   virtual std::string Encoder() const = 0;  // "vits" / "vitb" / "vitl", or "" if not DAv2
 };
 
-// The arithmetic of a native VFM's forward.
-enum class VfmPrecision {
-  kFloat32,
-  // CPU autocast to bfloat16 (matrix products and convolutions in bf16, as
-  // torch.autocast("cpu") does): faster on CPUs with AVX-512 BF16, maps
-  // slightly off the fp32 ones. Maps are returned in float either way.
-  kBFloat16,
-};
-
-// "fp32" or "bf16"; throws MonoModelError for anything else.
-VfmPrecision ParseVfmPrecision(const std::string& name);
-
 // Depth Anything v2 from an official state dict (.pth or .safetensors, fp32 or
 // fp16; kept in fp32), the encoder told by the tensor shapes. input_size is
 // the reference's S (518 by default; images are scaled to cover S x S).
-// Throws CheckpointError for unreadable or mismatching files, MonoModelError
-// for bf16 on a device other than the CPU.
+// `precision` other than fp32 runs the forward under autocast (maps are
+// returned in float either way). Throws CheckpointError for unreadable or
+// mismatching files, PrecisionError for a precision the device cannot run.
 std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(
     const std::string& path, int input_size, torch::Device device,
-    VfmPrecision precision = VfmPrecision::kFloat32);
+    Precision precision = Precision::kFloat32);
 
 // A TorchScript module: float RGB in [0,1], B x 3 x H x W, in; B x H x W or
 // B x 1 x H x W relative inverse depth out, at the input's H x W. Throws

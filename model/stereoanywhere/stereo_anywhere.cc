@@ -100,6 +100,11 @@ StereoAnywhereImpl::StereoAnywhereImpl(const StereoAnywhereConfig& config)
 
 void StereoAnywhereImpl::FoldBatchNorm() { cnet_->FoldBatchNorm(); }
 
+void StereoAnywhereImpl::set_precision(Precision precision) {
+  CheckPrecisionSupported(precision, parameters().front().device());
+  precision_ = precision;
+}
+
 StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
                                      const StereoInputs& inputs,
                                      const PrepareOptions& options)
@@ -107,9 +112,16 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
   CheckInputs(inputs);
   torch::InferenceMode inference_mode;
   const StereoAnywhereConfig& config = model_->config();
+  const torch::Device device = model_->parameters().front().device();
   const torch::TensorOptions float_options =
-      torch::TensorOptions().dtype(torch::kFloat).device(
-          model_->parameters().front().device());
+      torch::TensorOptions().dtype(torch::kFloat).device(device);
+  const AutocastScope autocast(model_->precision(), device);
+  // The correlations in fp32 whatever the precision (dot products of 256
+  // channels lose most of their digits in 16 bits); ~1% of the flops.
+  const auto fp32_correlation = [&device](const torch::Tensor& a, const torch::Tensor& b) {
+    const AutocastScope fp32(Precision::kFloat32, device);
+    return RowCorrelation(a.to(torch::kFloat), b.to(torch::kFloat));
+  };
   const int64_t batch = inputs.left.size(0);
   height_ = inputs.left.size(2);
   width_ = inputs.left.size(3);
@@ -132,8 +144,9 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
   const ContextFeatures context = model_->cnet_->forward(mono_left.repeat({1, 3, 1, 1}));
   for (size_t level = 0; level < context.hidden.size(); ++level) {
     // The update block runs channels-last throughout (see Iterate).
-    net_.push_back(
-        torch::tanh(context.hidden[level]).contiguous(torch::MemoryFormat::ChannelsLast));
+    net_.push_back(torch::tanh(context.hidden[level])
+                       .to(torch::kFloat)
+                       .contiguous(torch::MemoryFormat::ChannelsLast));
     const torch::Tensor gates =
         model_->context_zqr_convs_->at<nn::Conv2dImpl>(level).forward(
             torch::relu(context.context[level]));
@@ -144,7 +157,7 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
   // Stereo volume from the image features of both views in one batch.
   const auto features =
       model_->fnet_->forward(torch::cat({2 * left - 1, 2 * right - 1}, 0)).chunk(2, 0);
-  torch::Tensor stereo_volume = RowCorrelation(features[0], features[1]);
+  torch::Tensor stereo_volume = fp32_correlation(features[0], features[1]);
 
   // Mono volume from surface normals, split into depth bins and aggregated.
   const torch::Tensor mono_left_low = Resize(mono_left, low_h, low_w);
@@ -152,7 +165,7 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
   const double normal_gain = static_cast<double>(low_w) / config.normal_gain;
   const torch::Tensor normals_left = EstimateNormals(mono_left_low, normal_gain);
   const torch::Tensor normals_right = EstimateNormals(mono_right_low, normal_gain);
-  const torch::Tensor mono_volume = 1.73 * RowCorrelation(normals_left, normals_right);
+  const torch::Tensor mono_volume = 1.73 * fp32_correlation(normals_left, normals_right);
   std::vector<torch::Tensor> excitation_left, excitation_right;
   for (int64_t level = config.n_downsample; level <= kCoarsestFeatureLevel; ++level) {
     excitation_left.push_back(Resize(mono_left, padded_h >> level, padded_w >> level));
@@ -168,7 +181,8 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
       Conv3d(aggregated,
              torch::cat({model_->classifier_mono_->weight,
                          model_->classifier_monoconf_->weight}),
-             /*stride=*/1, /*padding=*/1);
+             /*stride=*/1, /*padding=*/1)
+          .to(torch::kFloat);
   const torch::Tensor mono_volume_disp = classified.narrow(1, 0, 1);
   const torch::Tensor mono_volume_conf = classified.narrow(1, 1, 1);
 
@@ -232,6 +246,7 @@ void StereoAnywhereRun::Iterate(int n) {
                               std::to_string(n));
   }
   torch::InferenceMode inference_mode;
+  const AutocastScope autocast(model_->precision(), coords1_.device());
   for (int i = 0; i < n; ++i) {
     const torch::Tensor stereo_corr = stereo_lookup_->Lookup(coords1_);
     const torch::Tensor mono_corr = mono_lookup_->Lookup(coords1_);
@@ -243,7 +258,7 @@ void StereoAnywhereRun::Iterate(int n) {
             .contiguous(torch::MemoryFormat::ChannelsLast);
     const torch::Tensor delta =
         model_->update_block_->forward(net_, context_, stereo_corr, mono_corr, flow);
-    coords1_ = coords1_ + delta.narrow(1, 0, 1);
+    coords1_ = coords1_ + delta.narrow(1, 0, 1).to(torch::kFloat);
     ++iterations_;
   }
 }
@@ -253,7 +268,11 @@ torch::Tensor StereoAnywhereRun::disparity_low() const { return coords0_ - coord
 StereoOutputs StereoAnywhereRun::Finish() {
   torch::InferenceMode inference_mode;
   const int64_t factor = int64_t{1} << model_->config().n_downsample;
-  const torch::Tensor mask = model_->update_block_->UpsampleMask(net_[0]);
+  torch::Tensor mask;
+  {
+    const AutocastScope autocast(model_->precision(), coords1_.device());
+    mask = model_->update_block_->UpsampleMask(net_[0]).to(torch::kFloat);
+  }
   const torch::Tensor flow_up = ConvexUpsample(coords1_ - coords0_, mask, factor);
   const torch::Tensor confidence =
       Resize(confidence_low_, factor * confidence_low_.size(2),
@@ -277,12 +296,16 @@ StereoOutputs Infer(const StereoAnywhere& model, const StereoInputs& inputs,
 }
 
 StereoAnywhere LoadStereoAnywhere(const std::string& path, torch::Device device,
-                                  const StereoAnywhereConfig& config) {
+                                  const StereoAnywhereConfig& config,
+                                  Precision precision) {
+  // Refused before the file is read.
+  CheckPrecisionSupported(precision, device);
   StereoAnywhere model(config);
   LoadStateDict(*model, ReadCheckpoint(path));
   model->FoldBatchNorm();
   model->to(device);
   model->eval();
+  model->set_precision(precision);
   return model;
 }
 

@@ -25,6 +25,7 @@
 #include <torch/nn/pimpl.h>
 #include <torch/types.h>
 
+#include "model/precision.h"
 #include "model/stereoanywhere/config.h"
 #include "model/stereoanywhere/correlation.h"
 #include "model/stereoanywhere/extractor.h"
@@ -74,6 +75,14 @@ class StereoAnywhereImpl : public torch::nn::Module {
 
   const StereoAnywhereConfig& config() const { return config_; }
 
+  // Precision of the runs (fp32 by default): under 16-bit autocast the
+  // encoders, hourglass and update block convolve in 16 bits, as the
+  // reference's --mixed_precision does; the correlations, the mono guidance
+  // and the GRU hidden states stay fp32. Throws PrecisionError when the
+  // parameters' device cannot run it.
+  void set_precision(Precision precision);
+  Precision precision() const { return precision_; }
+
   // After loading weights: folds the context encoder's batch norms into its
   // convolutions (the state dict then no longer matches the checkpoint).
   void FoldBatchNorm();
@@ -82,6 +91,7 @@ class StereoAnywhereImpl : public torch::nn::Module {
   friend class StereoAnywhereRun;
 
   StereoAnywhereConfig config_;
+  Precision precision_ = Precision::kFloat32;
   MultiBasicEncoder cnet_{nullptr};
   torch::nn::ModuleList context_zqr_convs_{nullptr};
   BasicEncoder fnet_{nullptr};
@@ -141,10 +151,12 @@ StereoOutputs Infer(const StereoAnywhere& model, const StereoInputs& inputs,
                     int iterations);
 
 // Builds the network, loads an official checkpoint (.pth or .safetensors,
-// "module." prefixes stripped), folds batch norms, moves it to `device` and
-// sets eval mode. Throws CheckpointError / StereoAnywhereError.
+// "module." prefixes stripped), folds batch norms, moves it to `device`, sets
+// eval mode and `precision`. Throws CheckpointError / StereoAnywhereError /
+// PrecisionError.
 StereoAnywhere LoadStereoAnywhere(const std::string& path, torch::Device device,
-                                  const StereoAnywhereConfig& config = {});
+                                  const StereoAnywhereConfig& config = {},
+                                  Precision precision = Precision::kFloat32);
 
 }  // namespace depth::model
 

@@ -52,8 +52,9 @@ torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
   torch::Tensor h_part = hx.narrow(1, 0, hidden);
   torch::mul_out(h_part, r, h);
   const torch::Tensor q = convq_->forward(hx).add_(context.q).tanh_();
-  // (1 - z) * h + z * q
-  return q.sub_(h).mul_(z).add_(h);
+  // (1 - z) * h + z * q, summed in h's dtype: under 16-bit autocast q and z
+  // are 16-bit, the hidden state stays fp32.
+  return h + q.sub_(h).mul_(z);
 }
 
 BasicMotionEncoderImpl::BasicMotionEncoderImpl(int64_t corr_planes,

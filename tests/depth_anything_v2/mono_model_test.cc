@@ -124,13 +124,6 @@ TEST(DepthAnythingV2VfmTest, MatchesReferenceMonoMaps) {
   EXPECT_LE(MaxAbsDiff(right.unsqueeze(1), fixture.tensors.at("mono_right")), 1e-4);
 }
 
-TEST(VfmPrecisionTest, ParsesFlagValues) {
-  EXPECT_EQ(ParseVfmPrecision("fp32"), VfmPrecision::kFloat32);
-  EXPECT_EQ(ParseVfmPrecision("bf16"), VfmPrecision::kBFloat16);
-  EXPECT_THROW(ParseVfmPrecision("fp16"), MonoModelError);
-  EXPECT_THROW(ParseVfmPrecision("BF16"), MonoModelError);
-}
-
 // bf16 autocast stays close to the fp32 maps (the fixture's normalised maps
 // are in [0, 1]) and leaves the calling thread's autocast state as it was.
 TEST(DepthAnythingV2VfmTest, BFloat16StaysCloseToFloat32) {
@@ -140,7 +133,7 @@ TEST(DepthAnythingV2VfmTest, BFloat16StaysCloseToFloat32) {
   const SafetensorsContents fixture = ReadSafetensors(pipeline);
   const int input_size = std::stoi(fixture.metadata.at("mono_input_size"));
   const auto vfm =
-      LoadDepthAnythingV2(weights, input_size, torch::kCPU, VfmPrecision::kBFloat16);
+      LoadDepthAnythingV2(weights, input_size, torch::kCPU, Precision::kBFloat16);
 
   const torch::Tensor raw = vfm->PredictRaw(FixturePair(fixture.tensors));
   EXPECT_FALSE(at::autocast::is_cpu_enabled());
@@ -155,11 +148,9 @@ TEST(DepthAnythingV2VfmTest, BFloat16StaysCloseToFloat32) {
   EXPECT_LE(error.max().item<float>(), kBf16MaxTolerance);
 }
 
-TEST(DepthAnythingV2VfmTest, BFloat16OnlyOnCpu) {
-  // Refused before the file is read.
-  EXPECT_THROW(LoadDepthAnythingV2("absent.pth", 266, torch::Device(torch::kCUDA),
-                                   VfmPrecision::kBFloat16),
-               MonoModelError);
+TEST(DepthAnythingV2VfmTest, Fp16IsRefusedOffCudaBeforeTheFileIsRead) {
+  EXPECT_THROW(LoadDepthAnythingV2("absent.pth", 266, torch::kCPU, Precision::kFloat16),
+               PrecisionError);
 }
 
 TEST(DepthAnythingV2VfmTest, RejectsNonCheckpoint) {

@@ -102,7 +102,7 @@ absl::Status StartFailure(DepthServerOptions options) {
   return DepthServer::Start(std::move(options)).status();
 }
 
-TEST(NeuralServiceTest, UnknownVfmPrecisionIsRefused) {
+TEST(NeuralServiceTest, Fp16VfmPrecisionOffCudaIsRefused) {
   DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
   DepthServerOptions options;
   options.vfm_weights = vfm_weights;

@@ -72,6 +72,40 @@ class StereoAnywhereEngineTest : public ::testing::Test {
   std::unique_ptr<StereoEngine> engine_;
 };
 
+TEST_F(StereoAnywhereEngineTest, Bf16PrecisionIsReportedAndStaysNearFp32) {
+  StereoAnywhereEngineOptions options;
+  options.weights = testing::StereoAnywhereFixture("stereoanywhere_seeded.pth");
+  options.precision = "bf16";
+  auto factory = CreateStereoAnywhereEngine(options);
+  ASSERT_TRUE(factory.ok()) << factory.status();
+  EXPECT_EQ((*factory)->Identity().dtype, "bfloat16");
+  EXPECT_EQ(factory_->Identity().dtype, "float32");
+  auto engine = (*factory)->CreateInstance();
+  ASSERT_TRUE(engine.ok());
+  StereoInput input = input_;
+  input.iterations = 4;
+  const StereoInput* batch[] = {&input};
+  auto bf16 = (*engine)->Run(batch);
+  ASSERT_TRUE(bf16.ok()) << bf16.status();
+  const StereoOutput fp32 = RunOne(input);
+  const double max_diff = cv::norm((*bf16)[0].disparity, fp32.disparity, cv::NORM_INF);
+  EXPECT_GT(max_diff, 0);
+  EXPECT_LE(max_diff, 0.25);
+}
+
+TEST(StereoAnywhereEngineOptionsTest, PrecisionIsValidatedAgainstTheDevice) {
+  const std::string weights = testing::StereoAnywhereFixture("stereoanywhere_seeded.pth");
+  if (weights.empty()) GTEST_SKIP() << "../shared/fixtures/stereoanywhere is absent: skipped";
+  for (const char* precision : {"fp64", "fp16"}) {  // unknown; fp16 is CUDA only
+    StereoAnywhereEngineOptions options;
+    options.weights = weights;
+    options.precision = precision;
+    const auto factory = CreateStereoAnywhereEngine(options);
+    EXPECT_EQ(factory.status().code(), absl::StatusCode::kInvalidArgument) << precision;
+    EXPECT_NE(factory.status().message().find("--precision"), std::string::npos) << precision;
+  }
+}
+
 TEST_F(StereoAnywhereEngineTest, WarmStartFromTheColdInitialisationEqualsAColdStart) {
   StereoInput cold = input_;
   cold.iterations = 3;

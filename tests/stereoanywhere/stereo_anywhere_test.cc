@@ -6,6 +6,7 @@
 #include <sstream>
 #include <string>
 
+#include <ATen/autocast_mode.h>
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -173,6 +174,33 @@ TEST_F(StereoAnywhereParityTest, UnpaddedImagesArePaddedAndCroppedLikeTheReferen
   ExpectClose(out.scaled_mono_left, Expected("scaled_mono_left"), 2e-3, "scaled_mono_left");
   ExpectClose(out.scaled_mono_right, Expected("scaled_mono_right"), 2e-3,
               "scaled_mono_right");
+}
+
+// bf16 autocast (--precision=bf16): float outputs near the fp32 reference, and
+// the calling thread's autocast state as it was. Measured at 8 iterations:
+// disparity 0.053 px at most, 0.013 px on average.
+TEST_F(StereoAnywhereParityTest, BFloat16StaysCloseToTheReference) {
+  DEPTH_REQUIRE_FIXTURE(weights, "stereoanywhere_seeded.pth");
+  const StereoAnywhere bf16 =
+      LoadStereoAnywhere(weights, torch::kCPU, {}, Precision::kBFloat16);
+  const StereoOutputs out = Infer(bf16, UnpaddedInputs(), Iterations());
+  EXPECT_FALSE(at::autocast::is_cpu_enabled());
+  ASSERT_EQ(out.disparity.scalar_type(), torch::kFloat);
+  ASSERT_EQ(out.confidence.scalar_type(), torch::kFloat);
+  const torch::Tensor error = (out.disparity - Expected("disparity")).abs();
+  std::cout << "[ bf16     ] disparity max abs diff " << error.max().item<double>()
+            << ", mean " << error.mean().item<double>() << "\n";
+  EXPECT_LE(error.max().item<double>(), 0.25);
+  EXPECT_LE(error.mean().item<double>(), 0.05);
+  // Not the fp32 result: the convolutions did run in bf16.
+  EXPECT_GT(error.max().item<double>(), 1e-3);
+  ExpectClose(out.confidence, Expected("confidence"), 1e-4, "bf16 confidence");
+  ExpectClose(out.scaled_mono_left, Expected("scaled_mono_left"), 1e-2, "bf16 scaled_mono_left");
+}
+
+TEST(StereoAnywhereTest, Fp16IsRefusedOffCudaBeforeTheFileIsRead) {
+  EXPECT_THROW(LoadStereoAnywhere("absent.pth", torch::kCPU, {}, Precision::kFloat16),
+               PrecisionError);
 }
 
 TEST_F(StereoAnywhereParityTest, StagedRunEqualsOneShotInference) {

@@ -1,0 +1,57 @@
+// Compute precision of the native networks: fp32 (exact to the reference) or
+// autocast to a 16-bit float type, as torch.autocast does in the reference's
+// --mixed_precision mode.
+#ifndef DEPTH_MODEL_PRECISION_H_
+#define DEPTH_MODEL_PRECISION_H_
+
+#include <stdexcept>
+#include <string>
+
+#include <c10/core/Device.h>
+#include <c10/core/ScalarType.h>
+
+namespace depth::model {
+
+enum class Precision {
+  kFloat32,
+  // Convolutions and matrix products in bfloat16 (CPU: fast with AVX-512
+  // BF16 or AMX; CUDA), everything autocast keeps in fp32 stays there.
+  kBFloat16,
+  // As kBFloat16 with float16; CUDA only (CPU autocast has no fp16).
+  kFloat16,
+};
+
+class PrecisionError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+// "fp32", "bf16" or "fp16"; throws PrecisionError for anything else.
+Precision ParsePrecision(const std::string& name);
+std::string PrecisionName(Precision precision);
+// The dtype autocast lowers to (kFloat for fp32).
+c10::ScalarType ComputeDtype(Precision precision);
+// Throws PrecisionError when `device` cannot run `precision` (fp16 off CUDA).
+void CheckPrecisionSupported(Precision precision, const c10::Device& device);
+
+// Runs this thread's operations on `device`'s type at `precision` while alive:
+// autocast to its 16-bit type, or autocast off for fp32 (so a scope can keep
+// a step of a 16-bit run exact). The previous state comes back afterwards;
+// leaving the outermost autocast drops the 16-bit weight copies it cached.
+// Not movable: one per scope.
+class AutocastScope {
+ public:
+  AutocastScope(Precision precision, const c10::Device& device);
+  ~AutocastScope();
+  AutocastScope(const AutocastScope&) = delete;
+  AutocastScope& operator=(const AutocastScope&) = delete;
+
+ private:
+  bool cuda_;
+  bool was_enabled_;
+  c10::ScalarType previous_dtype_;
+};
+
+}  // namespace depth::model
+
+#endif  // DEPTH_MODEL_PRECISION_H_

@@ -1,0 +1,4 @@
+# Tests for model/ outside the two networks.
+depth_add_gtest(precision_test
+  SOURCES precision_test.cc
+  LIBS depth_precision)

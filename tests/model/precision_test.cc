@@ -1,0 +1,49 @@
+#include "model/precision.h"
+
+#include <ATen/autocast_mode.h>
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+namespace depth::model {
+namespace {
+
+TEST(PrecisionTest, ParsesFlagValuesAndNamesThem) {
+  for (const Precision p : {Precision::kFloat32, Precision::kBFloat16, Precision::kFloat16}) {
+    EXPECT_EQ(ParsePrecision(PrecisionName(p)), p);
+  }
+  EXPECT_EQ(ComputeDtype(Precision::kFloat32), torch::kFloat);
+  EXPECT_EQ(ComputeDtype(Precision::kBFloat16), torch::kBFloat16);
+  EXPECT_EQ(ComputeDtype(Precision::kFloat16), torch::kHalf);
+  EXPECT_THROW(ParsePrecision("BF16"), PrecisionError);
+  EXPECT_THROW(ParsePrecision("fp64"), PrecisionError);
+}
+
+TEST(PrecisionTest, Fp16NeedsCuda) {
+  EXPECT_THROW(CheckPrecisionSupported(Precision::kFloat16, torch::kCPU), PrecisionError);
+  EXPECT_THROW(AutocastScope(Precision::kFloat16, torch::kCPU), PrecisionError);
+  EXPECT_NO_THROW(CheckPrecisionSupported(Precision::kFloat16, torch::Device(torch::kCUDA)));
+  EXPECT_NO_THROW(CheckPrecisionSupported(Precision::kBFloat16, torch::kCPU));
+}
+
+TEST(PrecisionTest, Bf16ScopeConvolvesIn16BitsAndRestoresTheThreadState) {
+  torch::InferenceMode inference;
+  const torch::Tensor x = torch::randn({1, 8, 6, 6});
+  const torch::Tensor w = torch::randn({4, 8, 3, 3});
+  ASSERT_FALSE(at::autocast::is_cpu_enabled());
+  {
+    const AutocastScope bf16(Precision::kBFloat16, torch::kCPU);
+    EXPECT_EQ(torch::conv2d(x, w).scalar_type(), torch::kBFloat16);
+    {
+      // A nested fp32 scope is exact again, and leaves the outer one on.
+      const AutocastScope fp32(Precision::kFloat32, torch::kCPU);
+      EXPECT_EQ(torch::conv2d(x, w).scalar_type(), torch::kFloat);
+    }
+    EXPECT_TRUE(at::autocast::is_cpu_enabled());
+    EXPECT_EQ(torch::conv2d(x, w).scalar_type(), torch::kBFloat16);
+  }
+  EXPECT_FALSE(at::autocast::is_cpu_enabled());
+  EXPECT_EQ(torch::conv2d(x, w).scalar_type(), torch::kFloat);
+}
+
+}  // namespace
+}  // namespace depth::model
