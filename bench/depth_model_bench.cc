@@ -2,12 +2,14 @@
 //
 //   depth_model_bench --stereo_weights=PATH --height=H --width=W --iters=N
 //                     --repeats=R --threads=T [--batch=B] [--device=cpu|cuda]
-//                     [--vfm_weights=PATH --vfm_input_size=S]
+//                     [--vfm_weights=PATH | --vfm_encoder=vits|vitb|vitl]
+//                     [--vfm_input_size=S]
 //                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
 //                     [--default_allocator=1] [--precision=fp32|bf16|fp16]
 //
 // Each *_ms value is the minimum over the repeats, after one warm-up run.
-// Without --stereo_weights the network keeps its random initialisation. With
+// Without --stereo_weights the network keeps its random initialisation, as
+// Depth Anything v2 does with --vfm_encoder instead of --vfm_weights. With
 // --parity_fixture (and the seeded weights it was made with) the same loaded
 // networks are also checked against the reference's outputs, within the
 // tolerances of the parity tests: *_parity_max_abs and parity_ok=0|1. That
@@ -215,8 +217,14 @@ void BenchVfm(const Flags& flags, const torch::Device& device,
   const int height = flags.Int("height", 256), width = flags.Int("width", 512);
   const int repeats = flags.Int("repeats", 3);
   const int input_size = flags.Int("vfm_input_size", 518);
-  const auto vfm = depth::model::LoadDepthAnythingV2(flags.String("vfm_weights", ""),
-                                                     input_size, device, precision);
+  const std::string weights = flags.String("vfm_weights", "");
+  const auto vfm =
+      weights.empty()
+          ? depth::model::WrapDepthAnythingV2(
+                depth::model::DepthAnythingV2(
+                    depth::model::DepthAnythingV2ConfigFor(flags.String("vfm_encoder", ""))),
+                input_size, device, precision)
+          : depth::model::LoadDepthAnythingV2(weights, input_size, device, precision);
   // Both views of one pair, as the pipeline runs them.
   const torch::Tensor images =
       torch::rand({2, 3, height, width}, torch::TensorOptions().device(device));
@@ -225,7 +233,8 @@ void BenchVfm(const Flags& flags, const torch::Device& device,
     const double ms = TimeMs(device, [&] { vfm->PredictRaw(images); });
     if (repeat > 0) best = std::min(best, ms);
   }
-  std::cout << "vfm_input_size=" << input_size << "\nvfm_forward_ms=" << best << "\n";
+  std::cout << "vfm_encoder=" << vfm->Encoder() << "\nvfm_input_size=" << input_size
+            << "\nvfm_forward_ms=" << best << "\n";
 }
 
 }  // namespace
@@ -248,7 +257,9 @@ int main(int argc, char** argv) {
     depth::model::StereoAnywhere stereo = LoadStereo(flags, device, precision);
     BenchStereo(stereo, flags, device);
     const std::string vfm_weights = flags.String("vfm_weights", "");
-    if (!vfm_weights.empty()) BenchVfm(flags, device, precision);
+    if (!vfm_weights.empty() || !flags.String("vfm_encoder", "").empty()) {
+      BenchVfm(flags, device, precision);
+    }
     if (const std::optional<ParityFixture> fixture = LoadParityFixture(flags)) {
       // The benchmarked precision (its drift), then the gated fp32 check.
       std::vector<depth::model::Precision> checked{precision};

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <optional>
 
+#include <c10/core/StreamGuard.h>
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
@@ -19,11 +20,15 @@ class StereoAnywhereEngine final : public StereoEngine {
  public:
   StereoAnywhereEngine(model::StereoAnywhere net, torch::Device device,
                        std::shared_ptr<IterationCostModel> costs)
-      : net_(std::move(net)), device_(device), costs_(std::move(costs)) {}
+      : net_(std::move(net)),
+        device_(device),
+        stream_(WorkerStream(device)),
+        costs_(std::move(costs)) {}
 
   absl::StatusOr<std::vector<StereoOutput>> Run(
       absl::Span<const StereoInput* const> batch) override {
     torch::InferenceMode guard;
+    const c10::OptionalStreamGuard on_own_stream(stream_);
     std::vector<const cv::Mat*> left, right, mono_left, mono_right;
     for (const StereoInput* in : batch) {
       if (in->mono_left.empty() || in->mono_right.empty()) {
@@ -47,7 +52,8 @@ class StereoAnywhereEngine final : public StereoEngine {
       for (const StereoInput* in : batch) initial.push_back(&in->initial_disparity_low);
       prepare.initial_disparity_low = MapsToTensor(initial, device_);
     }
-    // The batch obeys its tightest deadline (iteration_budget.h).
+    // The batch obeys its tightest deadline (iteration_budget.h). Each step
+    // waits for its kernels: the budget times steps by the wall clock.
     absl::Time deadline = absl::InfiniteFuture();
     for (const StereoInput* in : batch) deadline = std::min(deadline, in->deadline);
     const int requested = batch.front()->iterations;
@@ -58,8 +64,18 @@ class StereoAnywhereEngine final : public StereoEngine {
         *costs_,
         ResolutionKey{int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0))},
         deadline, requested, minimum,
-        {[&] { run.emplace(net_, inputs, prepare); }, [&] { run->Iterate(1); },
-         [&] { result = run->Finish(); }},
+        {[&] {
+           run.emplace(net_, inputs, prepare);
+           WaitFor(stream_);
+         },
+         [&] {
+           run->Iterate(1);
+           WaitFor(stream_);
+         },
+         [&] {
+           result = run->Finish();
+           WaitFor(stream_);
+         }},
         RealClock::Get());
     const torch::Tensor disparity_low = run->disparity_low();
     std::vector<StereoOutput> out(batch.size());
@@ -79,6 +95,7 @@ class StereoAnywhereEngine final : public StereoEngine {
  private:
   model::StereoAnywhere net_;
   torch::Device device_;
+  c10::optional<c10::Stream> stream_;
   std::shared_ptr<IterationCostModel> costs_;
 };
 

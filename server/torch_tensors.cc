@@ -3,15 +3,30 @@
 #include <cstring>
 
 #include <ATen/Parallel.h>
+#include <c10/core/impl/VirtualGuardImpl.h>
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
 
 namespace depth::server {
+namespace {
+
+// Host staging tensors: page-locked for a CUDA device, so that the upload is
+// a DMA that does not block the worker.
+torch::TensorOptions HostOptions(torch::ScalarType dtype, const torch::Device& device) {
+  return torch::TensorOptions(dtype).pinned_memory(device.is_cuda());
+}
+
+torch::Tensor Upload(const torch::Tensor& host, const torch::Device& device) {
+  return host.to(device, host.scalar_type(), /*non_blocking=*/device.is_cuda());
+}
+
+}  // namespace
 
 torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device) {
   const int h = images[0]->rows, w = images[0]->cols;
-  torch::Tensor bytes = torch::empty({int64_t(images.size()), h, w, 3}, torch::kUInt8);
+  torch::Tensor bytes =
+      torch::empty({int64_t(images.size()), h, w, 3}, HostOptions(torch::kUInt8, device));
   for (size_t i = 0; i < images.size(); ++i) {
     const cv::Mat& image = *images[i];
     for (int y = 0; y < h; ++y) {
@@ -19,18 +34,19 @@ torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torc
     }
   }
   // Same arithmetic as the reference: float32(x) / 255.
-  return bytes.to(device).permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).contiguous();
+  return Upload(bytes, device).permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).contiguous();
 }
 
 torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device) {
   const int h = maps[0]->rows, w = maps[0]->cols;
-  torch::Tensor out = torch::empty({int64_t(maps.size()), 1, h, w}, torch::kFloat32);
+  torch::Tensor out =
+      torch::empty({int64_t(maps.size()), 1, h, w}, HostOptions(torch::kFloat32, device));
   for (size_t i = 0; i < maps.size(); ++i) {
     for (int y = 0; y < h; ++y) {
       std::memcpy(out[int64_t(i)][0][y].data_ptr(), maps[i]->ptr(y), size_t(w) * sizeof(float));
     }
   }
-  return out.to(device);
+  return Upload(out, device);
 }
 
 cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index) {
@@ -75,5 +91,15 @@ std::string PrecisionDtypeName(model::Precision precision) {
 }
 
 void SetTorchThreads(int threads) { at::set_num_threads(threads); }
+
+c10::optional<c10::Stream> WorkerStream(const torch::Device& device) {
+  if (!device.is_cuda()) return c10::nullopt;
+  // Device-generic: compiles against CPU-only LibTorch builds too.
+  return c10::impl::VirtualGuardImpl(device.type()).getStreamFromGlobalPool(device);
+}
+
+void WaitFor(const c10::optional<c10::Stream>& stream) {
+  if (stream) stream->synchronize();
+}
 
 }  // namespace depth::server

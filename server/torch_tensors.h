@@ -1,11 +1,13 @@
 // Conversions between OpenCV images/maps and LibTorch tensors for the neural
-// engines, plus the thread and device set-up they share.
+// engines, plus the thread, device and stream set-up they share.
 #ifndef DEPTH_SERVER_TORCH_TENSORS_H_
 #define DEPTH_SERVER_TORCH_TENSORS_H_
 
 #include <string>
 #include <vector>
 
+#include <c10/core/Stream.h>
+#include <c10/util/Optional.h>
 #include <opencv2/core/mat.hpp>
 #include <torch/types.h>
 
@@ -16,6 +18,8 @@
 namespace depth::server {
 
 // CV_8UC3 RGB images of one size -> B x 3 x H x W float in [0, 1] (x / 255).
+// For a CUDA device the bytes go through pinned host memory, copied
+// asynchronously on the current stream (as the next two).
 torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device);
 
 // CV_32FC1 maps of one size -> B x 1 x H x W float.
@@ -36,6 +40,14 @@ std::string PrecisionDtypeName(model::Precision precision);
 
 // Intra-op threads for the calling worker thread.
 void SetTorchThreads(int threads);
+
+// A CUDA stream of its own from LibTorch's pool, for one engine instance (one
+// per worker): workers' kernels and copies then overlap instead of queuing on
+// the default stream. nullopt on the CPU.
+c10::optional<c10::Stream> WorkerStream(const torch::Device& device);
+
+// Blocks until the work queued on `stream` is done; nothing for nullopt.
+void WaitFor(const c10::optional<c10::Stream>& stream);
 
 }  // namespace depth::server
 

@@ -106,20 +106,32 @@ torch::Tensor NormalizeRows(const torch::Tensor& rows) {
   return (rows - low) / torch::where(range > 0, range, torch::ones_like(range));
 }
 
+// Before any file is read.
+void CheckVfmOptions(int input_size, const torch::Device& device, Precision precision) {
+  if (input_size <= 0) {
+    throw MonoModelError("VFM input size must be positive, got " +
+                         std::to_string(input_size));
+  }
+  CheckPrecisionSupported(precision, device);
+}
+
 }  // namespace
 
 std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(const std::string& path,
                                                     int input_size,
                                                     torch::Device device,
                                                     Precision precision) {
-  if (input_size <= 0) {
-    throw MonoModelError("VFM input size must be positive, got " +
-                         std::to_string(input_size));
-  }
-  CheckPrecisionSupported(precision, device);
+  CheckVfmOptions(input_size, device, precision);
   const NamedTensors state_dict = ReadCheckpoint(path);
   DepthAnythingV2 net(DepthAnythingV2ConfigFor(InferDepthAnythingV2Encoder(state_dict)));
   LoadStateDict(*net, state_dict);
+  return WrapDepthAnythingV2(std::move(net), input_size, device, precision);
+}
+
+std::unique_ptr<MonoDepthModel> WrapDepthAnythingV2(DepthAnythingV2 net, int input_size,
+                                                    torch::Device device,
+                                                    Precision precision) {
+  CheckVfmOptions(input_size, device, precision);
   net->eval();
   net->to(device);
   return std::make_unique<DepthAnythingV2Vfm>(std::move(net), input_size, device,

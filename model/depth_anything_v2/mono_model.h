@@ -11,6 +11,7 @@
 
 #include <torch/types.h>
 
+#include "model/depth_anything_v2/depth_anything_v2.h"
 #include "model/precision.h"
 
 namespace depth::model {
@@ -44,6 +45,12 @@ class MonoDepthModel {
 std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(
     const std::string& path, int input_size, torch::Device device,
     Precision precision = Precision::kFloat32);
+
+// A Depth Anything v2 network built by the caller (randomly initialised for
+// timing, say), moved to `device` in eval mode, behind the same interface.
+std::unique_ptr<MonoDepthModel> WrapDepthAnythingV2(DepthAnythingV2 net, int input_size,
+                                                    torch::Device device,
+                                                    Precision precision = Precision::kFloat32);
 
 // A TorchScript module: float RGB in [0,1], B x 3 x H x W, in; B x H x W or
 // B x 1 x H x W relative inverse depth out, at the input's H x W. Throws
