@@ -6,6 +6,7 @@ add_library(depth_vfm STATIC
   dpt_head.cc
   mono_model.cc
   preprocess.cc
+  row_products.cc
 )
 target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint depth_precision)
 target_include_directories(depth_vfm PUBLIC ${PROJECT_SOURCE_DIR})

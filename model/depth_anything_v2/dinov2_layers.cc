@@ -7,6 +7,8 @@
 #include <ATen/ops/_softmax.h>
 #include <torch/nn/functional/activation.h>
 
+#include "model/depth_anything_v2/row_products.h"
+
 namespace depth::model {
 
 namespace F = torch::nn::functional;
@@ -38,37 +40,37 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
   const int64_t head_dim = dim / num_heads_;
   // B x N x {q, k, v} x heads x head_dim; k and v stay views of it.
   const torch::Tensor qkv_heads =
-      qkv->forward(x).view({batch, tokens, 3, num_heads_, head_dim});
+      LinearOnRows(x, qkv->weight, qkv->bias).view({batch, tokens, 3, num_heads_, head_dim});
   // Scaling q before the product (not the logits after) matches the
   // reference's rounding.
   const torch::Tensor q = qkv_heads.select(2, 0) * scale_;
   const torch::Tensor k = qkv_heads.select(2, 1);
   const torch::Tensor v = qkv_heads.select(2, 2);
-  // One head and a block of query rows at a time, in one reused buffer: the
-  // whole B x heads x N x N logits tensor (360 MB at 518 x 1036) is slow to
+  // One head and a block of query rows at a time: the whole
+  // B x heads x N x N logits tensor (360 MB at 518 x 1036) is slow to
   // allocate, fill and normalise, far out of cache. Heads are written straight
-  // into their columns of the B x N x D result, so nothing is transposed.
+  // into their columns of the B x N x D result.
   const int64_t block_rows = std::clamp<int64_t>(kLogitsBlockElements / tokens, 1, tokens);
-  // In the dtype of the projections, which CPU autocast may have lowered.
-  torch::Tensor logits = torch::empty({block_rows, tokens}, q.options());
+  // In the dtype of the projections, which autocast may have lowered.
   torch::Tensor mixed = torch::empty({batch, tokens, dim}, q.options());
+  const torch::Tensor logits = torch::empty({block_rows, tokens}, q.options());
   for (int64_t b = 0; b < batch; ++b) {
     for (int64_t h = 0; h < num_heads_; ++h) {
+      // logits = q k^T and out = p v = p (v^T)^T: both "rows times transposed".
       const torch::Tensor head_q = q[b].select(1, h);
-      const torch::Tensor head_k_t = k[b].select(1, h).t();
-      const torch::Tensor head_v = v[b].select(1, h);
+      const torch::Tensor head_k = k[b].select(1, h).contiguous();
+      const torch::Tensor head_v_t = v[b].select(1, h).t().contiguous();
       const torch::Tensor head_out = mixed[b].slice(1, h * head_dim, (h + 1) * head_dim);
       for (int64_t start = 0; start < tokens; start += block_rows) {
         const int64_t end = std::min(start + block_rows, tokens);
-        torch::Tensor block = logits.slice(0, 0, end - start);
-        torch::mm_out(block, head_q.slice(0, start, end), head_k_t);
+        torch::Tensor block =
+            RowsTimesTransposed(head_q.slice(0, start, end), head_k, {}, logits);
         at::_softmax_out(block, block, /*dim=*/-1, /*half_to_float=*/false);
-        torch::Tensor out_rows = head_out.slice(0, start, end);
-        torch::mm_out(out_rows, block, head_v);
+        head_out.slice(0, start, end).copy_(RowsTimesTransposed(block, head_v_t));
       }
     }
   }
-  return proj->forward(mixed);
+  return LinearOnRows(mixed, proj->weight, proj->bias);
 }
 
 LayerScaleImpl::LayerScaleImpl(int64_t dim)
@@ -81,10 +83,10 @@ MlpImpl::MlpImpl(int64_t dim, int64_t hidden_dim)
       fc2(register_module("fc2", torch::nn::Linear(hidden_dim, dim))) {}
 
 torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
-  torch::Tensor hidden = fc1->forward(x);
+  torch::Tensor hidden = LinearOnRows(x, fc1->weight, fc1->bias);
   // In place: the hidden activations are the largest tensor of a block.
   torch::gelu_(hidden);
-  return fc2->forward(hidden);
+  return LinearOnRows(hidden, fc2->weight, fc2->bias);
 }
 
 BlockImpl::BlockImpl(int64_t dim, int64_t num_heads)
