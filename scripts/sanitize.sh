@@ -17,7 +17,7 @@ ASAN_TESTS=(server_unit_test sgbm_engine_test depth_service_test depth_server_pr
             depth_checkpoint_test client_map_io_test client_wire_format_test client_channel_test
             client_depth_client_test client_stereo_stream_test client_cli_test client_depthctl_test
             bad_input_test fault_test)
-TSAN_TESTS=(server_unit_test depth_service_test fault_test)
+TSAN_TESTS=(server_unit_test depth_service_test fault_test client_stereo_stream_test)
 
 # configure_and_build DIR FLAGS TARGETS...
 configure_and_build() {
@@ -97,10 +97,22 @@ for mode in "${MODES[@]}"; do
       # Abseil source rebuilt with TSan (same version, patches and ABI), which
       # replaces the system one for our code and for gRPC alike.
       tsan_abseil=$(build_tsan_abseil)
+      # gRPC and protobuf stay Debian's (a TSan gRPC build is ~800
+      # compilations, about 2 h here): reports whose every access runs through gRPC's code
+      # are its hidden synchronisation; any other report fails the run
+      # (tests/hardening/tsan_triage.py). exitcode=0 leaves that verdict to
+      # the triage, also for the depth_server processes the tests start.
       configure_and_build build-tsan "-fsanitize=thread" "${TSAN_TESTS[@]}"
       LD_LIBRARY_PATH=$tsan_abseil${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH} \
-      TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" suppressions=$PWD/tests/hardening/tsan.supp" \
+      TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" exitcode=0 suppressions=$PWD/tests/hardening/tsan.supp" \
         run_tests build-tsan "${TSAN_TESTS[@]}" || status=1
+      for t in "${TSAN_TESTS[@]}"; do
+        log=build-tsan/sanitize-logs/$t
+        verdict=ok
+        python3 tests/hardening/tsan_triage.py "$log.log" >"$log.triage" ||
+          { verdict="FAILED (see $log.triage)"; status=1; }
+        echo "sanitize test=$t $(head -1 "$log.triage") triage=$verdict"
+      done
       ;;
     *) echo "unknown mode $mode (asan, tsan)" >&2; exit 2 ;;
   esac

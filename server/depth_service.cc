@@ -297,6 +297,10 @@ class DepthServiceImpl::StreamReactor final
 
   void OnDone() override {
     service_->metrics_->StreamClosed();
+    // Finish may come from a pipeline worker (OnFrameComputed), whose thread
+    // still holds mu_ when gRPC runs OnDone elsewhere: wait for it to leave.
+    // Found by TSan: the reactor was deleted under the worker's lock.
+    { absl::MutexLock lock(&mu_); }
     delete this;
   }
 

@@ -29,6 +29,9 @@ class StereoAnywhereEngine final : public StereoEngine {
       absl::Span<const StereoInput* const> batch) override {
     torch::InferenceMode guard;
     const c10::OptionalStreamGuard on_own_stream(stream_);
+    // One autocast scope for the batch: the budget runs one iteration at a
+    // time, and each run's own scope would cast the weights again.
+    const model::AutocastScope autocast(net_->precision(), device_);
     std::vector<const cv::Mat*> left, right, mono_left, mono_right;
     for (const StereoInput* in : batch) {
       if (in->mono_left.empty() || in->mono_right.empty()) {
