@@ -98,10 +98,11 @@ for mode in "${MODES[@]}"; do
       # replaces the system one for our code and for gRPC alike.
       tsan_abseil=$(build_tsan_abseil)
       # gRPC and protobuf stay Debian's (a TSan gRPC build is ~800
-      # compilations, about 2 h here): reports whose every access runs through gRPC's code
-      # are its hidden synchronisation; any other report fails the run
-      # (tests/hardening/tsan_triage.py). exitcode=0 leaves that verdict to
-      # the triage, also for the depth_server processes the tests start.
+      # compilations, about 2 h here): reports whose every access runs
+      # through gRPC's code are its hidden synchronisation; any other report
+      # fails the run (tests/hardening/tsan_triage.py). exitcode=0 leaves
+      # that verdict to the triage, also for the depth_server processes the
+      # tests start.
       configure_and_build build-tsan "-fsanitize=thread" "${TSAN_TESTS[@]}"
       LD_LIBRARY_PATH=$tsan_abseil${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH} \
       TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" exitcode=0 suppressions=$PWD/tests/hardening/tsan.supp" \

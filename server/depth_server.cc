@@ -109,7 +109,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   server->metrics_ = std::make_unique<ServerMetrics>();
   if (options.metrics_port != 0) {
     absl::StatusOr<int> port =
-        server->metrics_->StartExposer(options.host, options.metrics_port);
+        server->metrics_->StartExposer(options.host, std::max(0, options.metrics_port));
     if (!port.ok()) return port.status();
     server->metrics_port_ = *port;
   }

@@ -29,7 +29,8 @@ struct DepthServerOptions {
   // gRPC listening address; port 0 picks a free one (see DepthServer::port()).
   std::string host = "0.0.0.0";
   int port = 50051;
-  // Metrics on this port (same host); 0 disables the endpoint.
+  // Metrics on this port (same host); 0 disables the endpoint, -1 picks a
+  // free port (metrics_port() tells which).
   int metrics_port = 9464;
   // "auto" (stereoanywhere when stereo_weights is set, else sgbm), "sgbm",
   // "stereoanywhere".

@@ -95,8 +95,10 @@ void DepthServiceImpl::Stop() {
 
 std::function<void(const absl::Status&)> DepthServiceImpl::UnaryFinisher(
     const char* rpc, grpc::ServerUnaryReactor* reactor, absl::Time start) const {
+  metrics_->UnaryStarted(rpc);
   return [metrics = metrics_, rpc, reactor, start](const absl::Status& status) {
     metrics->RecordRequest(rpc, status.code(), MillisSince(start) / 1e3);
+    metrics->UnaryFinished(rpc);
     reactor->Finish(ToGrpcStatus(status));
   };
 }

@@ -61,7 +61,8 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
 
   // OK when calls are accepted now.
   absl::Status CheckAccepting() const;
-  // Ends a unary call with `status`, recording it in the metrics.
+  // Counts a unary call in flight; the returned function (call it once) ends
+  // it with `status`, recording it in the metrics.
   std::function<void(const absl::Status&)> UnaryFinisher(const char* rpc,
                                                          grpc::ServerUnaryReactor* reactor,
                                                          absl::Time start) const;

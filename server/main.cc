@@ -16,7 +16,8 @@
 
 ABSL_FLAG(std::string, host, "0.0.0.0", "Address to listen on");
 ABSL_FLAG(int, port, 50051, "gRPC port (0 picks a free one, printed at start)");
-ABSL_FLAG(int, metrics_port, 9464, "Prometheus /metrics port; 0 disables it");
+ABSL_FLAG(int, metrics_port, 9464,
+          "Prometheus /metrics port; 0 disables it, -1 picks a free one (printed at start)");
 ABSL_FLAG(std::string, stereo_engine, "auto",
           "auto | sgbm | stereoanywhere (auto: stereoanywhere when --stereo_weights is set)");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (.pth or .safetensors)");

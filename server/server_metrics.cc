@@ -78,6 +78,10 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
                            .Help("Open StreamStereo calls")
                            .Register(*registry_)
                            .Add({});
+  inflight_requests_ = &prometheus::BuildGauge()
+                            .Name("depth_inflight_requests")
+                            .Help("Unary calls accepted and not yet answered")
+                            .Register(*registry_);
   stream_frames_dropped_ = &prometheus::BuildCounter()
                                 .Name("depth_stream_frames_dropped_total")
                                 .Help("Stream frames answered as dropped by the LATEST policy")
@@ -122,6 +126,12 @@ void ServerMetrics::RecordIterations(int iterations, bool budget_cut) {
 
 void ServerMetrics::StreamOpened() { inflight_streams_->Increment(); }
 void ServerMetrics::StreamClosed() { inflight_streams_->Decrement(); }
+void ServerMetrics::UnaryStarted(const std::string& rpc) {
+  inflight_requests_->Add({{"rpc", rpc}}).Increment();
+}
+void ServerMetrics::UnaryFinished(const std::string& rpc) {
+  inflight_requests_->Add({{"rpc", rpc}}).Decrement();
+}
 
 void ServerMetrics::SetModelInfo(const std::string& role, const EngineIdentity& identity) {
   model_info_

@@ -40,6 +40,9 @@ class ServerMetrics final : public PoolObserver {
   void RecordIterations(int iterations, bool budget_cut);
   void StreamOpened();
   void StreamClosed();
+  // A unary call accepted by the service / answered.
+  void UnaryStarted(const std::string& rpc);
+  void UnaryFinished(const std::string& rpc);
   // A gauge set to 1 labelled with a loaded model's identity.
   void SetModelInfo(const std::string& role, const EngineIdentity& identity);
 
@@ -65,6 +68,7 @@ class ServerMetrics final : public PoolObserver {
   prometheus::Histogram* iterations_run_;
   prometheus::Counter* budget_cut_;
   prometheus::Gauge* inflight_streams_;
+  prometheus::Family<prometheus::Gauge>* inflight_requests_;
   prometheus::Counter* stream_frames_dropped_;
 };
 

@@ -3,11 +3,14 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <cstdio>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "tests/support/http_exchange.h"
 #include "tests/support/aloe.h"
 #include "tests/support/fixtures.h"
 #include "tests/support/subprocess.h"
@@ -30,13 +33,18 @@ TEST(DepthServerProcessTest, SigtermDrainsAcceptedCallsAndExitsZero) {
   testing::AloePair aloe;
   if (!testing::LoadAloe(&aloe)) GTEST_SKIP() << "opencv-doc's Aloe pair is not installed";
   Subprocess server({testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
-                     "--metrics_port=0", "--drain_timeout_s=60"});
+                     "--metrics_port=-1", "--drain_timeout_s=60"});
   ASSERT_TRUE(server.started());
-  const auto port = server.WaitForLine("listening on port ([0-9]+)", std::chrono::seconds(60));
-  ASSERT_TRUE(port.has_value()) << server.output();
+  const auto ports = server.WaitForLine("listening on port [0-9]+ \\(metrics port [0-9]+\\)",
+                                        std::chrono::seconds(60));
+  ASSERT_TRUE(ports.has_value()) << server.output();
+  int grpc_port = 0, metrics_port = 0;
+  ASSERT_EQ(std::sscanf(ports->c_str(), "listening on port %d (metrics port %d)", &grpc_port,
+                        &metrics_port),
+            2);
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);  // a float 1282x1110 map is 5.7 MB
-  auto channel = grpc::CreateCustomChannel("127.0.0.1:" + *port,
+  auto channel = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(grpc_port),
                                            grpc::InsecureChannelCredentials(), args);
   auto stub = depth::v1::DepthService::NewStub(channel);
 
@@ -53,8 +61,15 @@ TEST(DepthServerProcessTest, SigtermDrainsAcceptedCallsAndExitsZero) {
       statuses[i] = stub->EstimateStereo(&context, request, &responses[i]);
     });
   }
-  // All three are accepted well before this; SGBM needs seconds for them.
-  absl::SleepFor(absl::Milliseconds(1500));
+  // SIGTERM once the service holds all three (SGBM needs seconds for them):
+  // a call that reached it only after the signal would rightly be refused.
+  const std::string all_accepted = "depth_inflight_requests{rpc=\"EstimateStereo\"} 3";
+  const absl::Time give_up = absl::Now() + absl::Seconds(60);
+  while (testing::HttpGet(metrics_port, "/metrics").find(all_accepted) ==
+             std::string::npos &&
+         absl::Now() < give_up) {
+    absl::SleepFor(absl::Milliseconds(20));
+  }
   server.Signal(SIGTERM);
   for (std::thread& t : callers) t.join();
   EXPECT_EQ(server.Wait(), 0) << server.output();

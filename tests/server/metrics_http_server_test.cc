@@ -1,9 +1,5 @@
 #include "server/metrics_http_server.h"
 
-#include <arpa/inet.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <string>
 #include <thread>
@@ -12,42 +8,22 @@
 #include <gtest/gtest.h>
 
 #include "server/server_metrics.h"
+#include "tests/support/http_exchange.h"
 
 namespace depth::server {
 namespace {
 
-// Sends the request in `parts`, `gap` apart, and reads the response to the end.
-std::string Exchange(int port, const std::vector<std::string>& parts,
-                     std::chrono::milliseconds gap = std::chrono::milliseconds(0)) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_port = htons(uint16_t(port));
-  inet_pton(AF_INET, "127.0.0.1", &address.sin_addr);
-  EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)), 0);
-  for (const std::string& part : parts) {
-    std::this_thread::sleep_for(gap);
-    EXPECT_EQ(send(fd, part.data(), part.size(), MSG_NOSIGNAL), ssize_t(part.size()));
-  }
-  std::string response;
-  char chunk[4096];
-  for (ssize_t n; (n = recv(fd, chunk, sizeof(chunk), 0)) > 0;) response.append(chunk, size_t(n));
-  close(fd);
-  return response;
-}
-
-std::string Get(int port, const std::string& path) {
-  return Exchange(port, {"GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n"});
-}
+using testing::HttpExchange;
+using testing::HttpGet;
 
 TEST(MetricsHttpServerTest, ServesMetricsAndRefusesOtherPaths) {
   auto server = MetricsHttpServer::Start("127.0.0.1", 0, [] { return std::string("up 1\n"); });
   ASSERT_TRUE(server.ok()) << server.status();
   ASSERT_GT((*server)->port(), 0);
-  const std::string ok = Get((*server)->port(), "/metrics");
+  const std::string ok = HttpGet((*server)->port(), "/metrics");
   EXPECT_EQ(ok.rfind("HTTP/1.0 200 OK", 0), 0u) << ok;
   EXPECT_NE(ok.find("\r\n\r\nup 1\n"), std::string::npos);
-  EXPECT_EQ(Get((*server)->port(), "/").rfind("HTTP/1.0 404", 0), 0u);
+  EXPECT_EQ(HttpGet((*server)->port(), "/").rfind("HTTP/1.0 404", 0), 0u);
 }
 
 // The whole head is read before answering: a reply sent while request bytes
@@ -56,7 +32,7 @@ TEST(MetricsHttpServerTest, AnswersARequestHeadSentInPieces) {
   auto server = MetricsHttpServer::Start("127.0.0.1", 0, [] { return std::string("up 1\n"); });
   ASSERT_TRUE(server.ok()) << server.status();
   const std::string response =
-      Exchange((*server)->port(), {"GET /metrics HTTP/1.1\r\n", "Host: x\r\n", "Accept: */*\r\n\r\n"},
+      HttpExchange((*server)->port(), {"GET /metrics HTTP/1.1\r\n", "Host: x\r\n", "Accept: */*\r\n\r\n"},
                std::chrono::milliseconds(100));
   EXPECT_EQ(response.rfind("HTTP/1.0 200 OK", 0), 0u) << response;
   EXPECT_NE(response.find("\r\n\r\nup 1\n"), std::string::npos) << response;
@@ -68,7 +44,7 @@ TEST(MetricsHttpServerTest, ServerMetricsAreScrapeable) {
   metrics.OnBatch("stereo", 3);
   absl::StatusOr<int> port = metrics.StartExposer("127.0.0.1", 0);
   ASSERT_TRUE(port.ok()) << port.status();
-  const std::string body = Get(*port, "/metrics");
+  const std::string body = HttpGet(*port, "/metrics");
   EXPECT_NE(body.find("depth_requests_total{code=\"OK\",rpc=\"EstimateStereo\"} 1"), std::string::npos)
       << body;
   EXPECT_NE(body.find("depth_batch_size_sum{pool=\"stereo\"} 3"), std::string::npos);
