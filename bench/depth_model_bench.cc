@@ -94,10 +94,6 @@ torch::Tensor AbsDiff(const torch::Tensor& actual, const torch::Tensor& expected
   return (actual.to(torch::kCPU, torch::kFloat) - expected.to(torch::kFloat)).abs();
 }
 
-double MaxAbsDiff(const torch::Tensor& actual, const torch::Tensor& expected) {
-  return AbsDiff(actual, expected).max().item<double>();
-}
-
 // The reference run recorded in a pipeline fixture (REFERENCE.md section 6).
 struct ParityFixture {
   depth::model::NamedTensors tensors;

@@ -1,7 +1,6 @@
 #include "model/depth_anything_v2/mono_model.h"
 
 #include <filesystem>
-#include <optional>
 #include <vector>
 
 #include <torch/csrc/jit/serialization/import.h>
