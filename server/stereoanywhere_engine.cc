@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <optional>
 
-#include <c10/core/StreamGuard.h>
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
@@ -28,7 +27,7 @@ class StereoAnywhereEngine final : public StereoEngine {
   absl::StatusOr<std::vector<StereoOutput>> Run(
       absl::Span<const StereoInput* const> batch) override {
     torch::InferenceMode guard;
-    const c10::OptionalStreamGuard on_own_stream(stream_);
+    const OnStream on_own_stream(stream_);
     // One autocast scope for the batch: the budget runs one iteration at a
     // time, and each run's own scope would cast the weights again.
     const model::AutocastScope autocast(net_->precision(), device_);
@@ -98,7 +97,7 @@ class StereoAnywhereEngine final : public StereoEngine {
  private:
   model::StereoAnywhere net_;
   torch::Device device_;
-  c10::optional<c10::Stream> stream_;
+  std::optional<c10::Stream> stream_;
   std::shared_ptr<IterationCostModel> costs_;
 };
 

@@ -3,7 +3,6 @@
 #include <exception>
 #include <filesystem>
 
-#include <c10/core/StreamGuard.h>
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
@@ -20,7 +19,7 @@ class TorchMonoEngine final : public MonoEngine {
 
   absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
     torch::InferenceMode guard;
-    const c10::OptionalStreamGuard on_own_stream(stream_);
+    const OnStream on_own_stream(stream_);
     const torch::Tensor raw = model_->PredictRaw(ImagesToTensor(images, device_));
     std::vector<cv::Mat> out;
     out.reserve(images.size());
@@ -31,7 +30,7 @@ class TorchMonoEngine final : public MonoEngine {
  private:
   std::shared_ptr<model::MonoDepthModel> model_;
   torch::Device device_;
-  c10::optional<c10::Stream> stream_;
+  std::optional<c10::Stream> stream_;
 };
 
 class TorchMonoFactory final : public MonoEngineFactory {

@@ -92,13 +92,13 @@ std::string PrecisionDtypeName(model::Precision precision) {
 
 void SetTorchThreads(int threads) { at::set_num_threads(threads); }
 
-c10::optional<c10::Stream> WorkerStream(const torch::Device& device) {
-  if (!device.is_cuda()) return c10::nullopt;
+std::optional<c10::Stream> WorkerStream(const torch::Device& device) {
+  if (!device.is_cuda()) return std::nullopt;
   // Device-generic: compiles against CPU-only LibTorch builds too.
   return c10::impl::VirtualGuardImpl(device.type()).getStreamFromGlobalPool(device);
 }
 
-void WaitFor(const c10::optional<c10::Stream>& stream) {
+void WaitFor(const std::optional<c10::Stream>& stream) {
   if (stream) stream->synchronize();
 }
 

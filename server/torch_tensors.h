@@ -3,11 +3,12 @@
 #ifndef DEPTH_SERVER_TORCH_TENSORS_H_
 #define DEPTH_SERVER_TORCH_TENSORS_H_
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <c10/core/Stream.h>
-#include <c10/util/Optional.h>
+#include <c10/core/StreamGuard.h>
 #include <opencv2/core/mat.hpp>
 #include <torch/types.h>
 
@@ -44,10 +45,22 @@ void SetTorchThreads(int threads);
 // A CUDA stream of its own from LibTorch's pool, for one engine instance (one
 // per worker): workers' kernels and copies then overlap instead of queuing on
 // the default stream. nullopt on the CPU.
-c10::optional<c10::Stream> WorkerStream(const torch::Device& device);
+std::optional<c10::Stream> WorkerStream(const torch::Device& device);
 
 // Blocks until the work queued on `stream` is done; nothing for nullopt.
-void WaitFor(const c10::optional<c10::Stream>& stream);
+void WaitFor(const std::optional<c10::Stream>& stream);
+
+// Makes `stream`, if any, this thread's current stream on its device while
+// alive.
+class OnStream {
+ public:
+  explicit OnStream(const std::optional<c10::Stream>& stream) {
+    if (stream) guard_.emplace(*stream);
+  }
+
+ private:
+  std::optional<c10::StreamGuard> guard_;
+};
 
 }  // namespace depth::server
 
