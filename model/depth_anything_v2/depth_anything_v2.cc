@@ -54,8 +54,7 @@ torch::Tensor DepthAnythingV2Impl::forward(const torch::Tensor& image) {
       pretrained->GetIntermediateLayers(image, config_.intermediate_layers);
   const int64_t grid_h = image.size(2) / DinoVisionTransformerImpl::kPatchSize;
   const int64_t grid_w = image.size(3) / DinoVisionTransformerImpl::kPatchSize;
-  return torch::nn::functional::relu(depth_head->forward(tokens, grid_h, grid_w))
-      .squeeze(1);
+  return depth_head->forward(tokens, grid_h, grid_w).relu_().squeeze(1);
 }
 
 }  // namespace depth::model

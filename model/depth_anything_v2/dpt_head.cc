@@ -39,7 +39,8 @@ ResidualConvUnitImpl::ResidualConvUnitImpl(int64_t features)
       conv2(register_module("conv2", Conv3x3(features, features))) {}
 
 torch::Tensor ResidualConvUnitImpl::forward(const torch::Tensor& x) {
-  return x + conv2->forward(F::relu(conv1->forward(F::relu(x))));
+  // In place on the convolutions' fresh outputs (x itself is still needed).
+  return conv2->forward(conv1->forward(F::relu(x)).relu_()).add_(x);
 }
 
 FeatureFusionBlockImpl::FeatureFusionBlockImpl(int64_t features)
@@ -73,10 +74,11 @@ DptScratchImpl::DptScratchImpl(const DptHeadConfig& config)
           "output_conv1", Conv3x3(config.features, config.features / 2))),
       output_conv2(register_module(
           "output_conv2",
+          // In-place ReLUs: the full-resolution maps are the largest of the head.
           torch::nn::Sequential(Conv3x3(config.features / 2, kHeadHiddenChannels),
-                                torch::nn::ReLU(),
+                                torch::nn::ReLU(torch::nn::ReLUOptions().inplace(true)),
                                 Conv1x1(kHeadHiddenChannels, 1),
-                                torch::nn::ReLU()))) {}
+                                torch::nn::ReLU(torch::nn::ReLUOptions().inplace(true))))) {}
 
 DPTHeadImpl::DPTHeadImpl(const DptHeadConfig& config)
     : projects(register_module("projects", torch::nn::ModuleList())),
