@@ -65,6 +65,15 @@ c10::ScalarType ComputeDtype(Precision precision) {
   return c10::ScalarType::Float;
 }
 
+std::string ComputeDtypeName(Precision precision) {
+  switch (precision) {
+    case Precision::kBFloat16: return "bfloat16";
+    case Precision::kFloat16: return "float16";
+    case Precision::kFloat32: break;
+  }
+  return "float32";
+}
+
 void CheckPrecisionSupported(Precision precision, const c10::Device& device) {
   if (precision == Precision::kFloat16 && !device.is_cuda()) {
     throw PrecisionError("fp16 precision needs a CUDA device (CPU autocast has no fp16); device is " +

@@ -29,8 +29,10 @@ class PrecisionError : public std::invalid_argument {
 // "fp32", "bf16" or "fp16"; throws PrecisionError for anything else.
 Precision ParsePrecision(const std::string& name);
 std::string PrecisionName(Precision precision);
-// The dtype autocast lowers to (kFloat for fp32).
+// The dtype autocast lowers to (kFloat for fp32), and its name as the
+// service reports it ("float32", "bfloat16", "float16").
 c10::ScalarType ComputeDtype(Precision precision);
+std::string ComputeDtypeName(Precision precision);
 // Throws PrecisionError when `device` cannot run `precision` (fp16 off CUDA).
 void CheckPrecisionSupported(Precision precision, const c10::Device& device);
 

@@ -147,7 +147,7 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
     identity.engine = "stereoanywhere";
     identity.model = std::filesystem::path(options.weights).filename().string();
     identity.device = device->str();
-    identity.dtype = PrecisionDtypeName(*precision);
+    identity.dtype = model::ComputeDtypeName(*precision);
     return std::unique_ptr<StereoEngineFactory>(
         new StereoAnywhereFactory(std::move(net), *device, std::move(identity)));
   } catch (const std::exception& e) {

@@ -87,7 +87,7 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
   identity.engine = native ? "depth_anything_v2" : "torchscript";
   identity.model = std::filesystem::path(path).filename().string();
   identity.device = device->str();
-  identity.dtype = PrecisionDtypeName(native ? *precision : model::Precision::kFloat32);
+  identity.dtype = model::ComputeDtypeName(native ? *precision : model::Precision::kFloat32);
   identity.encoder = model->Encoder();
   return std::unique_ptr<MonoEngineFactory>(
       new TorchMonoFactory(std::move(model), *device, std::move(identity)));

@@ -81,15 +81,6 @@ absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
   }
 }
 
-std::string PrecisionDtypeName(model::Precision precision) {
-  switch (precision) {
-    case model::Precision::kBFloat16: return "bfloat16";
-    case model::Precision::kFloat16: return "float16";
-    case model::Precision::kFloat32: break;
-  }
-  return "float32";
-}
-
 void SetTorchThreads(int threads) { at::set_num_threads(threads); }
 
 std::optional<c10::Stream> WorkerStream(const torch::Device& device) {

@@ -36,9 +36,6 @@ absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
 absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
                                                    const torch::Device& device);
 
-// The dtype name the native networks compute in ("float32", "bfloat16", "float16").
-std::string PrecisionDtypeName(model::Precision precision);
-
 // Intra-op threads for the calling worker thread.
 void SetTorchThreads(int threads);
 

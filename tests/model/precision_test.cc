@@ -14,6 +14,9 @@ TEST(PrecisionTest, ParsesFlagValuesAndNamesThem) {
   EXPECT_EQ(ComputeDtype(Precision::kFloat32), torch::kFloat);
   EXPECT_EQ(ComputeDtype(Precision::kBFloat16), torch::kBFloat16);
   EXPECT_EQ(ComputeDtype(Precision::kFloat16), torch::kHalf);
+  EXPECT_EQ(ComputeDtypeName(Precision::kFloat32), "float32");
+  EXPECT_EQ(ComputeDtypeName(Precision::kBFloat16), "bfloat16");
+  EXPECT_EQ(ComputeDtypeName(Precision::kFloat16), "float16");
   EXPECT_THROW(ParsePrecision("BF16"), PrecisionError);
   EXPECT_THROW(ParsePrecision("fp64"), PrecisionError);
 }
