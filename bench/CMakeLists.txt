@@ -8,5 +8,5 @@ target_link_libraries(depth_model_bench PRIVATE depth_model)
 if(DEPTH_BUILD_SERVICE)
   # Serving overhead, stream pipelining and latency budgets over loopback gRPC.
   add_executable(depth_serving_bench serving_bench.cc)
-  target_link_libraries(depth_serving_bench PRIVATE depth_server_core absl::flags absl::flags_parse)
+  target_link_libraries(depth_serving_bench PRIVATE depth_service absl::flags absl::flags_parse)
 endif()

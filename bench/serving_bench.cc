@@ -27,7 +27,7 @@
 #include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "model/host_memory.h"
-#include "server/depth_server.h"
+#include "server/service/depth_server.h"
 
 ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget | batching");
 ABSL_FLAG(std::string, left, "/usr/share/doc/opencv-doc/examples/data/aloeL.jpg", "Left image");

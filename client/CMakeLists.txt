@@ -6,14 +6,13 @@ add_library(depth_client STATIC
   grpc_status.cc
   map_io.cc
   messages.cc
-  stereo_stream.cc
-  wire_format.cc)
+  stereo_stream.cc)
 add_library(depth::client ALIAS depth_client)
 target_include_directories(depth_client PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(depth_client PUBLIC
-  depth_proto gRPC::grpc++ absl::status absl::statusor absl::strings
+  depth_proto depth_wire gRPC::grpc++ absl::status absl::statusor absl::strings
   opencv_core opencv_imgproc opencv_imgcodecs)
 set_target_properties(depth_client PROPERTIES EXPORT_NAME client)
 
@@ -38,12 +37,14 @@ target_link_libraries(depthctl PRIVATE depthctl_commands absl::flags absl::flags
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 set(DEPTH_CLIENT_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/DepthClient)
-install(TARGETS depth_client depth_proto EXPORT DepthClientTargets
+install(TARGETS depth_client depth_wire depth_proto depth_proto_messages EXPORT DepthClientTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT depth_client)
 install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT depth_client)
 install(FILES channel.h client_options.h depth_client.h file_bytes.h grpc_status.h
-  map_io.h messages.h stereo_stream.h wire_format.h
+  map_io.h messages.h stereo_stream.h
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client COMPONENT depth_client)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/proto/wire/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/proto/wire
+  COMPONENT depth_client FILES_MATCHING PATTERN "*.h")
 install(DIRECTORY ${DEPTH_PROTO_GEN_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
   COMPONENT depth_client FILES_MATCHING PATTERN "*.h")
 install(EXPORT DepthClientTargets NAMESPACE depth:: DESTINATION ${DEPTH_CLIENT_CMAKE_DIR}

@@ -6,7 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/channel.h"
 #include "client/grpc_status.h"
-#include "client/wire_format.h"
+#include "proto/wire/image_codec.h"
 
 namespace depth::client {
 
@@ -128,7 +128,7 @@ absl::StatusOr<MonoResult> DepthClient::EstimateMono(const v1::Image& image,
 
 absl::StatusOr<MonoResult> DepthClient::EstimateMono(const cv::Mat& image,
                                                      const MonoCallOptions& options) {
-  absl::StatusOr<v1::Image> encoded = EncodeImage(image);
+  absl::StatusOr<v1::Image> encoded = wire::EncodeImage(image);
   if (!encoded.ok()) return encoded.status();
   return EstimateMono(*encoded, options);
 }

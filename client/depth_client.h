@@ -34,7 +34,7 @@ struct MonoCallOptions {
 // except the *Async forms. Errors carry the gRPC code (UNAVAILABLE when the
 // server cannot be reached, DEADLINE_EXCEEDED, the server's INVALID_ARGUMENT,
 // RESOURCE_EXHAUSTED...) and a message naming the server address, or the
-// local conversion errors of wire_format.h / messages.h.
+// local conversion errors of proto/wire / messages.h.
 class DepthClient {
  public:
   using StereoCallback = std::function<void(absl::StatusOr<StereoResult>)>;
@@ -47,7 +47,7 @@ class DepthClient {
 
   absl::StatusOr<StereoResult> EstimateStereo(const StereoFrame& frame,
                                               const StereoCallOptions& options = {});
-  // Sends the images as raw pixels (EncodeImage), without mono maps.
+  // Sends the images as raw pixels (wire::EncodeImage), without mono maps.
   absl::StatusOr<StereoResult> EstimateStereo(const cv::Mat& left, const cv::Mat& right,
                                               const StereoCallOptions& options = {});
 

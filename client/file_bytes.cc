@@ -16,4 +16,13 @@ absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
   return bytes.str();
 }
 
+absl::StatusOr<v1::Image> ReadEncodedImage(const std::string& path) {
+  absl::StatusOr<std::string> bytes = ReadFileBytes(path);
+  if (!bytes.ok()) return bytes.status();
+  v1::Image out;
+  out.set_format(v1::PIXEL_FORMAT_ENCODED);
+  out.set_data(*std::move(bytes));
+  return out;
+}
+
 }  // namespace depth::client

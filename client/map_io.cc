@@ -92,30 +92,9 @@ absl::StatusOr<cv::Mat> ReadPfm(const std::string& path) {
   return map;
 }
 
-cv::Mat QuantizePng16(const cv::Mat& map, float scale) {
-  cv::Mat stored(map.size(), CV_16UC1);
-  for (int y = 0; y < map.rows; ++y) {
-    const float* in = map.ptr<float>(y);
-    auto* out = stored.ptr<uint16_t>(y);
-    for (int x = 0; x < map.cols; ++x) {
-      const float v = in[x];
-      out[x] = IsValid(v, true) ? static_cast<uint16_t>(std::min(
-                                      std::round(double(v) * scale), 65535.0))
-                                : 0;
-    }
-  }
-  return stored;
-}
-
-cv::Mat DequantizePng16(const cv::Mat& stored, float scale) {
-  cv::Mat map;
-  stored.convertTo(map, CV_32FC1, 1.0 / scale);
-  return map;
-}
-
 absl::Status WritePng16(const std::string& path, const cv::Mat& map, float scale) {
   if (absl::Status s = RequireFloatMap(map); !s.ok()) return s;
-  if (!cv::imwrite(path, QuantizePng16(map, scale))) {
+  if (!cv::imwrite(path, wire::QuantizePng16(map, scale))) {
     return absl::InternalError(absl::StrCat("cannot write ", path));
   }
   return absl::OkStatus();
@@ -130,7 +109,7 @@ absl::StatusOr<cv::Mat> ReadPng16(const std::string& path, float scale) {
   if (stored.type() != CV_16UC1) {
     return absl::DataLossError(absl::StrCat(path, " is not a 16-bit grayscale PNG"));
   }
-  return DequantizePng16(stored, scale);
+  return wire::DequantizePng16(stored, scale);
 }
 
 cv::Mat Colorize(const cv::Mat& map, const ColorizeOptions& options) {
@@ -156,18 +135,6 @@ cv::Mat Colorize(const cv::Mat& map, const ColorizeOptions& options) {
   cv::applyColorMap(gray, color, options.colormap);
   color.setTo(cv::Scalar::all(0), ~valid);
   return color;
-}
-
-cv::Mat DepthFromDisparity(const cv::Mat& disparity, double focal_baseline) {
-  cv::Mat depth(disparity.size(), CV_32FC1);
-  for (int y = 0; y < disparity.rows; ++y) {
-    const float* d = disparity.ptr<float>(y);
-    float* z = depth.ptr<float>(y);
-    for (int x = 0; x < disparity.cols; ++x) {
-      z[x] = IsValid(d[x], true) ? static_cast<float>(focal_baseline / d[x]) : 0.0f;
-    }
-  }
-  return depth;
 }
 
 }  // namespace depth::client

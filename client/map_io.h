@@ -11,11 +11,9 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "proto/wire/map_codec.h"
 
 namespace depth::client {
-
-// KITTI stores disparity x 256 in 16-bit PNGs.
-inline constexpr float kKittiPng16Scale = 256.0f;
 
 // Portable float map, grayscale ("Pf"): little-endian, scale -1, rows stored
 // bottom to top as the format requires. INVALID_ARGUMENT for a non-CV_32FC1
@@ -26,17 +24,11 @@ absl::Status WritePfm(const std::string& path, const cv::Mat& map);
 // DATA_LOSS for a malformed or truncated one, INVALID_ARGUMENT for colour "PF".
 absl::StatusOr<cv::Mat> ReadPfm(const std::string& path);
 
-// value x scale rounded to CV_16UC1, clamped to 65535; values <= 0 and
-// non-finite ones (invalid) are stored as 0.
-cv::Mat QuantizePng16(const cv::Mat& map, float scale = kKittiPng16Scale);
-// CV_16UC1 stored values back to float: stored / scale, 0 stays 0.
-cv::Mat DequantizePng16(const cv::Mat& stored, float scale = kKittiPng16Scale);
-
 absl::Status WritePng16(const std::string& path, const cv::Mat& map,
-                        float scale = kKittiPng16Scale);
+                        float scale = wire::kDefaultPng16Scale);
 // NOT_FOUND naming a missing file, DATA_LOSS when it is not a 16-bit gray PNG.
 absl::StatusOr<cv::Mat> ReadPng16(const std::string& path,
-                                  float scale = kKittiPng16Scale);
+                                  float scale = wire::kDefaultPng16Scale);
 
 struct ColorizeOptions {
   int colormap = cv::COLORMAP_TURBO;
@@ -51,10 +43,6 @@ struct ColorizeOptions {
 
 // A BGR CV_8UC3 preview, ready for cv::imwrite.
 cv::Mat Colorize(const cv::Mat& map, const ColorizeOptions& options = {});
-
-// Metric depth = focal_baseline / disparity (focal length in pixels times
-// baseline in metres); 0 where disparity <= 0 or is not finite.
-cv::Mat DepthFromDisparity(const cv::Mat& disparity, double focal_baseline);
 
 }  // namespace depth::client
 

@@ -2,7 +2,9 @@
 
 #include <utility>
 
-#include "client/wire_format.h"
+#include "client/file_bytes.h"
+#include "proto/wire/image_codec.h"
+#include "proto/wire/map_codec.h"
 
 namespace depth::client {
 
@@ -18,9 +20,9 @@ StereoFrame FrameOf(v1::Image left, v1::Image right) {
 }  // namespace
 
 absl::StatusOr<StereoFrame> StereoFrameFromMats(const cv::Mat& left, const cv::Mat& right) {
-  absl::StatusOr<v1::Image> left_image = EncodeImage(left);
+  absl::StatusOr<v1::Image> left_image = wire::EncodeImage(left);
   if (!left_image.ok()) return left_image.status();
-  absl::StatusOr<v1::Image> right_image = EncodeImage(right);
+  absl::StatusOr<v1::Image> right_image = wire::EncodeImage(right);
   if (!right_image.ok()) return right_image.status();
   return FrameOf(*std::move(left_image), *std::move(right_image));
 }
@@ -51,9 +53,9 @@ absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
     return absl::InvalidArgumentError("give both mono maps or none");
   }
   if (!frame.mono_left.empty()) {
-    absl::StatusOr<v1::MonoMap> left = EncodeMonoMap(frame.mono_left);
+    absl::StatusOr<v1::MonoMap> left = wire::EncodeMonoMap(frame.mono_left);
     if (!left.ok()) return left.status();
-    absl::StatusOr<v1::MonoMap> right = EncodeMonoMap(frame.mono_right);
+    absl::StatusOr<v1::MonoMap> right = wire::EncodeMonoMap(frame.mono_right);
     if (!right.ok()) return right.status();
     *request.mutable_mono_left() = *std::move(left);
     *request.mutable_mono_right() = *std::move(right);
@@ -83,7 +85,7 @@ absl::StatusOr<StereoResult> DecodeStereoResponse(v1::StereoResponse response) {
       {&response.depth(), &result.depth},
   };
   for (const auto& [wire, mat] : maps) {
-    absl::StatusOr<cv::Mat> decoded = DecodeMap(*wire);
+    absl::StatusOr<cv::Mat> decoded = wire::DecodeMap(*wire);
     if (!decoded.ok()) return decoded.status();
     *mat = *std::move(decoded);
   }
@@ -92,7 +94,7 @@ absl::StatusOr<StereoResult> DecodeStereoResponse(v1::StereoResponse response) {
 }
 
 absl::StatusOr<MonoResult> DecodeMonoResponse(v1::MonoResponse response) {
-  absl::StatusOr<cv::Mat> mono = DecodeMap(response.mono());
+  absl::StatusOr<cv::Mat> mono = wire::DecodeMap(response.mono());
   if (!mono.ok()) return mono.status();
   return MonoResult{*std::move(mono), std::move(response)};
 }

@@ -13,7 +13,7 @@
 
 namespace depth::client {
 
-// One rectified stereo pair. Images come from EncodeImage (raw pixels of a
+// One rectified stereo pair. Images come from wire::EncodeImage (raw pixels of a
 // cv::Mat) or ReadEncodedImage (a PNG/JPEG file's bytes).
 struct StereoFrame {
   v1::Image left;
@@ -68,7 +68,7 @@ struct MonoResult {
   v1::MonoResponse response;
 };
 
-// Both views as raw pixels (EncodeImage), e.g. frames of a video.
+// Both views as raw pixels (wire::EncodeImage), e.g. frames of a video.
 absl::StatusOr<StereoFrame> StereoFrameFromMats(const cv::Mat& left, const cv::Mat& right);
 // Both views as their files' encoded bytes (ReadEncodedImage).
 absl::StatusOr<StereoFrame> StereoFrameFromFiles(const std::string& left_path,

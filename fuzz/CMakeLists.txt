@@ -5,16 +5,6 @@ if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "DEPTH_BUILD_FUZZERS needs clang (e.g. CXX=clang++-14)")
 endif()
 
-# Only the request-decoding sources, so the fuzz build skips the LibTorch engines.
-add_library(depth_fuzz_request STATIC
-  ${PROJECT_SOURCE_DIR}/server/image_decoding.cc
-  ${PROJECT_SOURCE_DIR}/server/map_encoding.cc
-  ${PROJECT_SOURCE_DIR}/server/stereo_request.cc
-)
-target_include_directories(depth_fuzz_request PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(depth_fuzz_request PUBLIC
-  depth_proto ${OpenCV_LIBS} absl::status absl::statusor absl::strings absl::synchronization
-  absl::time absl::span)
 
 # depth_add_fuzzer(NAME LIBS ...): NAME.cc as a fuzzer, plus a CTest smoke run
 # of a few seconds from the committed seeds in corpus/NAME (new inputs go to
@@ -37,7 +27,7 @@ function(depth_add_fuzzer name)
 endfunction()
 
 set(DEPTH_FUZZ_SMOKE_SECONDS 5 CACHE STRING "Seconds each fuzzer runs under CTest")
-depth_add_fuzzer(decode_image_fuzzer LIBS depth_fuzz_request)
-depth_add_fuzzer(stereo_request_fuzzer LIBS depth_fuzz_request)
+depth_add_fuzzer(decode_image_fuzzer LIBS depth_codec)
+depth_add_fuzzer(stereo_request_fuzzer LIBS depth_codec)
 depth_add_fuzzer(torch_checkpoint_fuzzer LIBS depth_checkpoint)
 depth_add_fuzzer(safetensors_fuzzer LIBS depth_checkpoint)

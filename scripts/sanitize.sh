@@ -13,11 +13,11 @@ JOBS=${BUILD_JOBS:-2}
 ./scripts/install_packages.sh build test sanitize
 source scripts/ccache_env.sh
 
-ASAN_TESTS=(server_unit_test sgbm_engine_test depth_service_test depth_server_process_test
-            depth_checkpoint_test client_map_io_test client_wire_format_test client_channel_test
+ASAN_TESTS=(scheduling_test codec_test service_unit_test wire_test sgbm_engine_test depth_service_test depth_server_process_test
+            depth_checkpoint_test client_map_io_test client_channel_test
             client_depth_client_test client_stereo_stream_test client_cli_test client_depthctl_test
             bad_input_test fault_test)
-TSAN_TESTS=(server_unit_test depth_service_test fault_test client_stereo_stream_test)
+TSAN_TESTS=(scheduling_test service_unit_test depth_service_test fault_test client_stereo_stream_test)
 
 # configure_and_build DIR FLAGS TARGETS...
 configure_and_build() {

@@ -6,8 +6,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/cli/stereo_outputs.h"
+#include "client/file_bytes.h"
 #include "client/map_io.h"
-#include "client/wire_format.h"
 
 namespace depth::client::cli {
 

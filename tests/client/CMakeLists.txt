@@ -4,7 +4,6 @@ target_include_directories(depth_client_fake PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(depth_client_fake PUBLIC depth_client gRPC::grpc++ depth_test_paths)
 
 depth_add_gtest(client_map_io_test SOURCES map_io_test.cc LIBS depth_client)
-depth_add_gtest(client_wire_format_test SOURCES wire_format_test.cc LIBS depth_client)
 depth_add_gtest(client_channel_test SOURCES channel_test.cc LIBS depth_client)
 depth_add_gtest(client_messages_test SOURCES messages_test.cc LIBS depth_client)
 depth_add_gtest(client_depth_client_test SOURCES depth_client_test.cc LIBS depth_client_fake)

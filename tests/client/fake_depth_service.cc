@@ -10,7 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/file_bytes.h"
-#include "client/wire_format.h"
+#include "proto/wire/map_codec.h"
 #include "tests/support/build_paths.h"
 
 namespace depth::client::testing {
@@ -76,7 +76,7 @@ grpc::Status Answer(const v1::StereoRequest& request, const v1::StereoOptions& o
   };
   for (const auto& [output, target] : maps) {
     if (!Wants(options, output)) continue;
-    *target.first = *EncodeMap(target.second, options.encoding(), options.png16_scale());
+    *target.first = *wire::EncodeMap(target.second, options.encoding(), options.png16_scale());
   }
   response->set_tag(request.tag());
   response->set_iterations_run(options.iterations() > 0 ? options.iterations() : 32);
@@ -186,7 +186,7 @@ grpc::Status FakeDepthService::EstimateMono(grpc::ServerContext* context,
   Delay(context);
   const cv::Size size = ImageSize(request->image());
   if (size.empty()) return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "undecodable image");
-  *response->mutable_mono() = *EncodeMap(MonoLeft(size.width, size.height),
+  *response->mutable_mono() = *wire::EncodeMap(MonoLeft(size.width, size.height),
                                          request->encoding(), request->png16_scale());
   response->set_tag(request->tag());
   response->set_raw_min(0.5f);

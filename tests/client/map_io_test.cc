@@ -97,15 +97,6 @@ TEST(Png16Test, RoundTripsMultiplesOfTheScaleAndKeepsHoles) {
   EXPECT_TRUE(BitwiseEqual(map, *read));
 }
 
-TEST(Png16Test, QuantizeRoundsAndSaturates) {
-  const cv::Mat map = (cv::Mat_<float>(1, 4) << 1.0f / 512, 1000.f, NAN, 0.75f);
-  const cv::Mat stored = QuantizePng16(map, 256);
-  EXPECT_EQ(stored.at<uint16_t>(0, 0), 1);  // 0.5 rounds away from zero.
-  EXPECT_EQ(stored.at<uint16_t>(0, 1), 65535);
-  EXPECT_EQ(stored.at<uint16_t>(0, 2), 0);
-  EXPECT_EQ(stored.at<uint16_t>(0, 3), 192);
-}
-
 TEST(Png16Test, ReadRejectsEightBitImages) {
   const std::string path = TempPath("gray8.png");
   ASSERT_TRUE(cv::imwrite(path, cv::Mat(2, 2, CV_8UC1, cv::Scalar(7))));
@@ -134,15 +125,6 @@ TEST(ColorizeTest, FixedRangeGivesTheSameColourInEveryFrame) {
   EXPECT_EQ(Colorize(frame1, fixed).at<cv::Vec3b>(0, 1), Colorize(frame2, fixed).at<cv::Vec3b>(0, 1));
   // Automatic ranges follow each frame's extent, so the same value changes colour.
   EXPECT_NE(Colorize(frame1).at<cv::Vec3b>(0, 1), Colorize(frame2).at<cv::Vec3b>(0, 1));
-}
-
-TEST(DepthFromDisparityTest, DividesFocalBaselineAndZeroesHoles) {
-  const cv::Mat disparity = (cv::Mat_<float>(1, 4) << 10.f, 0.f, -2.f, 40.f);
-  const cv::Mat depth = DepthFromDisparity(disparity, 80.0);
-  EXPECT_FLOAT_EQ(depth.at<float>(0, 0), 8.f);
-  EXPECT_EQ(depth.at<float>(0, 1), 0.f);
-  EXPECT_EQ(depth.at<float>(0, 2), 0.f);
-  EXPECT_FLOAT_EQ(depth.at<float>(0, 3), 2.f);
 }
 
 }  // namespace

@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
-#include "client/wire_format.h"
+#include "client/file_bytes.h"
+#include "proto/wire/map_codec.h"
 
 namespace depth::client {
 namespace {
@@ -74,7 +76,7 @@ TEST(DecodeStereoResponseTest, DecodesReturnedMapsAndKeepsTheResponse) {
   v1::StereoResponse response;
   response.set_tag("x");
   const cv::Mat disparity(2, 3, CV_32FC1, cv::Scalar(4));
-  *response.mutable_disparity() = *EncodeMap(disparity, v1::MAP_ENCODING_FLOAT16, 0);
+  *response.mutable_disparity() = *wire::EncodeMap(disparity, v1::MAP_ENCODING_FLOAT16, 0);
   absl::StatusOr<StereoResult> result = DecodeStereoResponse(response);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(cv::norm(result->disparity, disparity, cv::NORM_INF), 0);
@@ -84,6 +86,18 @@ TEST(DecodeStereoResponseTest, DecodesReturnedMapsAndKeepsTheResponse) {
   response.mutable_confidence()->set_width(9);
   response.mutable_confidence()->set_height(9);
   EXPECT_EQ(DecodeStereoResponse(response).status().code(), absl::StatusCode::kDataLoss);
+}
+
+TEST(ReadEncodedImageTest, SendsTheFileBytes) {
+  const std::string path = ::testing::TempDir() + "/img.png";
+  ASSERT_TRUE(cv::imwrite(path, cv::Mat(3, 3, CV_8UC3, cv::Scalar(1, 2, 3))));
+  absl::StatusOr<v1::Image> image = ReadEncodedImage(path);
+  ASSERT_TRUE(image.ok());
+  EXPECT_EQ(image->format(), v1::PIXEL_FORMAT_ENCODED);
+  EXPECT_EQ(image->data(), *ReadFileBytes(path));
+  absl::StatusOr<v1::Image> missing = ReadEncodedImage("/no/such.png");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("/no/such.png"), std::string::npos);
 }
 
 }  // namespace

@@ -20,7 +20,7 @@
 #include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/depth_server.h"
+#include "server/service/depth_server.h"
 
 namespace depth::testing {
 

@@ -1,0 +1,123 @@
+// The compute seam of the server: a stereo engine turns batches of rectified
+// pairs into disparity maps; a mono engine (the VFM) turns batches of images
+// into relative inverse depth. The worker pools own engine instances, one per
+// worker thread, so an instance is never called from two threads at once; the
+// instances of one factory may share read-only state (network weights).
+#ifndef DEPTH_SERVER_ENGINES_ENGINE_H_
+#define DEPTH_SERVER_ENGINES_ENGINE_H_
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "absl/types/span.h"
+
+namespace depth::server {
+
+struct EngineIdentity {
+  std::string engine;  // "sgbm", "stereoanywhere", "depth_anything_v2", ...
+  std::string model;   // file name or configuration summary
+  std::string device = "cpu";
+  std::string dtype = "float32";
+  std::string encoder;  // VFM encoder ("vits"...), "" otherwise
+};
+
+// One rectified pair. Images are CV_8UC3 RGB of the same size, or both
+// single-channel (CV_8UC1 or CV_16UC1) for a monochrome pair; mono maps are
+// CV_32FC1 of that size in [0, 1], present only for engines that need them.
+struct StereoInput {
+  cv::Mat left_rgb;
+  cv::Mat right_rgb;
+  cv::Mat mono_left;
+  cv::Mat mono_right;
+  int iterations = 0;  // refinement iterations (neural engines)
+  // Also compute the right view's disparity and the stereo confidence of the
+  // final disparities (about twice the cost).
+  bool want_right_view = false;
+  // Disparity search range in pixels for engines with one (SGBM); 0 = the
+  // engine's default. Neural engines search the whole row.
+  int max_disparity = 0;
+  // Neural engines: the mono volume aggregated at 1 / 2^vol_downsample of
+  // the 1/4 resolution (less memory).
+  int vol_downsample = 0;
+  // Deadline-aware refinement (iterative engines): iterations stop once the
+  // next one would not fit before `deadline`, but never below min_iterations.
+  absl::Time deadline = absl::InfiniteFuture();
+  int min_iterations = 0;
+  // Temporal warm start (neural engines): a previous StereoOutput's
+  // disparity_low to refine from instead of the scaled mono map; may be empty.
+  cv::Mat initial_disparity_low;
+};
+
+// CV_32FC1 maps at the input size. Maps an engine does not produce are empty.
+struct StereoOutput {
+  cv::Mat disparity;     // left view, pixels, >= 0; 0 where unknown
+  cv::Mat confidence;    // [0, 1]; 0 on holes (the neural engine's mono-guidance confidence)
+  // With want_right_view: the right view's disparity, and the left-right
+  // consistency of the final disparities in [0, 1] (left view).
+  cv::Mat disparity_right;
+  cv::Mat stereo_confidence;
+  cv::Mat scaled_mono_left;
+  cv::Mat scaled_mono_right;
+  // The engine's own low-resolution state after refinement, to warm-start the
+  // next frame of a stream; empty for engines without iterations.
+  cv::Mat disparity_low;
+  int iterations_run = 0;
+  bool budget_cut = false;  // iterations_run < requested because of the deadline
+};
+
+class StereoEngine {
+ public:
+  virtual ~StereoEngine() = default;
+
+  // Computes every pair of the batch; all pairs have the same size. The
+  // result has one entry per input, in order; an error fails the whole batch
+  // (INTERNAL for compute failures).
+  virtual absl::StatusOr<std::vector<StereoOutput>> Run(
+      absl::Span<const StereoInput* const> batch) = 0;
+};
+
+// Creates the per-worker engine instances of one configured engine.
+class StereoEngineFactory {
+ public:
+  virtual ~StereoEngineFactory() = default;
+  virtual absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() = 0;
+  virtual EngineIdentity Identity() const = 0;
+  // True when inputs must carry mono maps (from the client or the VFM pool).
+  virtual bool NeedsMono() const = 0;
+  // Called once on each worker thread before its first batch (thread counts).
+  virtual void InitWorkerThread(int threads_per_worker) const {}
+  // Expected compute time of one batch; empty when unknown (not measured yet,
+  // or not an iterative engine).
+  virtual std::optional<absl::Duration> EstimateCompute(int width, int height, int batch_size,
+                                                        int iterations) const {
+    return std::nullopt;
+  }
+};
+
+// A monocular model: CV_8UC3 RGB images of one size in, raw relative inverse
+// depth (CV_32FC1, unnormalised, same size) out.
+class MonoEngine {
+ public:
+  virtual ~MonoEngine() = default;
+  virtual absl::StatusOr<std::vector<cv::Mat>> Run(
+      absl::Span<const cv::Mat* const> images) = 0;
+};
+
+class MonoEngineFactory {
+ public:
+  virtual ~MonoEngineFactory() = default;
+  virtual absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() = 0;
+  virtual EngineIdentity Identity() const = 0;
+  virtual void InitWorkerThread(int threads_per_worker) const {}
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_ENGINES_ENGINE_H_

@@ -1,0 +1,44 @@
+// The embedded classical engine: OpenCV's semi-global block matching (3-way)
+// run from both views, so that a left-right consistency check yields a
+// confidence map. Needs no weights and no mono maps.
+#ifndef DEPTH_SERVER_ENGINES_SGBM_ENGINE_H_
+#define DEPTH_SERVER_ENGINES_SGBM_ENGINE_H_
+
+#include <memory>
+
+#include "absl/status/statusor.h"
+#include "server/engines/engine.h"
+#include "server/scheduling/resolution_cache.h"
+
+namespace depth::server {
+
+struct SgbmOptions {
+  // Disparity search range as a fraction of the image width, rounded up to a
+  // multiple of 16 (Middlebury-like scenes reach about a quarter of the width).
+  double max_disparity_fraction = 0.25;
+  // Matching window side in pixels (odd).
+  int block_size = 5;
+  // Left-right disagreement in pixels at which confidence reaches 0; a pixel
+  // whose two disparities differ by d gets confidence 1 - d / this.
+  double lr_tolerance_px = 2.0;
+  // Matchers kept per engine instance, one entry per input size.
+  size_t cache_capacity = 8;
+  std::function<void(CacheEvent)> on_cache_event;
+};
+
+class SgbmEngineFactory final : public StereoEngineFactory {
+ public:
+  static absl::StatusOr<std::unique_ptr<SgbmEngineFactory>> Create(const SgbmOptions& options);
+
+  absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override;
+  EngineIdentity Identity() const override;
+  bool NeedsMono() const override { return false; }
+
+ private:
+  explicit SgbmEngineFactory(const SgbmOptions& options) : options_(options) {}
+  SgbmOptions options_;
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_ENGINES_SGBM_ENGINE_H_

@@ -1,0 +1,158 @@
+#include "server/engines/stereoanywhere_engine.h"
+
+#include <exception>
+#include <algorithm>
+#include <filesystem>
+#include <optional>
+
+#include <torch/torch.h>
+
+#include "absl/strings/str_cat.h"
+#include "model/stereoanywhere/stereo_anywhere.h"
+#include "server/scheduling/iteration_budget.h"
+#include "server/engines/torch_tensors.h"
+
+namespace depth::server {
+namespace {
+
+class StereoAnywhereEngine final : public StereoEngine {
+ public:
+  StereoAnywhereEngine(model::StereoAnywhere net, torch::Device device,
+                       std::shared_ptr<IterationCostModel> costs)
+      : net_(std::move(net)),
+        device_(device),
+        stream_(WorkerStream(device)),
+        costs_(std::move(costs)) {}
+
+  absl::StatusOr<std::vector<StereoOutput>> Run(
+      absl::Span<const StereoInput* const> batch) override {
+    torch::InferenceMode guard;
+    const OnStream on_own_stream(stream_);
+    // One autocast scope for the batch: the budget runs one iteration at a
+    // time, and each run's own scope would cast the weights again.
+    const model::AutocastScope autocast(net_->precision(), device_);
+    std::vector<const cv::Mat*> left, right, mono_left, mono_right;
+    for (const StereoInput* in : batch) {
+      if (in->mono_left.empty() || in->mono_right.empty()) {
+        return absl::InternalError("stereoanywhere needs mono maps for every pair");
+      }
+      left.push_back(&in->left_rgb);
+      right.push_back(&in->right_rgb);
+      mono_left.push_back(&in->mono_left);
+      mono_right.push_back(&in->mono_right);
+    }
+    model::StereoInputs inputs;
+    inputs.left = ImagesToTensor(left, device_);
+    inputs.right = ImagesToTensor(right, device_);
+    inputs.mono_left = MapsToTensor(mono_left, device_);
+    inputs.mono_right = MapsToTensor(mono_right, device_);
+    // Pairs of a batch share their iteration count and warm/cold start (the
+    // batch key says so).
+    model::PrepareOptions prepare;
+    if (!batch.front()->initial_disparity_low.empty()) {
+      std::vector<const cv::Mat*> initial;
+      for (const StereoInput* in : batch) initial.push_back(&in->initial_disparity_low);
+      prepare.initial_disparity_low = MapsToTensor(initial, device_);
+    }
+    // The batch obeys its tightest deadline (iteration_budget.h). Each step
+    // waits for its kernels: the budget times steps by the wall clock.
+    absl::Time deadline = absl::InfiniteFuture();
+    for (const StereoInput* in : batch) deadline = std::min(deadline, in->deadline);
+    const int requested = batch.front()->iterations;
+    const int minimum = std::min(requested, batch.front()->min_iterations);
+    std::optional<model::StereoAnywhereRun> run;
+    model::StereoOutputs result;
+    const BudgetedRun budgeted = RunWithinBudget(
+        *costs_,
+        ResolutionKey{int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0))},
+        deadline, requested, minimum,
+        {[&] {
+           run.emplace(net_, inputs, prepare);
+           WaitFor(stream_);
+         },
+         [&] {
+           run->Iterate(1);
+           WaitFor(stream_);
+         },
+         [&] {
+           result = run->Finish();
+           WaitFor(stream_);
+         }},
+        RealClock::Get());
+    const torch::Tensor disparity_low = run->disparity_low();
+    std::vector<StereoOutput> out(batch.size());
+    for (size_t i = 0; i < batch.size(); ++i) {
+      const auto b = int64_t(i);
+      out[i].disparity = TensorToMap(result.disparity, b);
+      out[i].confidence = TensorToMap(result.confidence, b);
+      out[i].scaled_mono_left = TensorToMap(result.scaled_mono_left, b);
+      out[i].scaled_mono_right = TensorToMap(result.scaled_mono_right, b);
+      out[i].disparity_low = TensorToMap(disparity_low, b);
+      out[i].iterations_run = budgeted.iterations;
+      out[i].budget_cut = budgeted.cut;
+    }
+    return out;
+  }
+
+ private:
+  model::StereoAnywhere net_;
+  torch::Device device_;
+  std::optional<c10::Stream> stream_;
+  std::shared_ptr<IterationCostModel> costs_;
+};
+
+class StereoAnywhereFactory final : public StereoEngineFactory {
+ public:
+  StereoAnywhereFactory(model::StereoAnywhere net, torch::Device device, EngineIdentity identity)
+      : net_(std::move(net)), device_(device), identity_(std::move(identity)) {}
+
+  absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
+    return std::make_unique<StereoAnywhereEngine>(net_, device_, costs_);
+  }
+  std::optional<absl::Duration> EstimateCompute(int width, int height, int batch_size,
+                                                int iterations) const override {
+    const std::optional<IterationCost> cost = costs_->Estimate({width, height, batch_size});
+    if (!cost) return std::nullopt;
+    return cost->For(iterations);
+  }
+  EngineIdentity Identity() const override { return identity_; }
+  bool NeedsMono() const override { return true; }
+  void InitWorkerThread(int threads_per_worker) const override {
+    SetTorchThreads(threads_per_worker);
+  }
+
+ private:
+  model::StereoAnywhere net_;
+  torch::Device device_;
+  EngineIdentity identity_;
+  // Shared by every worker and by the pipeline's admission check.
+  std::shared_ptr<IterationCostModel> costs_ = std::make_shared<IterationCostModel>();
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
+    const StereoAnywhereEngineOptions& options) {
+  if (!std::filesystem::is_regular_file(options.weights)) {
+    return absl::NotFoundError(absl::StrCat("--stereo_weights: no file at ", options.weights));
+  }
+  absl::StatusOr<torch::Device> device = ParseDevice(options.device);
+  if (!device.ok()) return device.status();
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  if (!precision.ok()) return precision.status();
+  try {
+    model::StereoAnywhere net =
+        model::LoadStereoAnywhere(options.weights, *device, {}, *precision);
+    EngineIdentity identity;
+    identity.engine = "stereoanywhere";
+    identity.model = std::filesystem::path(options.weights).filename().string();
+    identity.device = device->str();
+    identity.dtype = model::ComputeDtypeName(*precision);
+    return std::unique_ptr<StereoEngineFactory>(
+        new StereoAnywhereFactory(std::move(net), *device, std::move(identity)));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("cannot load ", options.weights, ": ", e.what()));
+  }
+}
+
+}  // namespace depth::server

@@ -1,0 +1,30 @@
+// The neural stereo engine: native Stereo Anywhere on LibTorch. One loaded
+// network is shared (read-only) by every worker instance.
+#ifndef DEPTH_SERVER_ENGINES_STEREOANYWHERE_ENGINE_H_
+#define DEPTH_SERVER_ENGINES_STEREOANYWHERE_ENGINE_H_
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "server/engines/engine.h"
+
+namespace depth::server {
+
+struct StereoAnywhereEngineOptions {
+  // Official checkpoint (.pth or .safetensors).
+  std::string weights;
+  // "cpu", "cuda", "cuda:N".
+  std::string device = "cpu";
+  // "fp32" (exact to the reference), "bf16" or "fp16" (CUDA) autocast; see
+  // StereoAnywhereImpl::set_precision.
+  std::string precision = "fp32";
+};
+
+// NOT_FOUND when the file is missing, INTERNAL when it does not load.
+absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
+    const StereoAnywhereEngineOptions& options);
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_ENGINES_STEREOANYWHERE_ENGINE_H_

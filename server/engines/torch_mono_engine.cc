@@ -1,0 +1,96 @@
+#include "server/engines/torch_mono_engine.h"
+
+#include <exception>
+#include <filesystem>
+
+#include <torch/torch.h>
+
+#include "absl/strings/str_cat.h"
+#include "model/depth_anything_v2/mono_model.h"
+#include "server/engines/torch_tensors.h"
+
+namespace depth::server {
+namespace {
+
+class TorchMonoEngine final : public MonoEngine {
+ public:
+  TorchMonoEngine(std::shared_ptr<model::MonoDepthModel> model, torch::Device device)
+      : model_(std::move(model)), device_(device), stream_(WorkerStream(device)) {}
+
+  absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
+    torch::InferenceMode guard;
+    const OnStream on_own_stream(stream_);
+    const torch::Tensor raw = model_->PredictRaw(ImagesToTensor(images, device_));
+    std::vector<cv::Mat> out;
+    out.reserve(images.size());
+    for (size_t i = 0; i < images.size(); ++i) out.push_back(TensorToMap(raw, int64_t(i)));
+    return out;
+  }
+
+ private:
+  std::shared_ptr<model::MonoDepthModel> model_;
+  torch::Device device_;
+  std::optional<c10::Stream> stream_;
+};
+
+class TorchMonoFactory final : public MonoEngineFactory {
+ public:
+  TorchMonoFactory(std::shared_ptr<model::MonoDepthModel> model, torch::Device device,
+                   EngineIdentity identity)
+      : model_(std::move(model)), device_(device), identity_(std::move(identity)) {}
+
+  absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() override {
+    return std::make_unique<TorchMonoEngine>(model_, device_);
+  }
+  EngineIdentity Identity() const override { return identity_; }
+  void InitWorkerThread(int threads_per_worker) const override {
+    SetTorchThreads(threads_per_worker);
+  }
+
+ private:
+  std::shared_ptr<model::MonoDepthModel> model_;
+  torch::Device device_;
+  EngineIdentity identity_;
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
+    const TorchMonoOptions& options) {
+  const bool native = !options.depth_anything_v2_weights.empty();
+  if (native == !options.torchscript_path.empty()) {
+    return absl::InvalidArgumentError("give --vfm_weights or --vfm_torchscript, exactly one");
+  }
+  const std::string& path = native ? options.depth_anything_v2_weights : options.torchscript_path;
+  if (!std::filesystem::is_regular_file(path)) {
+    return absl::NotFoundError(absl::StrCat(native ? "--vfm_weights" : "--vfm_torchscript",
+                                            ": no file at ", path));
+  }
+  if (native && options.input_size < 14) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--vfm_input_size: ", options.input_size, " is below one 14-pixel patch"));
+  }
+  absl::StatusOr<torch::Device> device = ParseDevice(options.device);
+  if (!device.ok()) return device.status();
+  // TorchScript modules run as they were scripted.
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  if (!precision.ok()) return precision.status();
+  std::shared_ptr<model::MonoDepthModel> model;
+  try {
+    model = native ? model::LoadDepthAnythingV2(path, options.input_size, *device,
+                                                *precision)
+                   : model::LoadTorchScriptVfm(path, *device);
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("cannot load ", path, ": ", e.what()));
+  }
+  EngineIdentity identity;
+  identity.engine = native ? "depth_anything_v2" : "torchscript";
+  identity.model = std::filesystem::path(path).filename().string();
+  identity.device = device->str();
+  identity.dtype = model::ComputeDtypeName(native ? *precision : model::Precision::kFloat32);
+  identity.encoder = model->Encoder();
+  return std::unique_ptr<MonoEngineFactory>(
+      new TorchMonoFactory(std::move(model), *device, std::move(identity)));
+}
+
+}  // namespace depth::server

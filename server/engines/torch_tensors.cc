@@ -1,0 +1,96 @@
+#include "server/engines/torch_tensors.h"
+
+#include <cstring>
+
+#include <ATen/Parallel.h>
+#include <c10/core/impl/VirtualGuardImpl.h>
+#include <torch/torch.h>
+
+#include "absl/strings/str_cat.h"
+
+namespace depth::server {
+namespace {
+
+// Host staging tensors: page-locked for a CUDA device, so that the upload is
+// a DMA that does not block the worker.
+torch::TensorOptions HostOptions(torch::ScalarType dtype, const torch::Device& device) {
+  return torch::TensorOptions(dtype).pinned_memory(device.is_cuda());
+}
+
+torch::Tensor Upload(const torch::Tensor& host, const torch::Device& device) {
+  return host.to(device, host.scalar_type(), /*non_blocking=*/device.is_cuda());
+}
+
+}  // namespace
+
+torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device) {
+  const int h = images[0]->rows, w = images[0]->cols;
+  torch::Tensor bytes =
+      torch::empty({int64_t(images.size()), h, w, 3}, HostOptions(torch::kUInt8, device));
+  for (size_t i = 0; i < images.size(); ++i) {
+    const cv::Mat& image = *images[i];
+    for (int y = 0; y < h; ++y) {
+      std::memcpy(bytes[int64_t(i)][y].data_ptr(), image.ptr(y), size_t(w) * 3);
+    }
+  }
+  // Same arithmetic as the reference: float32(x) / 255.
+  return Upload(bytes, device).permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).contiguous();
+}
+
+torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device) {
+  const int h = maps[0]->rows, w = maps[0]->cols;
+  torch::Tensor out =
+      torch::empty({int64_t(maps.size()), 1, h, w}, HostOptions(torch::kFloat32, device));
+  for (size_t i = 0; i < maps.size(); ++i) {
+    for (int y = 0; y < h; ++y) {
+      std::memcpy(out[int64_t(i)][0][y].data_ptr(), maps[i]->ptr(y), size_t(w) * sizeof(float));
+    }
+  }
+  return Upload(out, device);
+}
+
+cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index) {
+  torch::Tensor map = batch[index].squeeze().to(torch::kCPU, torch::kFloat32).contiguous();
+  cv::Mat out(int(map.size(0)), int(map.size(1)), CV_32F);
+  std::memcpy(out.data, map.data_ptr<float>(), out.total() * sizeof(float));
+  return out;
+}
+
+absl::StatusOr<torch::Device> ParseDevice(const std::string& device) {
+  try {
+    torch::Device parsed(device);
+    if (parsed.is_cuda() && !torch::cuda::is_available()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("--device=", device, ": this LibTorch build sees no CUDA device"));
+    }
+    return parsed;
+  } catch (const c10::Error&) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--device: '", device, "' is not cpu, cuda or cuda:N"));
+  }
+}
+
+absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
+                                                   const torch::Device& device) {
+  try {
+    const model::Precision parsed = model::ParsePrecision(precision);
+    model::CheckPrecisionSupported(parsed, device);
+    return parsed;
+  } catch (const model::PrecisionError& e) {
+    return absl::InvalidArgumentError(absl::StrCat("--precision: ", e.what()));
+  }
+}
+
+void SetTorchThreads(int threads) { at::set_num_threads(threads); }
+
+std::optional<c10::Stream> WorkerStream(const torch::Device& device) {
+  if (!device.is_cuda()) return std::nullopt;
+  // Device-generic: compiles against CPU-only LibTorch builds too.
+  return c10::impl::VirtualGuardImpl(device.type()).getStreamFromGlobalPool(device);
+}
+
+void WaitFor(const std::optional<c10::Stream>& stream) {
+  if (stream) stream->synchronize();
+}
+
+}  // namespace depth::server

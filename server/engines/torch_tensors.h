@@ -1,0 +1,64 @@
+// Conversions between OpenCV images/maps and LibTorch tensors for the neural
+// engines, plus the thread, device and stream set-up they share.
+#ifndef DEPTH_SERVER_ENGINES_TORCH_TENSORS_H_
+#define DEPTH_SERVER_ENGINES_TORCH_TENSORS_H_
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <c10/core/Stream.h>
+#include <c10/core/StreamGuard.h>
+#include <opencv2/core/mat.hpp>
+#include <torch/types.h>
+
+#include "absl/status/statusor.h"
+#include "absl/types/span.h"
+#include "model/precision.h"
+
+namespace depth::server {
+
+// CV_8UC3 RGB images of one size -> B x 3 x H x W float in [0, 1] (x / 255).
+// For a CUDA device the bytes go through pinned host memory, copied
+// asynchronously on the current stream (as the next two).
+torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device);
+
+// CV_32FC1 maps of one size -> B x 1 x H x W float.
+torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device);
+
+// Row `index` of a B x [1 x] H x W float tensor -> CV_32FC1 (copied to CPU).
+cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index);
+
+absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
+
+// --precision for the native networks on `device`: INVALID_ARGUMENT naming the
+// flag for an unknown value or one the device cannot run (fp16 off CUDA).
+absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
+                                                   const torch::Device& device);
+
+// Intra-op threads for the calling worker thread.
+void SetTorchThreads(int threads);
+
+// A CUDA stream of its own from LibTorch's pool, for one engine instance (one
+// per worker): workers' kernels and copies then overlap instead of queuing on
+// the default stream. nullopt on the CPU.
+std::optional<c10::Stream> WorkerStream(const torch::Device& device);
+
+// Blocks until the work queued on `stream` is done; nothing for nullopt.
+void WaitFor(const std::optional<c10::Stream>& stream);
+
+// Makes `stream`, if any, this thread's current stream on its device while
+// alive.
+class OnStream {
+ public:
+  explicit OnStream(const std::optional<c10::Stream>& stream) {
+    if (stream) guard_.emplace(*stream);
+  }
+
+ private:
+  std::optional<c10::StreamGuard> guard_;
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_ENGINES_TORCH_TENSORS_H_

@@ -1,0 +1,112 @@
+// The two-stage execution of the service: a VFM pool (monocular maps) feeding
+// a stereo pool. A stereo job that needs mono maps and has none from the
+// client passes VFM pool -> stereo pool, so while the stereo workers compute
+// one batch the VFM workers compute the next. Mono jobs use the VFM pool alone.
+//
+// Submit* never block: they return UNAVAILABLE when a queue is full (retry),
+// FAILED_PRECONDITION when the job needs a model this server has not loaded.
+// When they return OK, `done` is called exactly once, on a worker thread.
+#ifndef DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_
+#define DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_
+
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "server/engines/engine.h"
+#include "server/scheduling/clock.h"
+#include "server/scheduling/worker_pool.h"
+
+namespace depth::server {
+
+struct StereoJob {
+  // Mono maps in `input` are the client's when present.
+  StereoInput input;
+  // Also compute mono maps for the response when the engine does not need
+  // them (SGBM with mono outputs requested); ignored without a VFM.
+  bool want_mono = false;
+  absl::Time deadline = absl::InfiniteFuture();
+  std::function<bool()> is_cancelled;
+};
+
+struct StereoJobResult {
+  StereoOutput output;
+  // Normalised mono maps used or produced (client's or VFM's); may be empty.
+  cv::Mat mono_left;
+  cv::Mat mono_right;
+  double queue_ms = 0;  // both stages
+  double vfm_ms = 0;
+  double stereo_ms = 0;
+};
+
+struct MonoJobResult {
+  cv::Mat mono;  // normalised to [0, 1] over this image
+  float raw_min = 0;
+  float raw_max = 0;
+  double queue_ms = 0;
+  double vfm_ms = 0;
+};
+
+struct PipelineOptions {
+  WorkerPoolOptions stereo_pool{"stereo"};
+  WorkerPoolOptions vfm_pool{"vfm"};
+  // Admission reads it, and both pools get it; null = RealClock::Get().
+  const Clock* clock = nullptr;
+};
+
+class DepthPipeline {
+ public:
+  // `vfm` may be null (no monocular model loaded). Both factories must outlive
+  // the pipeline.
+  static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(const PipelineOptions& options,
+                                                               StereoEngineFactory* stereo,
+                                                               MonoEngineFactory* vfm,
+                                                               PoolObserver* observer);
+  ~DepthPipeline();
+
+  absl::Status SubmitStereo(StereoJob job,
+                            std::function<void(absl::StatusOr<StereoJobResult>)> done);
+  absl::Status SubmitMono(cv::Mat image_rgb, absl::Time deadline,
+                          std::function<bool()> is_cancelled,
+                          std::function<void(absl::StatusOr<MonoJobResult>)> done);
+
+  // Finishes every accepted job, then stops the workers.
+  void Shutdown();
+
+  bool has_vfm() const { return vfm_pool_ != nullptr; }
+
+ private:
+  struct VfmInput {
+    std::vector<cv::Mat> images;  // one or two (a stereo pair) of one size
+  };
+  using VfmOutput = std::vector<cv::Mat>;  // raw maps, one per image
+  using StereoPool = WorkerPool<StereoInput, StereoOutput>;
+  using VfmPool = WorkerPool<VfmInput, VfmOutput>;
+  class StereoRunner;
+  class VfmRunner;
+
+  DepthPipeline(const Clock& clock, StereoEngineFactory* stereo)
+      : clock_(clock), stereo_factory_(stereo) {}
+
+  absl::Status SubmitStereoStage(StereoJob job, StereoJobResult partial,
+                                 std::function<void(absl::StatusOr<StereoJobResult>)> done);
+
+  const Clock& clock_;
+  StereoEngineFactory* stereo_factory_;
+  std::unique_ptr<StereoPool> stereo_pool_;
+  // Declared last so it is drained first: its callbacks feed the stereo pool.
+  std::unique_ptr<VfmPool> vfm_pool_;
+};
+
+// Min-max normalisation to [0, 1] with one range over all `maps` (a stereo
+// pair is normalised jointly). A constant input maps to zeros.
+std::vector<cv::Mat> NormalizeJointly(const std::vector<cv::Mat>& maps, float* min_out = nullptr,
+                                      float* max_out = nullptr);
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_

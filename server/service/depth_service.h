@@ -1,0 +1,80 @@
+// The gRPC edge: DepthService over gRPC's callback API. Each unary call hands
+// its decoded job to the pipeline and finishes from the worker's completion;
+// each StreamStereo call is one reactor object owning its stream's state.
+// absl::Status from inside becomes grpc::Status here and nowhere else.
+//
+// Until SetReady is called (models loaded and warm) and after StartDraining,
+// new calls are answered UNAVAILABLE.
+#ifndef DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
+#define DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
+
+#include <atomic>
+#include <functional>
+#include <memory>
+
+#include "absl/status/status.h"
+#include "absl/time/time.h"
+#include "depth/v1/depth_service.grpc.pb.h"
+#include "server/scheduling/depth_pipeline.h"
+#include "server/service/server_metrics.h"
+#include "server/codec/stereo_request.h"
+
+namespace depth::server {
+
+struct ServiceOptions {
+  RequestLimits limits;
+  // Frames of one stream read but not yet answered; the server stops reading
+  // the stream while this many are outstanding.
+  uint32_t stream_window = 4;
+};
+
+grpc::Status ToGrpcStatus(const absl::Status& status);
+
+class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
+ public:
+  // `metrics` must outlive the service.
+  DepthServiceImpl(const ServiceOptions& options, ServerMetrics* metrics);
+  ~DepthServiceImpl() override;
+
+  // Starts serving with `pipeline` (owned from now on) and the identity and
+  // limits GetServerInfo reports.
+  void SetReady(std::unique_ptr<DepthPipeline> pipeline, depth::v1::ServerInfo info);
+  // New calls are refused from now on; accepted ones still complete.
+  void StartDraining();
+  // Drains and stops the pipeline (after the gRPC server has shut down).
+  void Stop();
+
+  grpc::ServerUnaryReactor* EstimateStereo(grpc::CallbackServerContext* context,
+                                           const depth::v1::StereoRequest* request,
+                                           depth::v1::StereoResponse* response) override;
+  grpc::ServerUnaryReactor* EstimateMono(grpc::CallbackServerContext* context,
+                                         const depth::v1::MonoRequest* request,
+                                         depth::v1::MonoResponse* response) override;
+  grpc::ServerBidiReactor<depth::v1::StereoRequest, depth::v1::StereoResponse>* StreamStereo(
+      grpc::CallbackServerContext* context) override;
+  grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* context,
+                                          const depth::v1::ServerInfoRequest* request,
+                                          depth::v1::ServerInfo* response) override;
+
+ private:
+  class StreamReactor;
+
+  // OK when calls are accepted now.
+  absl::Status CheckAccepting() const;
+  // Counts a unary call in flight; the returned function (call it once) ends
+  // it with `status`, recording it in the metrics.
+  std::function<void(const absl::Status&)> UnaryFinisher(const char* rpc,
+                                                         grpc::ServerUnaryReactor* reactor,
+                                                         absl::Time start) const;
+
+  const ServiceOptions options_;
+  ServerMetrics* const metrics_;
+  std::unique_ptr<DepthPipeline> pipeline_;
+  depth::v1::ServerInfo info_;
+  std::atomic<bool> ready_{false};
+  std::atomic<bool> draining_{false};
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_

@@ -1,0 +1,162 @@
+#include "server/service/server_metrics.h"
+
+#include <prometheus/counter.h>
+#include <prometheus/gauge.h>
+#include <prometheus/histogram.h>
+#include <prometheus/registry.h>
+#include <prometheus/text_serializer.h>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+
+namespace depth::server {
+namespace {
+
+// Seconds, from 1 ms to 2 min: CPU stereo at full resolution takes seconds.
+const prometheus::Histogram::BucketBoundaries& LatencyBuckets() {
+  static const auto* buckets = new prometheus::Histogram::BucketBoundaries{
+      0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60, 120};
+  return *buckets;
+}
+
+const prometheus::Histogram::BucketBoundaries& BatchBuckets() {
+  static const auto* buckets =
+      new prometheus::Histogram::BucketBoundaries{1, 2, 3, 4, 6, 8, 12, 16, 24, 32};
+  return *buckets;
+}
+
+std::string CodeName(absl::StatusCode code) { return absl::StatusCodeToString(code); }
+
+}  // namespace
+
+ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry>()) {
+  requests_ = &prometheus::BuildCounter()
+                   .Name("depth_requests_total")
+                   .Help("Finished RPCs (streams count each frame) by method and status code")
+                   .Register(*registry_);
+  request_latency_ = &prometheus::BuildHistogram()
+                          .Name("depth_request_latency_seconds")
+                          .Help("End-to-end latency of an RPC (per frame for streams)")
+                          .Register(*registry_);
+  stage_latency_ = &prometheus::BuildHistogram()
+                        .Name("depth_stage_latency_seconds")
+                        .Help("Time spent per request in each stage (decode, queue, vfm, stereo, encode)")
+                        .Register(*registry_);
+  batch_size_ = &prometheus::BuildHistogram()
+                     .Name("depth_batch_size")
+                     .Help("Requests per computed batch, by pool")
+                     .Register(*registry_);
+  queue_depth_ = &prometheus::BuildGauge()
+                      .Name("depth_queue_depth")
+                      .Help("Requests waiting in a pool's queue")
+                      .Register(*registry_);
+  dropped_ = &prometheus::BuildCounter()
+                  .Name("depth_queue_dropped_total")
+                  .Help("Requests dropped before compute (expired or cancelled while queued)")
+                  .Register(*registry_);
+  cache_events_ = &prometheus::BuildCounter()
+                       .Name("depth_resolution_cache_events_total")
+                       .Help("Per-resolution cache hits, misses and evictions by engine")
+                       .Register(*registry_);
+  model_info_ = &prometheus::BuildGauge()
+                     .Name("depth_model_info")
+                     .Help("Loaded models (value 1), labelled with their identity")
+                     .Register(*registry_);
+  iterations_run_ = &prometheus::BuildHistogram()
+                         .Name("depth_iterations_run")
+                         .Help("Refinement iterations run per request (neural engine)")
+                         .Register(*registry_)
+                         .Add({}, prometheus::Histogram::BucketBoundaries{
+                                      1, 2, 4, 6, 8, 12, 16, 20, 24, 28, 32, 48, 64});
+  budget_cut_ = &prometheus::BuildCounter()
+                     .Name("depth_budget_cut_requests_total")
+                     .Help("Requests whose latency budget cut their iterations")
+                     .Register(*registry_)
+                     .Add({});
+  inflight_streams_ = &prometheus::BuildGauge()
+                           .Name("depth_inflight_streams")
+                           .Help("Open StreamStereo calls")
+                           .Register(*registry_)
+                           .Add({});
+  inflight_requests_ = &prometheus::BuildGauge()
+                            .Name("depth_inflight_requests")
+                            .Help("Unary calls accepted and not yet answered")
+                            .Register(*registry_);
+  stream_frames_dropped_ = &prometheus::BuildCounter()
+                                .Name("depth_stream_frames_dropped_total")
+                                .Help("Stream frames answered as dropped by the LATEST policy")
+                                .Register(*registry_)
+                                .Add({});
+}
+
+ServerMetrics::~ServerMetrics() = default;
+
+absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& host, int port) {
+  absl::StatusOr<std::unique_ptr<MetricsHttpServer>> server =
+      MetricsHttpServer::Start(host, port, [this] { return Serialize(); });
+  if (!server.ok()) return server.status();
+  exposer_ = std::move(*server);
+  return exposer_->port();
+}
+
+void ServerMetrics::RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds) {
+  requests_->Add({{"rpc", rpc}, {"code", CodeName(code)}}).Increment();
+  request_latency_->Add({{"rpc", rpc}}, LatencyBuckets()).Observe(seconds);
+}
+
+void ServerMetrics::RecordStage(const std::string& stage, double seconds) {
+  stage_latency_->Add({{"stage", stage}}, LatencyBuckets()).Observe(seconds);
+}
+
+void ServerMetrics::RecordCacheEvent(const std::string& engine, CacheEvent event) {
+  const char* name = event == CacheEvent::kHit    ? "hit"
+                     : event == CacheEvent::kMiss ? "miss"
+                                                  : "eviction";
+  cache_events_->Add({{"engine", engine}, {"event", name}}).Increment();
+}
+
+void ServerMetrics::RecordStreamFramesDropped(uint64_t frames) {
+  stream_frames_dropped_->Increment(double(frames));
+}
+
+void ServerMetrics::RecordIterations(int iterations, bool budget_cut) {
+  iterations_run_->Observe(double(iterations));
+  if (budget_cut) budget_cut_->Increment();
+}
+
+void ServerMetrics::StreamOpened() { inflight_streams_->Increment(); }
+void ServerMetrics::StreamClosed() { inflight_streams_->Decrement(); }
+void ServerMetrics::UnaryStarted(const std::string& rpc) {
+  inflight_requests_->Add({{"rpc", rpc}}).Increment();
+}
+void ServerMetrics::UnaryFinished(const std::string& rpc) {
+  inflight_requests_->Add({{"rpc", rpc}}).Decrement();
+}
+
+void ServerMetrics::SetModelInfo(const std::string& role, const EngineIdentity& identity) {
+  model_info_
+      ->Add({{"role", role},
+             {"engine", identity.engine},
+             {"model", identity.model},
+             {"device", identity.device},
+             {"dtype", identity.dtype}})
+      .Set(1);
+}
+
+void ServerMetrics::OnBatch(const std::string& pool, size_t batch_size) {
+  batch_size_->Add({{"pool", pool}}, BatchBuckets()).Observe(double(batch_size));
+}
+
+void ServerMetrics::OnQueueDepth(const std::string& pool, size_t depth) {
+  queue_depth_->Add({{"pool", pool}}).Set(double(depth));
+}
+
+void ServerMetrics::OnDropped(const std::string& pool, absl::StatusCode code) {
+  dropped_->Add({{"pool", pool}, {"code", CodeName(code)}}).Increment();
+}
+
+std::string ServerMetrics::Serialize() const {
+  return prometheus::TextSerializer().Serialize(registry_->Collect());
+}
+
+}  // namespace depth::server

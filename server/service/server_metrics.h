@@ -1,0 +1,77 @@
+// Every Prometheus metric family of the server, built in one place, plus the
+// HTTP exposer serving them on /metrics. Thread-safe; counters and histograms
+// are created on first use of a label set.
+#ifndef DEPTH_SERVER_SERVICE_SERVER_METRICS_H_
+#define DEPTH_SERVER_SERVICE_SERVER_METRICS_H_
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "server/engines/engine.h"
+#include "server/service/metrics_http_server.h"
+#include "server/scheduling/resolution_cache.h"
+#include "server/scheduling/worker_pool.h"
+
+namespace prometheus {
+class Registry;
+template <typename T>
+class Family;
+class Counter;
+class Gauge;
+class Histogram;
+}  // namespace prometheus
+
+namespace depth::server {
+
+class ServerMetrics final : public PoolObserver {
+ public:
+  ServerMetrics();
+  ~ServerMetrics() override;
+
+  // Serves /metrics on host:port (port 0 picks one). Returns the bound port.
+  absl::StatusOr<int> StartExposer(const std::string& host, int port);
+
+  void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds);
+  void RecordStage(const std::string& stage, double seconds);
+  void RecordCacheEvent(const std::string& engine, CacheEvent event);
+  void RecordStreamFramesDropped(uint64_t frames);
+  // Refinement iterations a request ran, and whether its budget cut them.
+  void RecordIterations(int iterations, bool budget_cut);
+  void StreamOpened();
+  void StreamClosed();
+  // A unary call accepted by the service / answered.
+  void UnaryStarted(const std::string& rpc);
+  void UnaryFinished(const std::string& rpc);
+  // A gauge set to 1 labelled with a loaded model's identity.
+  void SetModelInfo(const std::string& role, const EngineIdentity& identity);
+
+  // PoolObserver.
+  void OnBatch(const std::string& pool, size_t batch_size) override;
+  void OnQueueDepth(const std::string& pool, size_t depth) override;
+  void OnDropped(const std::string& pool, absl::StatusCode code) override;
+
+  // The text exposition of every family (tests, debugging).
+  std::string Serialize() const;
+
+ private:
+  std::shared_ptr<prometheus::Registry> registry_;
+  std::unique_ptr<MetricsHttpServer> exposer_;
+  prometheus::Family<prometheus::Counter>* requests_;
+  prometheus::Family<prometheus::Histogram>* request_latency_;
+  prometheus::Family<prometheus::Histogram>* stage_latency_;
+  prometheus::Family<prometheus::Histogram>* batch_size_;
+  prometheus::Family<prometheus::Gauge>* queue_depth_;
+  prometheus::Family<prometheus::Counter>* dropped_;
+  prometheus::Family<prometheus::Counter>* cache_events_;
+  prometheus::Family<prometheus::Gauge>* model_info_;
+  prometheus::Histogram* iterations_run_;
+  prometheus::Counter* budget_cut_;
+  prometheus::Gauge* inflight_streams_;
+  prometheus::Family<prometheus::Gauge>* inflight_requests_;
+  prometheus::Counter* stream_frames_dropped_;
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_SERVICE_SERVER_METRICS_H_

@@ -1,0 +1,1 @@
+depth_add_gtest(codec_test SOURCES image_decoding_test.cc stereo_request_test.cc LIBS depth_codec)

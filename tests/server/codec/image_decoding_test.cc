@@ -1,0 +1,127 @@
+#include "server/codec/image_decoding.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+namespace depth::server {
+namespace {
+
+using depth::v1::Image;
+
+std::string Encode(const cv::Mat& bgr, const std::string& ext) {
+  std::vector<unsigned char> buf;
+  EXPECT_TRUE(cv::imencode(ext, bgr, buf));
+  return std::string(buf.begin(), buf.end());
+}
+
+cv::Mat TestPattern(int w, int h) {
+  cv::Mat m(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) m.at<cv::Vec3b>(y, x) = cv::Vec3b(uchar(x), uchar(y), uchar(x + y));
+  return m;
+}
+
+Image Encoded(const std::string& bytes) {
+  Image image;
+  image.set_format(depth::v1::PIXEL_FORMAT_ENCODED);
+  image.set_data(bytes);
+  return image;
+}
+
+absl::StatusCode CodeOf(const Image& image, ImageLimits limits = {}) {
+  return DecodeImage(image, "left", limits).status().code();
+}
+
+TEST(ImageDecodingTest, DecodesPngToRgb) {
+  const cv::Mat bgr = TestPattern(31, 33);
+  absl::StatusOr<cv::Mat> rgb = DecodeImage(Encoded(Encode(bgr, ".png")), "left", {});
+  ASSERT_TRUE(rgb.ok()) << rgb.status();
+  ASSERT_EQ(rgb->type(), CV_8UC3);
+  ASSERT_EQ(rgb->size(), bgr.size());
+  const cv::Vec3b in = bgr.at<cv::Vec3b>(5, 7), out = rgb->at<cv::Vec3b>(5, 7);
+  EXPECT_EQ(out[0], in[2]);
+  EXPECT_EQ(out[2], in[0]);
+}
+
+TEST(ImageDecodingTest, PeeksJpegAndPngSizes) {
+  const cv::Mat bgr = TestPattern(40, 24);
+  for (const char* ext : {".png", ".jpg"}) {
+    absl::StatusOr<EncodedSize> size = PeekEncodedSize(Encode(bgr, ext), "left.data");
+    ASSERT_TRUE(size.ok()) << ext << " " << size.status();
+    EXPECT_EQ(size->width, 40);
+    EXPECT_EQ(size->height, 24);
+  }
+}
+
+TEST(ImageDecodingTest, RawRgbWithStrideAndGray) {
+  Image image;
+  image.set_format(depth::v1::PIXEL_FORMAT_RGB8);
+  image.set_width(3);
+  image.set_height(2);
+  image.set_stride(12);
+  std::string data(24, '\0');
+  data[12] = 9;  // row 1, pixel 0, R
+  image.set_data(data);
+  absl::StatusOr<cv::Mat> rgb = DecodeImage(image, "left", {});
+  ASSERT_TRUE(rgb.ok()) << rgb.status();
+  EXPECT_EQ(rgb->at<cv::Vec3b>(1, 0)[0], 9);
+
+  image.set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+  image.set_stride(0);
+  image.set_data(std::string(6, '\x05'));
+  absl::StatusOr<cv::Mat> gray = DecodeImage(image, "left", {});
+  ASSERT_TRUE(gray.ok()) << gray.status();
+  EXPECT_EQ(gray->at<cv::Vec3b>(1, 2), cv::Vec3b(5, 5, 5));
+}
+
+TEST(ImageDecodingTest, RejectsBadInputNamingTheField) {
+  const std::string png = Encode(TestPattern(16, 16), ".png");
+  EXPECT_EQ(CodeOf(Encoded(png.substr(0, png.size() / 2))), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(CodeOf(Encoded("not an image at all")), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(CodeOf(Encoded("")), absl::StatusCode::kInvalidArgument);
+  const std::string jpg = Encode(TestPattern(16, 16), ".jpg");
+  EXPECT_EQ(CodeOf(Encoded(jpg.substr(0, 20))), absl::StatusCode::kInvalidArgument);
+  // Cut inside the scan: the header is whole, the end-of-image marker is gone.
+  EXPECT_NE(DecodeImage(Encoded(jpg.substr(0, jpg.size() - 10)), "left", {}).status().message().find(
+                "end-of-image"),
+            absl::string_view::npos);
+
+  Image raw;
+  raw.set_format(depth::v1::PIXEL_FORMAT_RGB8);
+  raw.set_width(4);
+  raw.set_height(4);
+  raw.set_data(std::string(47, '\0'));
+  absl::Status wrong_length = DecodeImage(raw, "right", {}).status();
+  EXPECT_EQ(wrong_length.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(wrong_length.message().find("right.data"), absl::string_view::npos);
+  raw.set_stride(5);
+  EXPECT_NE(DecodeImage(raw, "right", {}).status().message().find("right.stride"),
+            absl::string_view::npos);
+  raw.set_width(0);
+  EXPECT_EQ(CodeOf(raw), absl::StatusCode::kInvalidArgument);
+  raw.set_format(static_cast<depth::v1::PixelFormat>(42));
+  EXPECT_NE(DecodeImage(raw, "left", {}).status().message().find("left.format"),
+            absl::string_view::npos);
+}
+
+TEST(ImageDecodingTest, RejectsDecompressionBombFromTheHeader) {
+  std::string png = Encode(TestPattern(8, 8), ".png");
+  // Rewrite IHDR to claim 50000 x 50000 (CRC left stale: never decoded).
+  const unsigned char dims[8] = {0, 0, 0xC3, 0x50, 0, 0, 0xC3, 0x50};
+  std::memcpy(&png[16], dims, 8);
+  absl::Status s = DecodeImage(Encoded(png), "left", {}).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("max_pixels"), absl::string_view::npos);
+
+  ImageLimits tight;
+  tight.max_pixels = 100;
+  EXPECT_EQ(CodeOf(Encoded(Encode(TestPattern(11, 10), ".png")), tight),
+            absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace depth::server

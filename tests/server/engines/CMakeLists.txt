@@ -1,0 +1,3 @@
+depth_add_gtest(sgbm_engine_test SOURCES sgbm_engine_test.cc LIBS depth_engines opencv_imgcodecs)
+depth_add_gtest(stereoanywhere_engine_test SOURCES stereoanywhere_engine_test.cc LIBS depth_engines
+  TIMEOUT 900)

@@ -1,0 +1,93 @@
+#include "server/engines/sgbm_engine.h"
+
+#include <gtest/gtest.h>
+
+#include "tests/support/aloe.h"
+
+namespace depth::server {
+namespace {
+
+std::unique_ptr<StereoEngine> MakeEngine(SgbmOptions options = {}) {
+  auto factory = SgbmEngineFactory::Create(options);
+  EXPECT_TRUE(factory.ok());
+  auto engine = (*factory)->CreateInstance();
+  EXPECT_TRUE(engine.ok());
+  return std::move(*engine);
+}
+
+TEST(SgbmEngineTest, MeetsTheAloeAccuracyTargets) {
+  testing::AloePair aloe;
+  if (!testing::LoadAloe(&aloe)) GTEST_SKIP() << "opencv-doc's Aloe pair is not installed";
+  ASSERT_EQ(aloe.left_rgb.size(), cv::Size(1282, 1110));
+  auto engine = MakeEngine();
+  StereoInput input{aloe.left_rgb, aloe.right_rgb};
+  const StereoInput* batch[] = {&input};
+  absl::StatusOr<std::vector<StereoOutput>> out = engine->Run(batch);
+  ASSERT_TRUE(out.ok()) << out.status();
+  const StereoOutput& result = (*out)[0];
+  ASSERT_EQ(result.disparity.size(), aloe.left_rgb.size());
+  const testing::Bad2 bad2 =
+      testing::MeasureBad2(result.disparity, result.confidence, aloe.ground_truth);
+  RecordProperty("bad2_all_percent", std::to_string(bad2.all_percent));
+  EXPECT_LE(bad2.confident_percent, 5.0);
+  EXPECT_GE(bad2.coverage_percent, 60.0);
+  EXPECT_LE(bad2.all_percent, 35.0);
+  double lo, hi;
+  cv::minMaxLoc(result.confidence, &lo, &hi);
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LE(hi, 1.0);
+}
+
+TEST(SgbmEngineTest, RecoversAKnownShiftAndHolesHaveZeroConfidence) {
+  cv::Mat texture(96, 160, CV_8UC3);
+  cv::RNG rng(7);
+  rng.fill(texture, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(texture, texture, cv::Size(3, 3), 0);
+  // left(x) = texture(x), right(x) = texture(x + 12): disparity 12 everywhere.
+  const int shift = 12;
+  auto engine = MakeEngine();
+  StereoInput input;
+  input.left_rgb = texture.colRange(0, texture.cols - shift).clone();
+  input.right_rgb = texture.colRange(shift, texture.cols).clone();
+  const StereoInput* batch[] = {&input};
+  auto out = engine->Run(batch);
+  ASSERT_TRUE(out.ok());
+  const cv::Mat& d = (*out)[0].disparity;
+  const cv::Mat& c = (*out)[0].confidence;
+  int good = 0, total = 0;
+  for (int y = 8; y < d.rows - 8; ++y) {
+    for (int x = shift + 8; x < d.cols - 8; ++x) {
+      ++total;
+      good += std::abs(d.at<float>(y, x) - shift) <= 1.0f;
+      if (d.at<float>(y, x) <= 0) EXPECT_EQ(c.at<float>(y, x), 0.0f);
+    }
+  }
+  EXPECT_GT(good, total * 9 / 10);
+}
+
+TEST(SgbmEngineTest, BatchedResultsEqualSingleResults) {
+  cv::Mat a(64, 96, CV_8UC3), b(64, 96, CV_8UC3);
+  cv::randu(a, 0, 255);
+  cv::randu(b, 0, 255);
+  auto engine = MakeEngine();
+  StereoInput first{a, b}, second{b, a};
+  const StereoInput* pair[] = {&first, &second};
+  auto together = engine->Run(pair);
+  const StereoInput* alone[] = {&second};
+  auto single = engine->Run(alone);
+  ASSERT_TRUE(together.ok() && single.ok());
+  EXPECT_EQ(cv::norm((*together)[1].disparity, (*single)[0].disparity, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm((*together)[1].confidence, (*single)[0].confidence, cv::NORM_INF), 0.0);
+}
+
+TEST(SgbmEngineTest, CreateValidatesOptions) {
+  SgbmOptions even;
+  even.block_size = 4;
+  EXPECT_EQ(SgbmEngineFactory::Create(even).status().code(), absl::StatusCode::kInvalidArgument);
+  SgbmOptions range;
+  range.max_disparity_fraction = 0;
+  EXPECT_EQ(SgbmEngineFactory::Create(range).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace depth::server

@@ -1,0 +1,90 @@
+#include "server/scheduling/batch_queue.h"
+
+#include <gtest/gtest.h>
+
+namespace depth::server {
+namespace {
+
+const absl::Time kT0 = absl::FromUnixSeconds(1000);
+
+BatchingOptions Options(size_t max_batch, int64_t delay_us, size_t max_queue = 16) {
+  BatchingOptions o;
+  o.max_batch_size = max_batch;
+  o.max_queue_delay_us = delay_us;
+  o.max_queue = max_queue;
+  return o;
+}
+
+TEST(BatchQueueTest, FullBatchIsReadyAtOnce) {
+  BatchQueue<int> q(Options(3, 20000));
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(q.Push(i, "64x64", kT0).ok());
+  auto batch = q.PopReady(kT0);
+  ASSERT_TRUE(batch.has_value());
+  EXPECT_EQ(*batch, (std::vector<int>{0, 1, 2}));
+  EXPECT_TRUE(q.empty());
+}
+
+TEST(BatchQueueTest, PartialBatchWaitsForTheDelay) {
+  BatchQueue<int> q(Options(4, 20000));
+  ASSERT_TRUE(q.Push(7, "k", kT0).ok());
+  ASSERT_TRUE(q.Push(8, "k", kT0 + absl::Milliseconds(5)).ok());
+  EXPECT_FALSE(q.PopReady(kT0 + absl::Milliseconds(19)).has_value());
+  ASSERT_EQ(q.NextReadyTime(), kT0 + absl::Milliseconds(20));
+  auto batch = q.PopReady(kT0 + absl::Milliseconds(20));
+  ASSERT_TRUE(batch.has_value());
+  EXPECT_EQ(*batch, (std::vector<int>{7, 8}));
+}
+
+TEST(BatchQueueTest, OnlyEqualKeysShareABatch) {
+  BatchQueue<int> q(Options(4, 0));
+  ASSERT_TRUE(q.Push(1, "a", kT0).ok());
+  ASSERT_TRUE(q.Push(2, "b", kT0 + absl::Microseconds(1)).ok());
+  ASSERT_TRUE(q.Push(3, "a", kT0 + absl::Microseconds(2)).ok());
+  auto first = q.PopReady(kT0 + absl::Milliseconds(1));
+  ASSERT_TRUE(first.has_value());
+  EXPECT_EQ(*first, (std::vector<int>{1, 3}));
+  auto second = q.PopReady(kT0 + absl::Milliseconds(1));
+  ASSERT_TRUE(second.has_value());
+  EXPECT_EQ(*second, (std::vector<int>{2}));
+  EXPECT_FALSE(q.PopReady(kT0 + absl::Milliseconds(1)).has_value());
+}
+
+TEST(BatchQueueTest, OldestKeyGoesFirstAndBatchesAreCapped) {
+  BatchQueue<int> q(Options(2, 0));
+  ASSERT_TRUE(q.Push(10, "late", kT0 + absl::Milliseconds(1)).ok());
+  ASSERT_TRUE(q.Push(20, "early", kT0).ok());
+  ASSERT_TRUE(q.Push(21, "early", kT0 + absl::Milliseconds(2)).ok());
+  ASSERT_TRUE(q.Push(22, "early", kT0 + absl::Milliseconds(3)).ok());
+  const absl::Time later = kT0 + absl::Seconds(1);
+  EXPECT_EQ(*q.PopReady(later), (std::vector<int>{20, 21}));
+  EXPECT_EQ(*q.PopReady(later), (std::vector<int>{10}));
+  EXPECT_EQ(*q.PopReady(later), (std::vector<int>{22}));
+}
+
+TEST(BatchQueueTest, FullQueueIsRetryable) {
+  BatchQueue<int> q(Options(4, 1000, /*max_queue=*/2));
+  ASSERT_TRUE(q.Push(1, "k", kT0).ok());
+  ASSERT_TRUE(q.Push(2, "k", kT0).ok());
+  absl::Status s = q.Push(3, "k", kT0);
+  EXPECT_EQ(s.code(), absl::StatusCode::kUnavailable);
+  EXPECT_NE(s.message().find("queue full"), absl::string_view::npos);
+  EXPECT_EQ(q.size(), 2u);
+}
+
+TEST(BatchQueueTest, PopAnyIgnoresTheDelay) {
+  BatchQueue<int> q(Options(4, 1000000));
+  ASSERT_TRUE(q.Push(5, "k", kT0).ok());
+  EXPECT_FALSE(q.PopReady(kT0).has_value());
+  EXPECT_EQ(*q.PopAny(), (std::vector<int>{5}));
+  EXPECT_FALSE(q.NextReadyTime().has_value());
+}
+
+TEST(BatchingOptionsTest, RejectsNonsense) {
+  EXPECT_FALSE(ValidateBatchingOptions(Options(0, 0)).ok());
+  EXPECT_FALSE(ValidateBatchingOptions(Options(1, -1)).ok());
+  EXPECT_FALSE(ValidateBatchingOptions(Options(1, 0, 0)).ok());
+  EXPECT_TRUE(ValidateBatchingOptions(Options(1, 0, 1)).ok());
+}
+
+}  // namespace
+}  // namespace depth::server

@@ -1,0 +1,83 @@
+#include "server/scheduling/iteration_budget.h"
+
+#include <gtest/gtest.h>
+
+namespace depth::server {
+namespace {
+
+// Its clock advances only when a fake stage runs.
+struct FakeEngine {
+  FakeClock clock;
+  absl::Duration prepare = absl::Milliseconds(100);
+  absl::Duration per_iteration = absl::Milliseconds(10);
+  absl::Duration finish = absl::Milliseconds(20);
+  int iterations_done = 0;
+
+  IterativeStages Stages() {
+    return {[this] { clock.Advance(prepare); },
+            [this] {
+              clock.Advance(per_iteration);
+              ++iterations_done;
+            },
+            [this] { clock.Advance(finish); }};
+  }
+};
+
+const ResolutionKey kKey{320, 240, 1};
+
+TEST(IterationBudgetTest, GenerousBudgetRunsTheRequestedCount) {
+  IterationCostModel model;
+  FakeEngine engine;
+  const BudgetedRun run = RunWithinBudget(model, kKey, engine.clock.Now() + absl::Seconds(10), 32, 4,
+                                          engine.Stages(), engine.clock);
+  EXPECT_EQ(run.iterations, 32);
+  EXPECT_FALSE(run.cut);
+  EXPECT_EQ(engine.iterations_done, 32);
+}
+
+TEST(IterationBudgetTest, TightBudgetRunsWhatFitsAndNeverBelowTheMinimum) {
+  IterationCostModel model;
+  FakeEngine engine;
+  // Learn the costs once.
+  RunWithinBudget(model, kKey, absl::InfiniteFuture(), 8, 4, engine.Stages(), engine.clock);
+  // 100 ms prepare + 20 ms finish leave 80 ms: 8 iterations of 10 ms.
+  engine.iterations_done = 0;
+  BudgetedRun run = RunWithinBudget(model, kKey, engine.clock.Now() + absl::Milliseconds(200), 32,
+                                    4, engine.Stages(), engine.clock);
+  EXPECT_EQ(run.iterations, 8);
+  EXPECT_TRUE(run.cut);
+  // A budget below the fixed cost still gets the minimum.
+  run = RunWithinBudget(model, kKey, engine.clock.Now() + absl::Milliseconds(50), 32, 4,
+                        engine.Stages(), engine.clock);
+  EXPECT_EQ(run.iterations, 4);
+  EXPECT_TRUE(run.cut);
+}
+
+TEST(IterationBudgetTest, EstimateConvergesAndAdaptsToAChange) {
+  IterationCostModel model;
+  FakeEngine engine;
+  EXPECT_FALSE(model.Estimate(kKey).has_value());
+  for (int i = 0; i < 20; ++i) {
+    RunWithinBudget(model, kKey, absl::InfiniteFuture(), 4, 4, engine.Stages(), engine.clock);
+  }
+  std::optional<IterationCost> cost = model.Estimate(kKey);
+  ASSERT_TRUE(cost.has_value());
+  EXPECT_EQ(cost->prepare, absl::Milliseconds(100));
+  EXPECT_EQ(cost->per_iteration, absl::Milliseconds(10));
+  EXPECT_EQ(cost->finish, absl::Milliseconds(20));
+  EXPECT_EQ(cost->For(32), absl::Milliseconds(440));
+
+  // The machine gets slower (another tenant): the estimate follows.
+  engine.per_iteration = absl::Milliseconds(30);
+  for (int i = 0; i < 10; ++i) {
+    RunWithinBudget(model, kKey, absl::InfiniteFuture(), 4, 4, engine.Stages(), engine.clock);
+  }
+  cost = model.Estimate(kKey);
+  EXPECT_NEAR(absl::ToDoubleMilliseconds(cost->per_iteration), 30.0, 0.5);
+  // Other sizes keep their own estimate.
+  EXPECT_FALSE(model.Estimate({640, 480, 1}).has_value());
+  EXPECT_FALSE(model.Estimate({320, 240, 2}).has_value());
+}
+
+}  // namespace
+}  // namespace depth::server

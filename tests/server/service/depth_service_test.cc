@@ -1,0 +1,493 @@
+// The service end to end over loopback gRPC, against an in-process server.
+#include <gtest/gtest.h>
+
+#include <grpcpp/grpcpp.h>
+
+#include <atomic>
+#include <cstring>
+#include <thread>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "depth/v1/depth_service.grpc.pb.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "server/service/depth_server.h"
+#include "server/engines/sgbm_engine.h"
+#include "tests/server/fake_engines.h"
+
+namespace depth::server {
+namespace {
+
+using depth::v1::StereoRequest;
+using depth::v1::StereoResponse;
+using testing::FakeEngineLog;
+
+cv::Mat RandomImage(int w, int h, int seed) {
+  cv::Mat m(h, w, CV_8UC3);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, 255);
+  return m;
+}
+
+void SetRaw(const cv::Mat& rgb, depth::v1::Image* image) {
+  image->set_format(depth::v1::PIXEL_FORMAT_RGB8);
+  image->set_width(uint32_t(rgb.cols));
+  image->set_height(uint32_t(rgb.rows));
+  image->set_data(reinterpret_cast<const char*>(rgb.data), rgb.total() * 3);
+}
+
+StereoRequest PairRequest(int w, int h, int seed, const std::string& tag = "") {
+  StereoRequest r;
+  r.set_tag(tag);
+  SetRaw(RandomImage(w, h, seed), r.mutable_left());
+  SetRaw(RandomImage(w, h, seed + 1), r.mutable_right());
+  return r;
+}
+
+cv::Mat MapOf(const depth::v1::Map& map) {
+  EXPECT_EQ(map.encoding(), depth::v1::MAP_ENCODING_FLOAT32);
+  cv::Mat m(int(map.height()), int(map.width()), CV_32F);
+  EXPECT_EQ(map.data().size(), m.total() * 4);
+  std::memcpy(m.data, map.data().data(), std::min(map.data().size(), m.total() * 4));
+  return m;
+}
+
+struct ServerSetup {
+  int stereo_delay_ms = 0;
+  bool sgbm = false;
+  bool with_mono = true;
+  bool needs_mono = false;
+  size_t max_batch_size = 1;
+  int64_t max_queue_delay_us = 0;
+  size_t max_queue = 64;
+  uint32_t stream_window = 4;
+  uint64_t max_pixels = 4096ull * 4096ull;
+};
+
+class DepthServiceTest : public ::testing::Test {
+ protected:
+  void StartServer(const ServerSetup& setup) {
+    DepthServerOptions options;
+    options.host = "127.0.0.1";
+    options.port = 0;
+    options.metrics_port = 0;
+    stereo_log_.delay_ms = 0;  // no delay during warm-up
+    if (setup.sgbm) {
+      options.stereo_engine = "sgbm";
+    } else {
+      options.stereo_factory = std::make_unique<testing::FakeStereoFactory>(&stereo_log_, setup.needs_mono);
+    }
+    if (setup.with_mono) options.mono_factory = std::make_unique<testing::FakeMonoFactory>(&mono_log_);
+    for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
+      pool->batching.max_batch_size = setup.max_batch_size;
+      pool->batching.max_queue_delay_us = setup.max_queue_delay_us;
+      pool->batching.max_queue = setup.max_queue;
+    }
+    options.service.stream_window = setup.stream_window;
+    options.service.limits.image.max_pixels = setup.max_pixels;
+    auto server = DepthServer::Start(std::move(options));
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = std::move(*server);
+    stereo_log_.delay_ms = setup.stereo_delay_ms;
+    channel_ = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server_->port()),
+                                   grpc::InsecureChannelCredentials());
+    stub_ = depth::v1::DepthService::NewStub(channel_);
+  }
+
+  grpc::Status Stereo(const StereoRequest& request, StereoResponse* response,
+                      absl::Duration timeout = absl::Seconds(60)) {
+    grpc::ClientContext context;
+    context.set_deadline(absl::ToChronoTime(absl::Now() + timeout));
+    return stub_->EstimateStereo(&context, request, response);
+  }
+
+  FakeEngineLog stereo_log_, mono_log_;
+  std::unique_ptr<DepthServer> server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<depth::v1::DepthService::Stub> stub_;
+};
+
+TEST_F(DepthServiceTest, UnaryStereoWithSgbmReturnsMapsTimingsAndIdentity) {
+  StartServer({.sgbm = true, .with_mono = false});
+  StereoRequest request = PairRequest(96, 64, 1, "pair-1");
+  request.mutable_options()->set_focal_baseline(100.0);
+  StereoResponse response;
+  grpc::Status status = Stereo(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(response.tag(), "pair-1");
+  EXPECT_EQ(response.disparity().width(), 96u);
+  EXPECT_EQ(response.disparity().height(), 64u);
+  EXPECT_TRUE(response.has_confidence());
+  EXPECT_TRUE(response.has_depth());
+  EXPECT_FALSE(response.has_mono_left());
+  EXPECT_EQ(response.stereo_model().engine(), "sgbm");
+  EXPECT_GT(response.timings().total_ms(), 0.0);
+  EXPECT_GE(response.timings().total_ms(), response.timings().stereo_ms());
+  const cv::Mat d = MapOf(response.disparity()), z = MapOf(response.depth());
+  for (int i = 0; i < int(d.total()); ++i) {
+    const float di = d.at<float>(i), zi = z.at<float>(i);
+    if (di > 0) EXPECT_NEAR(zi, 100.0f / di, 1e-3f * zi);
+    else EXPECT_EQ(zi, 0.0f);
+  }
+}
+
+TEST_F(DepthServiceTest, MonoIsNormalisedPerImageAndStatesTheRawRange) {
+  StartServer({});
+  depth::v1::MonoRequest request;
+  request.set_tag("m");
+  cv::Mat image = RandomImage(40, 30, 3);
+  SetRaw(image, request.mutable_image());
+  depth::v1::MonoResponse response;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->EstimateMono(&context, request, &response).ok());
+  EXPECT_EQ(response.tag(), "m");
+  const cv::Mat mono = MapOf(response.mono());
+  double lo, hi;
+  cv::minMaxLoc(mono, &lo, &hi);
+  EXPECT_FLOAT_EQ(float(lo), 0.0f);
+  EXPECT_FLOAT_EQ(float(hi), 1.0f);
+  EXPECT_LT(response.raw_min(), response.raw_max());
+  EXPECT_EQ(response.vfm_model().engine(), "fake_mono");
+}
+
+TEST_F(DepthServiceTest, MonoWithoutAModelIsAFailedPrecondition) {
+  StartServer({.with_mono = false});
+  depth::v1::MonoRequest request;
+  SetRaw(RandomImage(8, 8, 1), request.mutable_image());
+  depth::v1::MonoResponse response;
+  grpc::ClientContext context;
+  EXPECT_EQ(stub_->EstimateMono(&context, request, &response).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+TEST_F(DepthServiceTest, PairNeedingMonoGoesThroughTheVfmPoolWithJointNormalisation) {
+  StartServer({.needs_mono = true});
+  StereoRequest request = PairRequest(32, 32, 5);
+  for (auto o : {depth::v1::OUTPUT_DISPARITY, depth::v1::OUTPUT_MONO_LEFT,
+                 depth::v1::OUTPUT_MONO_RIGHT, depth::v1::OUTPUT_SCALED_MONO_LEFT}) {
+    request.mutable_options()->add_outputs(o);
+  }
+  StereoResponse response;
+  ASSERT_TRUE(Stereo(request, &response).ok());
+  const cv::Mat ml = MapOf(response.mono_left()), mr = MapOf(response.mono_right());
+  double l_lo, l_hi, r_lo, r_hi;
+  cv::minMaxLoc(ml, &l_lo, &l_hi);
+  cv::minMaxLoc(mr, &r_lo, &r_hi);
+  EXPECT_FLOAT_EQ(float(std::min(l_lo, r_lo)), 0.0f);
+  EXPECT_FLOAT_EQ(float(std::max(l_hi, r_hi)), 1.0f);
+  EXPECT_EQ(cv::norm(MapOf(response.scaled_mono_left()), ml * 4, cv::NORM_INF), 0.0);
+  EXPECT_GT(response.timings().vfm_ms(), 0.0);
+  EXPECT_EQ(response.vfm_model().engine(), "fake_mono");
+  // Both views went through the VFM in one batch.
+  absl::MutexLock lock(&mono_log_.mu);
+  EXPECT_EQ(mono_log_.batch_sizes.back(), 2u);
+}
+
+TEST_F(DepthServiceTest, ClientMonoMapsSkipTheVfm) {
+  StartServer({.needs_mono = true});
+  StereoRequest request = PairRequest(16, 8, 2);
+  std::vector<float> values(16 * 8, 0.5f);
+  for (auto* map : {request.mutable_mono_left(), request.mutable_mono_right()}) {
+    map->set_width(16);
+    map->set_height(8);
+    map->set_data(reinterpret_cast<const char*>(values.data()), values.size() * 4);
+  }
+  request.mutable_options()->add_outputs(depth::v1::OUTPUT_SCALED_MONO_RIGHT);
+  const int vfm_items_before = mono_log_.items.load();
+  StereoResponse response;
+  ASSERT_TRUE(Stereo(request, &response).ok());
+  EXPECT_FLOAT_EQ(MapOf(response.scaled_mono_right()).at<float>(3, 3), 2.0f);
+  EXPECT_EQ(mono_log_.items.load(), vfm_items_before);
+}
+
+TEST_F(DepthServiceTest, BatchingIsObservableAndDoesNotChangeResults) {
+  StartServer({.sgbm = true, .with_mono = false, .max_batch_size = 8, .max_queue_delay_us = 20000});
+  std::vector<StereoResponse> batched(8), alone(8);
+  std::vector<std::thread> clients;
+  for (int i = 0; i < 8; ++i) {
+    clients.emplace_back([&, i] { ASSERT_TRUE(Stereo(PairRequest(64, 48, 10 * i), &batched[i]).ok()); });
+  }
+  for (std::thread& t : clients) t.join();
+  for (int i = 0; i < 8; ++i) ASSERT_TRUE(Stereo(PairRequest(64, 48, 10 * i), &alone[i]).ok());
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_EQ(batched[i].disparity().data(), alone[i].disparity().data()) << i;
+    EXPECT_EQ(batched[i].confidence().data(), alone[i].confidence().data()) << i;
+  }
+  // Mean batch size of the stereo pool over the concurrent phase (and the
+  // sequential phase's batches of 1, and warm-up's 1) must exceed 1.
+  const std::string text = server_->metrics().Serialize();
+  auto value_of = [&](const std::string& series) {
+    const size_t at = text.find(series);
+    EXPECT_NE(at, std::string::npos) << series;
+    return std::stod(text.substr(at + series.size()));
+  };
+  const double sum = value_of("depth_batch_size_sum{pool=\"stereo\"} ");
+  const double count = value_of("depth_batch_size_count{pool=\"stereo\"} ");
+  EXPECT_EQ(sum, 17.0);  // warm-up + 8 + 8
+  EXPECT_LT(count, 16.0);
+}
+
+TEST_F(DepthServiceTest, FullQueueIsUnavailableRightAway) {
+  StartServer({.stereo_delay_ms = 400, .max_queue = 1});
+  std::vector<std::thread> clients;
+  std::atomic<int> ok{0}, unavailable{0};
+  for (int i = 0; i < 6; ++i) {
+    clients.emplace_back([&] {
+      StereoResponse response;
+      grpc::Status s = Stereo(PairRequest(16, 16, 1), &response);
+      if (s.ok()) ++ok;
+      if (s.error_code() == grpc::StatusCode::UNAVAILABLE) {
+        EXPECT_NE(s.error_message().find("queue full"), std::string::npos);
+        ++unavailable;
+      }
+    });
+  }
+  for (std::thread& t : clients) t.join();
+  EXPECT_GE(ok.load(), 1);
+  EXPECT_GE(unavailable.load(), 1);
+  EXPECT_EQ(ok.load() + unavailable.load(), 6);
+}
+
+TEST_F(DepthServiceTest, DeadlineExpiringInQueueIsNeverComputed) {
+  StartServer({.stereo_delay_ms = 300});
+  const int items_before = stereo_log_.items.load();
+  std::thread busy([&] {
+    StereoResponse r;
+    EXPECT_TRUE(Stereo(PairRequest(16, 16, 1), &r).ok());
+  });
+  absl::SleepFor(absl::Milliseconds(50));
+  StereoResponse response;
+  grpc::Status s = Stereo(PairRequest(16, 16, 2), &response, absl::Milliseconds(100));
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  busy.join();
+  absl::SleepFor(absl::Milliseconds(100));
+  EXPECT_EQ(stereo_log_.items.load(), items_before + 1);
+}
+
+TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
+  StartServer({.stereo_delay_ms = 300});
+  const int items_before = stereo_log_.items.load();
+  std::thread busy([&] {
+    StereoResponse r;
+    EXPECT_TRUE(Stereo(PairRequest(16, 16, 1), &r).ok());
+  });
+  absl::SleepFor(absl::Milliseconds(50));
+  grpc::ClientContext context;
+  StereoResponse response;
+  std::thread canceller([&] {
+    absl::SleepFor(absl::Milliseconds(50));
+    context.TryCancel();
+  });
+  grpc::Status s = stub_->EstimateStereo(&context, PairRequest(16, 16, 2), &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED);
+  canceller.join();
+  busy.join();
+  absl::SleepFor(absl::Milliseconds(100));
+  EXPECT_EQ(stereo_log_.items.load(), items_before + 1);
+}
+
+TEST_F(DepthServiceTest, BadInputsAreInvalidArgumentNamingTheField) {
+  StartServer({.max_pixels = 100000});
+  struct Case {
+    std::string name;
+    std::function<void(StereoRequest*)> mutate;
+    std::string field;
+  };
+  const std::vector<Case> cases = {
+      {"size mismatch", [](StereoRequest* r) { SetRaw(RandomImage(20, 16, 1), r->mutable_right()); }, "right"},
+      {"undecodable", [](StereoRequest* r) {
+         r->mutable_left()->set_format(depth::v1::PIXEL_FORMAT_ENCODED);
+         r->mutable_left()->set_data("\x89PNG\r\n\x1a\nbroken");
+       }, "left.data"},
+      {"zero size", [](StereoRequest* r) { r->mutable_left()->set_width(0); }, "left"},
+      {"over max_pixels", [](StereoRequest* r) {
+         SetRaw(RandomImage(400, 300, 1), r->mutable_left());
+         SetRaw(RandomImage(400, 300, 2), r->mutable_right());
+       }, "max_pixels"},
+      {"raw length", [](StereoRequest* r) { r->mutable_left()->mutable_data()->pop_back(); }, "left.data"},
+      {"mono size", [](StereoRequest* r) {
+         for (auto* m : {r->mutable_mono_left(), r->mutable_mono_right()}) {
+           m->set_width(3);
+           m->set_height(3);
+           m->set_data(std::string(36, '\0'));
+         }
+       }, "mono_left"},
+      {"one mono only", [](StereoRequest* r) {
+         r->mutable_mono_left()->set_width(16);
+       }, "mono_right"},
+      {"iterations", [](StereoRequest* r) { r->mutable_options()->set_iterations(100000); }, "options.iterations"},
+      {"unknown output", [](StereoRequest* r) {
+         r->mutable_options()->add_outputs(static_cast<depth::v1::Output>(99));
+       }, "options.outputs"},
+      {"missing left", [](StereoRequest* r) { r->clear_left(); }, "left"},
+  };
+  for (const Case& c : cases) {
+    StereoRequest request = PairRequest(16, 16, 1);
+    c.mutate(&request);
+    StereoResponse response;
+    grpc::Status s = Stereo(request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.name;
+    EXPECT_NE(s.error_message().find(c.field), std::string::npos)
+        << c.name << ": " << s.error_message();
+  }
+  StereoResponse response;
+  EXPECT_TRUE(Stereo(PairRequest(16, 16, 1), &response).ok());
+}
+
+// Runs a stream of `frames` frames, returning every response (stats last).
+std::vector<StereoResponse> RunStream(depth::v1::DepthService::Stub* stub, int frames,
+                                      depth::v1::FramePolicy policy, grpc::Status* status,
+                                      absl::Duration gap = absl::ZeroDuration()) {
+  grpc::ClientContext context;
+  auto stream = stub->StreamStereo(&context);
+  std::vector<StereoResponse> responses;
+  std::thread reader([&] {
+    StereoResponse r;
+    while (stream->Read(&r)) responses.push_back(r);
+  });
+  for (int i = 0; i < frames; ++i) {
+    StereoRequest request = PairRequest(24, 16, i, absl::StrCat("frame-", i));
+    if (i == 0) request.mutable_options()->set_frame_policy(policy);
+    if (!stream->Write(request)) break;
+    if (gap > absl::ZeroDuration()) absl::SleepFor(gap);
+  }
+  stream->WritesDone();
+  reader.join();
+  *status = stream->Finish();
+  return responses;
+}
+
+TEST_F(DepthServiceTest, StreamAnswersThirtyFramesInOrderThenStats) {
+  StartServer({});
+  grpc::Status status;
+  std::vector<StereoResponse> responses =
+      RunStream(stub_.get(), 30, depth::v1::FRAME_POLICY_ALL, &status);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(responses.size(), 31u);
+  for (int i = 0; i < 30; ++i) {
+    EXPECT_EQ(responses[i].frame_index(), uint64_t(i));
+    EXPECT_EQ(responses[i].tag(), absl::StrCat("frame-", i));
+    EXPECT_FALSE(responses[i].dropped());
+    EXPECT_EQ(responses[i].disparity().width(), 24u);
+  }
+  EXPECT_EQ(responses.back().stream_stats().frames(), 30u);
+  EXPECT_EQ(responses.back().stream_stats().dropped(), 0u);
+  EXPECT_GT(responses.back().stream_stats().mean_timings().total_ms(), 0.0);
+}
+
+TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
+  StartServer({.stereo_delay_ms = 60, .stream_window = 8});
+  grpc::Status status;
+  std::vector<StereoResponse> responses =
+      RunStream(stub_.get(), 20, depth::v1::FRAME_POLICY_LATEST, &status, absl::Milliseconds(5));
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(responses.size(), 21u);
+  uint64_t dropped = 0;
+  for (int i = 0; i < 20; ++i) {
+    EXPECT_EQ(responses[i].frame_index(), uint64_t(i));
+    dropped += responses[i].dropped();
+    EXPECT_EQ(responses[i].dropped(), !responses[i].has_disparity());
+  }
+  EXPECT_GT(dropped, 0u);
+  EXPECT_FALSE(responses[19].dropped());  // the newest frame is always computed
+  EXPECT_EQ(responses.back().stream_stats().dropped(), dropped);
+}
+
+TEST_F(DepthServiceTest, AClientThatStopsReadingBoundsTheServersWork) {
+  StartServer({.stream_window = 2});
+  const int computed_before = stereo_log_.items.load();
+  auto context = std::make_unique<grpc::ClientContext>();
+  auto stream = stub_->StreamStereo(context.get());
+  // 512x512 float maps (2 MB per response) quickly fill HTTP/2 flow control.
+  std::thread writer([&] {
+    for (int i = 0; i < 40; ++i) {
+      if (!stream->Write(PairRequest(512, 512, i))) break;
+    }
+  });
+  absl::SleepFor(absl::Seconds(2));
+  const int computed = stereo_log_.items.load() - computed_before;
+  EXPECT_GE(computed, 1);
+  // The window (2 unanswered frames) plus responses already handed to the
+  // transport before it pushed back.
+  EXPECT_LE(computed, 8);
+  context->TryCancel();
+  writer.join();
+  stream->Finish();
+  // Cancelling frees the stream: the in-flight gauge returns to 0.
+  for (int i = 0; i < 100 && server_->metrics().Serialize().find("depth_inflight_streams 0") ==
+                                 std::string::npos; ++i) {
+    absl::SleepFor(absl::Milliseconds(20));
+  }
+  EXPECT_NE(server_->metrics().Serialize().find("depth_inflight_streams 0"), std::string::npos);
+}
+
+TEST_F(DepthServiceTest, StreamWithChangingFrameSizeFails) {
+  StartServer({});
+  grpc::ClientContext context;
+  auto stream = stub_->StreamStereo(&context);
+  stream->Write(PairRequest(24, 16, 1));
+  stream->Write(PairRequest(32, 16, 2));
+  stream->WritesDone();
+  StereoResponse r;
+  while (stream->Read(&r)) {
+  }
+  grpc::Status s = stream->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("frame 1"), std::string::npos);
+}
+
+TEST_F(DepthServiceTest, HealthServesAndInfoDescribesTheServer) {
+  StartServer({.max_batch_size = 4, .max_queue_delay_us = 1500});
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(health->Check(&context, request, &response).ok());
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  }
+  request.set_service("depth.v1.DepthService");
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(health->Check(&context, request, &response).ok());
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  }
+  depth::v1::ServerInfo info;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
+  EXPECT_EQ(info.stereo_model().engine(), "fake_stereo");
+  EXPECT_EQ(info.vfm_model().engine(), "fake_mono");
+  ASSERT_EQ(info.pools_size(), 2);
+  EXPECT_EQ(info.pools(0).name(), "stereo");
+  EXPECT_EQ(info.pools(0).max_batch_size(), 4u);
+  EXPECT_EQ(info.pools(0).max_queue_delay_us(), 1500u);
+}
+
+// max_batch_size 0 is resolved from the engine's device: no batching off a GPU.
+TEST_F(DepthServiceTest, AutomaticBatchSizeIsOneOffAGpu) {
+  StartServer({.max_batch_size = 0});
+  depth::v1::ServerInfo info;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
+  ASSERT_EQ(info.pools_size(), 2);
+  EXPECT_EQ(info.pools(0).max_batch_size(), 1u);
+  EXPECT_EQ(info.pools(1).max_batch_size(), 1u);
+}
+
+TEST_F(DepthServiceTest, ShutdownFinishesAcceptedCallsAndRefusesNewOnes) {
+  StartServer({.stereo_delay_ms = 300});
+  StereoResponse in_flight;
+  grpc::Status in_flight_status;
+  std::thread caller([&] { in_flight_status = Stereo(PairRequest(16, 16, 1), &in_flight); });
+  absl::SleepFor(absl::Milliseconds(100));
+  server_->Shutdown(absl::Seconds(10));
+  caller.join();
+  EXPECT_TRUE(in_flight_status.ok()) << in_flight_status.error_message();
+  StereoResponse late;
+  EXPECT_FALSE(Stereo(PairRequest(16, 16, 1), &late, absl::Seconds(2)).ok());
+}
+
+}  // namespace
+}  // namespace depth::server
