@@ -1,0 +1,111 @@
+"""Channel settings shared by the sync and asyncio clients (as client/channel.cc).
+
+Targets as in depthctl: "host:port", "ipv4:h1:p1,h2:p2", "dns:///name:port";
+the service config balances several addresses round robin and retries calls
+that fail with UNAVAILABLE.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from typing import List, Optional, Sequence, Tuple
+
+import grpc
+
+SERVICE = "depth.v1.DepthService"
+
+
+@dataclass(frozen=True)
+class ChannelSettings:
+    target: str
+    tls: bool = False
+    ca: Optional[str] = None
+    cert: Optional[str] = None
+    key: Optional[str] = None
+    server_name: Optional[str] = None
+    token: Optional[str] = None
+    # Deadline of each unary call; None or 0 = none. Streams are not bounded.
+    deadline_s: Optional[float] = 30.0
+    # Attempts per call on UNAVAILABLE, including the first; 1 = no retries.
+    retries: int = 3
+    max_message_mb: int = 64
+    keepalive_ms: int = 0
+
+    def validate(self) -> None:
+        if not isinstance(self.target, str) or not self.target:
+            raise ValueError("target: no server address given")
+        if (self.cert is None) != (self.key is None):
+            raise ValueError("cert, key: mutual TLS needs both a client certificate and its key")
+        if (self.ca or self.cert or self.server_name) and not self.tls:
+            raise ValueError("ca, cert, key, server_name: need tls=True")
+        if self.deadline_s is not None and not self.deadline_s >= 0:
+            raise ValueError(f"deadline_s: must be >= 0 or None, got {self.deadline_s!r}")
+        if not isinstance(self.retries, int) or self.retries < 1:
+            raise ValueError(f"retries: must be an integer >= 1, got {self.retries!r}")
+        if not isinstance(self.max_message_mb, int) or not 1 <= self.max_message_mb < 2048:
+            raise ValueError(f"max_message_mb: must be in [1, 2047], got {self.max_message_mb!r}")
+        if not isinstance(self.keepalive_ms, int) or self.keepalive_ms < 0:
+            raise ValueError(f"keepalive_ms: must be an integer >= 0, got {self.keepalive_ms!r}")
+
+    @property
+    def timeout(self) -> Optional[float]:
+        return self.deadline_s if self.deadline_s else None
+
+    def metadata(self) -> Optional[Tuple[Tuple[str, str], ...]]:
+        # Per-call metadata rather than call credentials, which gRPC refuses
+        # on insecure channels (trusted networks, tests).
+        return (("authorization", f"Bearer {self.token}"),) if self.token else None
+
+    def service_config(self) -> str:
+        config = {"loadBalancingConfig": [{"round_robin": {}}]}
+        if self.retries > 1:
+            config["methodConfig"] = [{
+                "name": [{"service": SERVICE}],
+                "retryPolicy": {"maxAttempts": self.retries, "initialBackoff": "0.100s",
+                                "maxBackoff": "2s", "backoffMultiplier": 2.0,
+                                "retryableStatusCodes": ["UNAVAILABLE"]},
+            }]
+        return json.dumps(config)
+
+    def options(self) -> List[Tuple[str, object]]:
+        size = self.max_message_mb << 20
+        options: List[Tuple[str, object]] = [
+            ("grpc.max_send_message_length", size),
+            ("grpc.max_receive_message_length", size),
+            # A call is retried only while its request is still buffered whole.
+            ("grpc.per_rpc_retry_buffer_size", size),
+            ("grpc.enable_retries", 1 if self.retries > 1 else 0),
+            ("grpc.service_config", self.service_config()),
+        ]
+        if self.keepalive_ms:
+            options += [("grpc.keepalive_time_ms", self.keepalive_ms),
+                        ("grpc.keepalive_timeout_ms", 20000),
+                        ("grpc.keepalive_permit_without_calls", 1)]
+        if self.server_name:
+            options.append(("grpc.ssl_target_name_override", self.server_name))
+        return options
+
+    def credentials(self) -> Optional[grpc.ChannelCredentials]:
+        if not self.tls:
+            return None
+        return grpc.ssl_channel_credentials(
+            root_certificates=_read(self.ca, "ca"),
+            private_key=_read(self.key, "key"),
+            certificate_chain=_read(self.cert, "cert"))
+
+
+def _read(path: Optional[str], name: str) -> Optional[bytes]:
+    if path is None:
+        return None
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as e:
+        raise ValueError(f"{name}: cannot read {os.fspath(path)}: {e.strerror}") from e
+
+
+def channel_args(settings: ChannelSettings) -> Sequence:
+    """(target, credentials or None, options) after validation."""
+    settings.validate()
+    return settings.target, settings.credentials(), settings.options()
