@@ -23,6 +23,9 @@ from depth_client.messages import (MonoResult, StereoResult, StreamStats, decode
 from depth_client.wire import ImageInput
 
 
+_END = object()
+
+
 class AsyncStereoStream:
     """Async iterator over a StreamStereo call's answers, in frame order;
     `stats` is set once iteration ended. Frames are pulled from `pairs` only
@@ -50,12 +53,13 @@ class AsyncStereoStream:
         await self.aclose()
 
     async def _next_pair(self):
+        """The next pair, or _END (coroutines cannot raise StopIteration)."""
         if self._sync_pairs is not None:
-            return next(self._sync_pairs)
+            return next(self._sync_pairs, _END)
         try:
             return await self._async_pairs.__anext__()
         except StopAsyncIteration:
-            raise StopIteration from None
+            return _END
 
     def _open(self) -> None:
         if self._call is None:
@@ -63,9 +67,8 @@ class AsyncStereoStream:
 
     async def _fill(self) -> None:
         while not self._exhausted and self._in_flight < self._plan.window:
-            try:
-                pair = await self._next_pair()
-            except StopIteration:
+            pair = await self._next_pair()
+            if pair is _END:
                 self._exhausted = True
                 self._open()  # No frames at all: the server still closes with stats.
                 await self._call.done_writing()

@@ -1,0 +1,240 @@
+"""python3 -m depth_client <stereo|mono|health|info> --server=HOST:PORT [flags]
+
+The same flags, output files and printed lines as depthctl's commands of
+those names. Exit status: 0 on success, 1 when the call or a file failed,
+2 for usage errors.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import List, Optional
+
+import numpy as np
+
+from depth_client.client import DepthClient
+from depth_client.errors import DepthError
+from depth_client.files import read_ground_truth, read_pfm, write_color, write_pfm, write_png16
+from depth_client.messages import ALL_STEREO_OUTPUTS, MAP_NAMES, StereoResult
+
+PROG = "depth_client"
+EXIT_FAILURE = 1
+
+
+class _UsageError(Exception):
+    """Exits 2, like depthctl's usage errors."""
+
+
+def _bool(text: str) -> bool:
+    lowered = text.lower()
+    if lowered in ("1", "true", "yes", "t", "y"):
+        return True
+    if lowered in ("0", "false", "no", "f", "n"):
+        return False
+    raise argparse.ArgumentTypeError(f"not a boolean: {text!r}")
+
+
+def _connection_flags(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("connection flags")
+    group.add_argument("--server", required=True,
+                       help="Server address: host:port, ipv4:h1:p1,h2:p2 or dns:///name:port")
+    group.add_argument("--deadline_ms", type=int, default=30000,
+                       help="Deadline of each call in ms (0 = none)")
+    group.add_argument("--token", default="",
+                       help="Bearer token sent as 'authorization: Bearer <token>'")
+    # absl style: --tls, --tls=true, --notls.
+    group.add_argument("--tls", type=_bool, nargs="?", const=True, default=False, help="Use TLS")
+    group.add_argument("--notls", dest="tls", action="store_false", help=argparse.SUPPRESS)
+    group.add_argument("--tls_ca", default="", help="PEM file of the CA that signs the server certificate")
+    group.add_argument("--tls_cert", default="", help="PEM client certificate chain (mutual TLS)")
+    group.add_argument("--tls_key", default="", help="PEM client private key (mutual TLS)")
+    group.add_argument("--tls_server_name", default="", help="Name expected in the server certificate")
+    group.add_argument("--retries", type=int, default=3,
+                       help="Attempts per call on UNAVAILABLE, including the first")
+    group.add_argument("--keepalive_ms", type=int, default=0, help="Keepalive ping interval in ms (0 = off)")
+    group.add_argument("--max_message_mb", type=int, default=64, help="Largest message sent or received, MiB")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=f"python3 -m {PROG}",
+                                     description="Command-line client of the depth service")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="<command>")
+
+    stereo = commands.add_parser(
+        "stereo", help="Estimate disparity of one pair; writes PFM/PNG maps to --out_dir")
+    stereo.add_argument("--left", required=True, help="Left image file (PNG/JPEG)")
+    stereo.add_argument("--right", required=True, help="Right image file (PNG/JPEG)")
+    stereo.add_argument("--out_dir", required=True, help="Output folder (created)")
+    stereo.add_argument("--iters", type=int, default=0, help="Refinement iterations (0 = server default)")
+    stereo.add_argument("--mono_left", default="", help="Client mono map of the left view (PFM)")
+    stereo.add_argument("--mono_right", default="", help="Client mono map of the right view (PFM)")
+    stereo.add_argument("--encoding", default="float32", choices=("float32", "float16", "png16"),
+                        help="Map encoding on the wire")
+    stereo.add_argument("--focal_baseline", type=float, default=0,
+                        help="Focal length (px) x baseline (m); > 0 also returns depth")
+    stereo.add_argument("--latency_budget_ms", type=int, default=0,
+                        help="Latency budget per call in ms (0 = none)")
+    stereo.add_argument("--gt", default="", help="Ground-truth disparity PNG (0 = unknown) for bad-2")
+    stereo.add_argument("--gt_scale", type=float, default=1.0,
+                        help="Ground-truth disparity = stored value / gt_scale")
+    _connection_flags(stereo)
+
+    mono = commands.add_parser(
+        "mono", help="Monocular relative depth of one image; writes mono.pfm, mono_color.png")
+    mono.add_argument("--image", required=True, help="Image file (PNG/JPEG)")
+    mono.add_argument("--out_dir", required=True, help="Output folder (created)")
+    mono.add_argument("--encoding", default="float32", choices=("float32", "float16", "png16"),
+                      help="Map encoding on the wire")
+    _connection_flags(mono)
+
+    health = commands.add_parser("health", help="grpc.health.v1 check; exit 0 only when SERVING")
+    health.add_argument("--service", default="", help="Service name ('' = whole server)")
+    _connection_flags(health)
+
+    info = commands.add_parser("info", help="Print the server's engines, models, limits and pools")
+    _connection_flags(info)
+    return parser
+
+
+def _client(args: argparse.Namespace) -> DepthClient:
+    return DepthClient(args.server, tls=args.tls, ca=args.tls_ca or None,
+                       cert=args.tls_cert or None, key=args.tls_key or None,
+                       token=args.token or None, deadline_s=args.deadline_ms / 1000.0,
+                       retries=args.retries, max_message_mb=args.max_message_mb,
+                       server_name=args.tls_server_name or None, keepalive_ms=args.keepalive_ms)
+
+
+def write_stereo_outputs(result: StereoResult, out_dir: str) -> None:
+    """<dir>/<name>.pfm per returned one-channel map, disparity.png (uint16 x
+    256) and disparity_color.png, as depthctl's WriteStereoOutputs."""
+    os.makedirs(out_dir, exist_ok=True)
+    for name in MAP_NAMES:
+        image = getattr(result, name)
+        if image is not None and image.ndim == 2:
+            write_pfm(os.path.join(out_dir, f"{name}.pfm"), image)
+    if result.disparity is None:
+        return
+    write_png16(os.path.join(out_dir, "disparity.png"), result.disparity)
+    write_color(os.path.join(out_dir, "disparity_color.png"), result.disparity)
+
+
+def stereo_summary(result: StereoResult) -> str:
+    r = result.raw
+    d = result.disparity
+    rows, cols = d.shape if d is not None else (0, 0)
+    valid = float(np.count_nonzero(d > 0)) / d.size if d is not None and d.size else 0.0
+    t = r.timings
+    return (f"size={cols}x{rows} engine={r.stereo_model.engine} "
+            f"vfm={r.vfm_model.engine or 'none'} iterations={r.iterations_run} "
+            f"decode_ms={t.decode_ms:.1f} queue_ms={t.queue_ms:.1f} vfm_ms={t.vfm_ms:.1f} "
+            f"stereo_ms={t.stereo_ms:.1f} encode_ms={t.encode_ms:.1f} "
+            f"total_ms={t.total_ms:.1f} valid={valid:.4f}")
+
+
+def bad_pixels(disparity: np.ndarray, confidence: Optional[np.ndarray], gt: np.ndarray,
+               threshold: float = 2.0, confidence_threshold: float = 0.5) -> str:
+    """depthctl's bad-2 line: holes count as bad; the confident figures over
+    confidence >= 0.5."""
+    if disparity.shape != gt.shape or (confidence is not None and confidence.shape != gt.shape):
+        raise ValueError(f"ground truth is {gt.shape[1]}x{gt.shape[0]} but the disparity is "
+                         f"{disparity.shape[1]}x{disparity.shape[0]}")
+    known = gt > 0
+    with np.errstate(invalid="ignore"):
+        bad = ~(disparity > 0) | (np.abs(disparity - gt) > threshold)
+    confident = known if confidence is None else known & (confidence >= confidence_threshold)
+    n_known, n_confident = int(known.sum()), int(confident.sum())
+    bad_pct = 100.0 * int((bad & known).sum()) / n_known if n_known else 0.0
+    coverage = 100.0 * n_confident / n_known if n_known else 0.0
+    confident_bad = 100.0 * int((bad & confident).sum()) / n_confident if n_confident else 0.0
+    return (f"gt_pixels={n_known} bad2={bad_pct:.2f}% bad2_confident={confident_bad:.2f}% "
+            f"confident_coverage={coverage:.2f}%")
+
+
+def run_stereo(args: argparse.Namespace) -> None:
+    if bool(args.mono_left) != bool(args.mono_right):
+        raise ValueError("give both --mono_left and --mono_right, or neither")
+    if args.gt_scale <= 0:
+        raise _UsageError("--gt_scale must be > 0")
+    mono_left = read_pfm(args.mono_left) if args.mono_left else None
+    mono_right = read_pfm(args.mono_right) if args.mono_right else None
+    gt = read_ground_truth(args.gt, args.gt_scale) if args.gt else None
+    outputs = list(ALL_STEREO_OUTPUTS) + (["depth"] if args.focal_baseline > 0 else [])
+    with _client(args) as client:
+        result = client.estimate_stereo(
+            args.left, args.right, outputs=outputs, iterations=args.iters,
+            encoding=args.encoding, mono_left=mono_left, mono_right=mono_right,
+            focal_baseline=args.focal_baseline, latency_budget_ms=args.latency_budget_ms,
+            tag="stereo")
+    write_stereo_outputs(result, args.out_dir)
+    print(stereo_summary(result))
+    if gt is not None:
+        print(bad_pixels(result.disparity, result.confidence, gt))
+
+
+def run_mono(args: argparse.Namespace) -> None:
+    with _client(args) as client:
+        result = client.estimate_mono(args.image, encoding=args.encoding, tag="mono")
+    os.makedirs(args.out_dir, exist_ok=True)
+    write_pfm(os.path.join(args.out_dir, "mono.pfm"), result.mono)
+    # 0 is the farthest point, not a hole.
+    write_color(os.path.join(args.out_dir, "mono_color.png"), result.mono,
+                nonpositive_invalid=False)
+    rows, cols = result.mono.shape
+    print(f"size={cols}x{rows} engine={result.raw.vfm_model.engine} raw_min={result.raw_min:g} "
+          f"raw_max={result.raw_max:g} total_ms={result.timings['total_ms']:.1f}")
+
+
+def run_health(args: argparse.Namespace) -> None:
+    with _client(args) as client:
+        status = client.health_status(args.service)
+    print(status)
+    if status != "SERVING":
+        raise RuntimeError(f"UNAVAILABLE: server {args.server} is {status}")
+
+
+def _format_model(name: str, model) -> str:
+    if not model.engine:
+        return f"{name}: none\n"
+    return (f"{name}:\n  engine: {model.engine}\n  model: {model.model}\n"
+            f"  device: {model.device}\n  dtype: {model.dtype}\n")
+
+
+def format_server_info(info) -> str:
+    """The text depthctl info prints."""
+    text = f"version: {info.version}\n"
+    text += _format_model("stereo_model", info.stereo_model)
+    text += _format_model("vfm_model", info.vfm_model)
+    if info.vfm_encoder:
+        text += f"vfm_encoder: {info.vfm_encoder}\nvfm_input_size: {info.vfm_input_size}\n"
+    text += (f"iterations: default {info.default_iterations}, min {info.min_iterations}, "
+             f"max {info.max_iterations}\nmax_pixels: {info.max_pixels}\n"
+             f"max_message_bytes: {info.max_message_bytes}\nstream_window: {info.stream_window}\n")
+    for pool in info.pools:
+        text += (f"pool {pool.name}: workers {pool.workers}, threads_per_worker "
+                 f"{pool.threads_per_worker}, max_batch_size {pool.max_batch_size}, "
+                 f"max_queue_delay_us {pool.max_queue_delay_us}, max_queue {pool.max_queue}\n")
+    return text
+
+
+def run_info(args: argparse.Namespace) -> None:
+    with _client(args) as client:
+        info = client.server_info()
+    sys.stdout.write(format_server_info(info))
+
+
+COMMANDS = {"stereo": run_stereo, "mono": run_mono, "health": run_health, "info": run_info}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)  # Exits 2 on usage errors, 0 for --help.
+    try:
+        COMMANDS[args.command](args)
+    except _UsageError as e:
+        print(f"{PROG} {args.command}: {e}", file=sys.stderr)
+        return 2
+    except (DepthError, ValueError, OSError, RuntimeError) as e:
+        print(f"{PROG} {args.command}: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+    return 0

@@ -1,0 +1,117 @@
+"""Calibration building and file parsing, without a server."""
+import numpy as np
+import pytest
+
+import cv2
+from depth_client import Calibration
+
+K1 = np.array([[534.8, 0, 335.7], [0, 534.8, 240.7], [0, 0, 1]])
+D1 = np.array([0.296, -1.035, 0, 0, 0])
+K2 = np.array([[534.8, 0, 334.6], [0, 534.8, 242.1], [0, 0, 1]])
+D2 = np.array([-0.169, -0.112, 0, 0, 0])
+R = cv2.Rodrigues(np.array([0.01, -0.02, 0.005]))[0]
+T = np.array([-3.33, 0.04, -0.01])
+
+
+def test_from_opencv_builds_the_proto_message():
+    wire = Calibration.from_opencv(K1, D1, K2, D2, R, T.reshape(3, 1)).to_proto()
+    assert (wire.left.fx, wire.left.fy, wire.left.cx, wire.left.cy) == (534.8, 534.8, 335.7, 240.7)
+    assert list(wire.left.distortion) == D1.tolist()
+    assert wire.right.cx == 334.6 and list(wire.right.distortion) == D2.tolist()
+    np.testing.assert_array_equal(np.array(wire.rotation).reshape(3, 3), R)
+    assert list(wire.translation) == T.tolist()
+    assert not wire.rectified
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(K1=np.eye(2)), "K1"),
+    (dict(D2=np.zeros(3)), "D2"),
+    (dict(R=np.eye(3)[:2]), "R"),
+    (dict(T=[1, 2]), "T"),
+    (dict(T=[np.nan, 0, 0]), "T"),
+    (dict(K2=np.diag([0.0, 500.0, 1.0])), "calibration.right.fx"),
+])
+def test_bad_matrices_are_value_errors_naming_them(change, message):
+    args = dict(K1=K1, D1=D1, K2=K2, D2=D2, R=R, T=T)
+    args.update(change)
+    with pytest.raises(ValueError, match=message):
+        Calibration.from_opencv(**args)
+
+
+def _assert_same(calibration, k1=K1, d1=D1, k2=K2, d2=D2, r=R, t=T):
+    for got, want in ((calibration.k1, k1), (calibration.d1, d1), (calibration.k2, k2),
+                      (calibration.d2, d2), (calibration.r, r), (calibration.t, t)):
+        np.testing.assert_allclose(got, np.asarray(want).reshape(got.shape), rtol=1e-15)
+
+
+@pytest.mark.parametrize("suffix", [".yml", ".yaml", ".xml"])
+def test_reads_opencv_filestorage_written_by_opencv(tmp_path, suffix):
+    path = str(tmp_path / f"calib{suffix}")
+    storage = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
+    storage.write("image_width", 640)
+    for name, value in (("K1", K1), ("D1", D1.reshape(1, 5)), ("K2", K2),
+                        ("D2", D2.reshape(1, 5)), ("R", R), ("T", T.reshape(3, 1))):
+        storage.write(name, value)
+    storage.release()
+    calibration = Calibration.read(path)
+    _assert_same(calibration)
+    assert not calibration.rectified and calibration.source == path
+
+
+def test_opencv_sample_intrinsics_lack_the_extrinsics():
+    path = "/usr/share/doc/opencv-doc/examples/data/intrinsics.yml"
+    try:
+        open(path).close()
+    except OSError:
+        pytest.skip("opencv-doc's intrinsics.yml is not installed")
+    # OpenCV's stereo sample writes M1 D1 M2 D2 there and R T to extrinsics.yml.
+    with pytest.raises(ValueError, match="no R matrix"):
+        Calibration.read(path)
+
+
+def test_reads_middlebury_calib_txt_as_rectified_metres(tmp_path):
+    path = tmp_path / "calib.txt"
+    path.write_text("cam0=[3997.684 0 1176.728; 0 3997.684 1011.728; 0 0 1]\n"
+                    "cam1=[3997.684 0 1307.839; 0 3997.684 1011.728; 0 0 1]\n"
+                    "doffs=131.111\nbaseline=193.001\nwidth=2964\nheight=1988\nndisp=280\n")
+    calibration = Calibration.read(path)
+    assert calibration.rectified
+    wire = calibration.to_proto()
+    assert (wire.left.fx, wire.left.cx, wire.right.cx, wire.left.cy) == \
+        (3997.684, 1176.728, 1307.839, 1011.728)
+    assert wire.right.cx - wire.left.cx == pytest.approx(131.111)  # doffs.
+    np.testing.assert_allclose(calibration.t, [-0.193001, 0, 0])
+    np.testing.assert_array_equal(calibration.r, np.eye(3))
+
+
+def test_reads_kitti_calib_cam_to_cam_as_rectified(tmp_path):
+    path = tmp_path / "calib_cam_to_cam.txt"
+    path.write_text(
+        "calib_time: 09-Jan-2012 13:57:47\n"
+        "P_rect_00: 7.215377e+02 0.000000e+00 6.095593e+02 0.000000e+00 0.000000e+00 "
+        "7.215377e+02 1.728540e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 "
+        "0.000000e+00\n"
+        "P_rect_02: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 "
+        "7.215377e+02 1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 "
+        "2.745884e-03\n"
+        "P_rect_03: 7.215377e+02 0.000000e+00 6.095593e+02 -3.395242e+02 0.000000e+00 "
+        "7.215377e+02 1.728540e+02 2.199936e+00 0.000000e+00 0.000000e+00 1.000000e+00 "
+        "2.729905e-03\n")
+    calibration = Calibration.read(path)
+    assert calibration.rectified
+    assert calibration.baseline == pytest.approx((44.85728 + 339.5242) / 721.5377)
+    assert calibration.to_proto().left.fx == pytest.approx(721.5377)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("hello\n", "neither"),
+    ("cam0=[1 0 2; 0 1 3; 0 0 1]\nbaseline=10\n", "no cam1"),
+    ("P_rect_02: 1 2 3\nP_rect_03: 1 2 3\n", "P_rect_02: 3 values"),
+    ("%YAML:1.0\nK1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 1., 0. ]\n",
+     "K1: 2 values"),
+])
+def test_malformed_files_are_value_errors_naming_the_entry(tmp_path, text, message):
+    path = tmp_path / "calib.txt"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        Calibration.read(path)
