@@ -3,6 +3,7 @@
 add_library(depth_scheduling STATIC
   batch_queue.cc
   clock.cc
+  executor.cc
   depth_pipeline.cc
   iteration_budget.cc)
 target_link_libraries(depth_scheduling PUBLIC depth_engine_seam opencv_core

@@ -4,7 +4,8 @@ add_library(depth_service STATIC
   depth_service.cc
   metrics_http_server.cc
   server_credentials.cc
-  server_metrics.cc)
+  server_metrics.cc
+  stream_session.cc)
 target_link_libraries(depth_service PUBLIC
   depth_codec depth_scheduling depth_engines depth_proto
   gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core

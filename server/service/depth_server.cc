@@ -120,7 +120,11 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
 
   options.service.limits.max_response_bytes = options.max_message_bytes;
   // Listen first, NOT_SERVING, so that probes see the server while it loads.
-  server->service_ = std::make_unique<DepthServiceImpl>(options.service, server->metrics_.get());
+  auto executor = ThreadPoolExecutor::Create({options.decode_threads});
+  if (!executor.ok()) return executor.status();
+  server->executor_ = std::move(*executor);
+  server->service_ = std::make_unique<DepthServiceImpl>(options.service, server->metrics_.get(),
+                                                        server->executor_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "server/scheduling/depth_pipeline.h"
+#include "server/scheduling/executor.h"
 #include "server/service/depth_service.h"
 #include "server/engines/engine.h"
 #include "server/service/server_credentials.h"
@@ -52,6 +53,8 @@ struct DepthServerOptions {
   // slower per request), 4 on a GPU.
   PipelineOptions pipeline;
   ServiceOptions service;
+  // Threads decoding requests (and encoding nothing else) off gRPC's threads.
+  int decode_threads = 2;
   // Tests inject engines; when set they replace the configured ones.
   std::unique_ptr<StereoEngineFactory> stereo_factory;
   std::unique_ptr<MonoEngineFactory> mono_factory;
@@ -80,6 +83,8 @@ class DepthServer {
   std::unique_ptr<ServerMetrics> metrics_;
   std::unique_ptr<StereoEngineFactory> stereo_factory_;
   std::unique_ptr<MonoEngineFactory> mono_factory_;
+  // Outlives the service, whose calls schedule their decoding on it.
+  std::unique_ptr<ThreadPoolExecutor> executor_;
   std::unique_ptr<DepthServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
   depth::v1::ServerInfo info_;

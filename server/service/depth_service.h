@@ -1,6 +1,8 @@
-// The gRPC edge: DepthService over gRPC's callback API. Each unary call hands
-// its decoded job to the pipeline and finishes from the worker's completion;
-// each StreamStereo call is one reactor object owning its stream's state.
+// The gRPC edge: DepthService over gRPC's callback API. Reactions only move
+// messages: each unary call hands its request to the executor, which decodes
+// it and submits the job to the pipeline, and finishes from the job's
+// completion; each StreamStereo call is one reactor forwarding its events to a
+// StreamSession (stream_session.h), which holds the stream's logic.
 // absl::Status from inside becomes grpc::Status here and nowhere else.
 //
 // Until SetReady is called (models loaded and warm) and after StartDraining,
@@ -15,9 +17,10 @@
 #include "absl/status/status.h"
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.grpc.pb.h"
-#include "server/scheduling/depth_pipeline.h"
-#include "server/service/server_metrics.h"
 #include "server/codec/stereo_request.h"
+#include "server/scheduling/depth_pipeline.h"
+#include "server/scheduling/executor.h"
+#include "server/service/server_metrics.h"
 
 namespace depth::server {
 
@@ -32,8 +35,8 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 
 class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
  public:
-  // `metrics` must outlive the service.
-  DepthServiceImpl(const ServiceOptions& options, ServerMetrics* metrics);
+  // `metrics` and `executor` (which decodes requests) must outlive the service.
+  DepthServiceImpl(const ServiceOptions& options, ServerMetrics* metrics, Executor* executor);
   ~DepthServiceImpl() override;
 
   // Starts serving with `pipeline` (owned from now on) and the identity and
@@ -66,9 +69,18 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   std::function<void(const absl::Status&)> UnaryFinisher(const char* rpc,
                                                          grpc::ServerUnaryReactor* reactor,
                                                          absl::Time start) const;
+  void DecodeAndSubmitStereo(grpc::CallbackServerContext* context,
+                             const depth::v1::StereoRequest* request,
+                             depth::v1::StereoResponse* response, absl::Time start,
+                             std::function<void(const absl::Status&)> finish);
+  void DecodeAndSubmitMono(grpc::CallbackServerContext* context,
+                           const depth::v1::MonoRequest* request,
+                           depth::v1::MonoResponse* response, absl::Time start,
+                           std::function<void(const absl::Status&)> finish);
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;
+  Executor* const executor_;
   std::unique_ptr<DepthPipeline> pipeline_;
   depth::v1::ServerInfo info_;
   std::atomic<bool> ready_{false};

@@ -143,6 +143,17 @@ void ServerMetrics::SetModelInfo(const std::string& role, const EngineIdentity& 
       .Set(1);
 }
 
+void ServerMetrics::RecordStereoCall(const depth::v1::Timings& t, const StereoJobResult& result) {
+  RecordStage("decode", t.decode_ms() / 1e3);
+  RecordStage("queue", t.queue_ms() / 1e3);
+  if (result.vfm_ms > 0) RecordStage("vfm", t.vfm_ms() / 1e3);
+  RecordStage("stereo", t.stereo_ms() / 1e3);
+  RecordStage("encode", t.encode_ms() / 1e3);
+  if (result.output.iterations_run > 0) {
+    RecordIterations(result.output.iterations_run, result.output.budget_cut);
+  }
+}
+
 void ServerMetrics::OnBatch(const std::string& pool, size_t batch_size) {
   batch_size_->Add({{"pool", pool}}, BatchBuckets()).Observe(double(batch_size));
 }

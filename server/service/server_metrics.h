@@ -8,7 +8,9 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "depth/v1/depth_service.pb.h"
 #include "server/engines/engine.h"
+#include "server/scheduling/depth_pipeline.h"
 #include "server/service/metrics_http_server.h"
 #include "server/scheduling/resolution_cache.h"
 #include "server/scheduling/worker_pool.h"
@@ -38,6 +40,8 @@ class ServerMetrics final : public PoolObserver {
   void RecordStreamFramesDropped(uint64_t frames);
   // Refinement iterations a request ran, and whether its budget cut them.
   void RecordIterations(int iterations, bool budget_cut);
+  // Stage latencies and iterations of one answered stereo request.
+  void RecordStereoCall(const depth::v1::Timings& timings, const StereoJobResult& result);
   void StreamOpened();
   void StreamClosed();
   // A unary call accepted by the service / answered.

@@ -1,4 +1,5 @@
-depth_add_gtest(service_unit_test SOURCES metrics_http_server_test.cc LIBS depth_service)
+depth_add_gtest(service_unit_test SOURCES metrics_http_server_test.cc stream_session_test.cc
+  LIBS depth_service)
 depth_add_gtest(depth_service_test SOURCES depth_service_test.cc LIBS depth_service TIMEOUT 300)
 depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_service TIMEOUT 900)
 depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc LIBS depth_service)

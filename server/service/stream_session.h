@@ -1,0 +1,151 @@
+// The logic of one StreamStereo call, free of gRPC so that it is tested on its
+// own: the read window, the ALL and LATEST frame policies, temporal warm start
+// with scene cuts, frame order, the calibration a stream keeps, and the
+// stream's statistics. The reactor (depth_service.cc) only moves messages
+// between gRPC and the session through StreamSink.
+//
+// Frames are read while fewer than `stream_window` are outstanding (read, not
+// yet answered), so a slow client bounds server memory. Each read frame is
+// decoded on the executor, never on the caller's thread, one frame of a
+// stream at a time so that frames keep their order. ALL submits every frame
+// at once (VFM of frame k+1 runs while stereo computes frame k); LATEST keeps
+// one frame computing and at most one waiting, answering a replaced waiting
+// frame as dropped. With warm start a frame refines from its predecessor's
+// low-resolution disparity, so frames are computed one after the other; a
+// scene change (mean thumbnail difference) or reset_temporal_state starts
+// cold again. Responses are written one at a time in frame order; after the
+// client half-closes and every frame is answered, one last message carries
+// the stats. Errors end the stream with a status naming the frame.
+//
+// Thread-safety: every method may be called from any thread. The sink is
+// called with the session's lock held and must not block or call back.
+// Finish is called exactly once, after which no sink method is called; the
+// session may then be destroyed (the destructor waits for a caller still
+// inside the session to leave).
+#ifndef DEPTH_SERVER_SERVICE_STREAM_SESSION_H_
+#define DEPTH_SERVER_SERVICE_STREAM_SESSION_H_
+
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
+#include "depth/v1/depth_service.pb.h"
+#include "server/codec/stereo_request.h"
+#include "server/scheduling/depth_pipeline.h"
+#include "server/scheduling/executor.h"
+#include "server/service/server_metrics.h"
+
+namespace depth::server {
+
+// What a session does to its call.
+class StreamSink {
+ public:
+  virtual ~StreamSink() = default;
+  // Reads the next message into `request` (OnReadDone follows).
+  virtual void StartRead(depth::v1::StereoRequest* request) = 0;
+  // Writes `response`, which stays alive until OnWriteDone.
+  virtual void StartWrite(const depth::v1::StereoResponse* response) = 0;
+  virtual void Finish(const absl::Status& status) = 0;
+};
+
+// The service's parts a session uses; all outlive the session.
+struct StreamEnvironment {
+  DepthPipeline* pipeline = nullptr;
+  Executor* executor = nullptr;
+  ServerMetrics* metrics = nullptr;
+  const depth::v1::ServerInfo* info = nullptr;
+  RequestLimits limits;
+  uint32_t stream_window = 4;
+};
+
+class StreamSession {
+ public:
+  // `call_deadline` bounds every frame (with each frame's latency budget).
+  StreamSession(const StreamEnvironment& environment, StreamSink* sink, absl::Time call_deadline);
+  ~StreamSession();
+
+  // Starts reading, or finishes at once with `accepting` when it is an error.
+  void Start(const absl::Status& accepting);
+  void OnReadDone(bool ok);
+  void OnWriteDone(bool ok);
+  void OnCancel();
+
+ private:
+  struct Frame {
+    uint64_t index = 0;
+    PreparedStereo prepared;
+    std::string tag;
+    absl::Time start;
+    double decode_ms = 0;
+    // Small gray copy of the left view for the scene-change test.
+    cv::Mat thumbnail;
+    bool reset_temporal_state = false;
+    bool warm_started = false;
+    depth::v1::StereoOptions options;  // the frame's effective options
+  };
+  struct ReadFrame {
+    uint64_t index = 0;
+    absl::Time start;
+    depth::v1::StereoRequest request;
+  };
+
+  size_t OutstandingLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StartReadLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void MaybeReadLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void MaybeDecodeLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Decode(ReadFrame read);
+  void AcceptFrameLocked(Frame frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void SubmitLocked(Frame frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void OnFrameComputed(const Frame& frame, absl::StatusOr<StereoJobResult> result);
+  void AnswerDroppedLocked(const Frame& frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void WriteNextLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void FailLocked(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void MaybeFinishLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Time FrameDeadline(const depth::v1::StereoOptions& options, absl::Time start) const;
+
+  const StreamEnvironment env_;
+  StreamSink* const sink_;
+  const absl::Time call_deadline_;
+  absl::Mutex mu_;
+  depth::v1::StereoRequest request_ ABSL_GUARDED_BY(mu_);
+  // The first message's settings, which hold for the whole stream.
+  depth::v1::StereoOptions stream_options_ ABSL_GUARDED_BY(mu_);
+  depth::v1::StereoCalibration stream_calibration_ ABSL_GUARDED_BY(mu_);
+  bool has_calibration_ ABSL_GUARDED_BY(mu_) = false;
+  depth::v1::FramePolicy policy_ ABSL_GUARDED_BY(mu_) = depth::v1::FRAME_POLICY_ALL;
+  cv::Size frame_size_ ABSL_GUARDED_BY(mu_);
+  uint64_t frames_read_ ABSL_GUARDED_BY(mu_) = 0;
+  uint64_t next_write_ ABSL_GUARDED_BY(mu_) = 0;
+  uint64_t frames_computed_ ABSL_GUARDED_BY(mu_) = 0;
+  uint64_t frames_dropped_ ABSL_GUARDED_BY(mu_) = 0;
+  int jobs_in_pipeline_ ABSL_GUARDED_BY(mu_) = 0;
+  // Read frames waiting for the executor, and whether one is being decoded.
+  std::deque<ReadFrame> to_decode_ ABSL_GUARDED_BY(mu_);
+  bool decoding_ ABSL_GUARDED_BY(mu_) = false;
+  // Decoded frames not yet submitted (LATEST keeps at most one).
+  std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
+  // Warm start: the last computed frame's engine state and thumbnail.
+  cv::Mat last_disparity_low_ ABSL_GUARDED_BY(mu_);
+  cv::Mat last_thumbnail_ ABSL_GUARDED_BY(mu_);
+  std::map<uint64_t, depth::v1::StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
+  depth::v1::Timings timing_sum_ ABSL_GUARDED_BY(mu_);
+  depth::v1::StereoResponse stats_message_ ABSL_GUARDED_BY(mu_);
+  bool reading_ ABSL_GUARDED_BY(mu_) = false;
+  bool reads_done_ ABSL_GUARDED_BY(mu_) = false;
+  bool writing_ ABSL_GUARDED_BY(mu_) = false;
+  bool stats_written_pending_ ABSL_GUARDED_BY(mu_) = false;
+  bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Status failed_ ABSL_GUARDED_BY(mu_);
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_SERVICE_STREAM_SESSION_H_

@@ -1,0 +1,235 @@
+// StreamSession without gRPC: the test plays the call, answering the
+// session's reads and writes by hand.
+#include "server/service/stream_session.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "absl/synchronization/mutex.h"
+#include "tests/server/fake_engines.h"
+
+namespace depth::server {
+namespace {
+
+using depth::v1::StereoRequest;
+using depth::v1::StereoResponse;
+
+// Records what the session asks of its call.
+class RecordingSink final : public StreamSink {
+ public:
+  void StartRead(StereoRequest* request) override {
+    absl::MutexLock lock(&mu_);
+    read_into_ = request;
+    ++reads_;
+  }
+  void StartWrite(const StereoResponse* response) override {
+    absl::MutexLock lock(&mu_);
+    written_.push_back(*response);
+    write_pending_ = true;
+  }
+  void Finish(const absl::Status& status) override {
+    absl::MutexLock lock(&mu_);
+    finished_ = true;
+    status_ = status;
+  }
+
+  // Blocks until a read is pending and returns its buffer.
+  StereoRequest* AwaitRead() {
+    absl::MutexLock lock(&mu_);
+    mu_.Await(absl::Condition(
+        +[](RecordingSink* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->mu_) { return s->read_into_ != nullptr; },
+        this));
+    return std::exchange(read_into_, nullptr);
+  }
+  bool ReadPending() {
+    absl::MutexLock lock(&mu_);
+    return read_into_ != nullptr;
+  }
+  // Blocks until a write is pending (or the call finished); false if finished.
+  bool AwaitWrite() {
+    absl::MutexLock lock(&mu_);
+    mu_.Await(absl::Condition(
+        +[](RecordingSink* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->mu_) {
+          return s->write_pending_ || s->finished_;
+        },
+        this));
+    const bool pending = write_pending_;
+    write_pending_ = false;
+    return pending;
+  }
+  absl::Status AwaitFinish() {
+    absl::MutexLock lock(&mu_);
+    mu_.Await(absl::Condition(&finished_));
+    return status_;
+  }
+  std::vector<StereoResponse> written() {
+    absl::MutexLock lock(&mu_);
+    return written_;
+  }
+
+ private:
+  absl::Mutex mu_;
+  StereoRequest* read_into_ ABSL_GUARDED_BY(mu_) = nullptr;
+  int reads_ ABSL_GUARDED_BY(mu_) = 0;
+  std::vector<StereoResponse> written_ ABSL_GUARDED_BY(mu_);
+  bool write_pending_ ABSL_GUARDED_BY(mu_) = false;
+  bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Status status_ ABSL_GUARDED_BY(mu_);
+};
+
+void SetPair(int width, int height, int seed, StereoRequest* request) {
+  for (depth::v1::Image* image : {request->mutable_left(), request->mutable_right()}) {
+    cv::Mat rgb(height, width, CV_8UC3);
+    cv::theRNG().state = uint64_t(seed++);
+    cv::randu(rgb, 0, 255);
+    image->set_format(depth::v1::PIXEL_FORMAT_RGB8);
+    image->set_width(uint32_t(width));
+    image->set_height(uint32_t(height));
+    image->set_data(std::string(reinterpret_cast<const char*>(rgb.data), rgb.total() * 3));
+  }
+}
+
+// A valid calibration of a rectified 32x24 pair with focal length `f`.
+depth::v1::StereoCalibration RectifiedCalibration(double f) {
+  depth::v1::StereoCalibration c;
+  for (depth::v1::CameraIntrinsics* camera : {c.mutable_left(), c.mutable_right()}) {
+    camera->set_fx(f);
+    camera->set_fy(f);
+    camera->set_cx(16);
+    camera->set_cy(12);
+  }
+  for (double r : {1, 0, 0, 0, 1, 0, 0, 0, 1}) c.add_rotation(r);
+  for (double t : {-0.1, 0.0, 0.0}) c.add_translation(t);
+  c.set_rectified(true);
+  return c;
+}
+
+class StreamSessionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto pipeline = DepthPipeline::Create(PipelineOptions{}, &stereo_, nullptr, nullptr);
+    ASSERT_TRUE(pipeline.ok()) << pipeline.status();
+    pipeline_ = std::move(*pipeline);
+    env_.pipeline = pipeline_.get();
+    auto executor = ThreadPoolExecutor::Create({1});
+    ASSERT_TRUE(executor.ok());
+    executor_ = std::move(*executor);
+    env_.executor = executor_.get();
+    env_.metrics = &metrics_;
+    env_.info = &info_;
+    env_.stream_window = 2;
+  }
+
+  // Sends frame `request` into the session's pending read.
+  void Send(StreamSession& session, RecordingSink& sink, StereoRequest request) {
+    *sink.AwaitRead() = std::move(request);
+    session.OnReadDone(true);
+  }
+
+  testing::FakeEngineLog log_;
+  testing::FakeStereoFactory stereo_{&log_, /*needs_mono=*/false};
+  std::unique_ptr<ThreadPoolExecutor> executor_;
+  ServerMetrics metrics_;
+  depth::v1::ServerInfo info_;
+  std::unique_ptr<DepthPipeline> pipeline_;
+  StreamEnvironment env_;
+};
+
+TEST_F(StreamSessionTest, AnswersInOrderWithinTheWindowThenStats) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  session.Start(absl::OkStatus());
+  for (int i = 0; i < 2; ++i) {
+    StereoRequest r;
+    SetPair(32, 24, i, &r);
+    r.set_tag("f" + std::to_string(i));
+    Send(session, sink, std::move(r));
+  }
+  // Two frames outstanding fill the window of two: no third read yet.
+  ASSERT_TRUE(sink.AwaitWrite());
+  EXPECT_FALSE(sink.ReadPending());
+  session.OnWriteDone(true);  // frame 0 answered: reading resumes
+  StereoRequest last;
+  SetPair(32, 24, 7, &last);
+  last.set_tag("f2");
+  Send(session, sink, std::move(last));
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(sink.AwaitWrite());
+    session.OnWriteDone(true);
+  }
+  sink.AwaitRead();
+  session.OnReadDone(false);  // the client half-closes
+  ASSERT_TRUE(sink.AwaitWrite());
+  session.OnWriteDone(true);
+  EXPECT_TRUE(sink.AwaitFinish().ok());
+  const std::vector<StereoResponse> written = sink.written();
+  ASSERT_EQ(written.size(), 4u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(written[i].frame_index(), uint64_t(i));
+    EXPECT_EQ(written[i].tag(), "f" + std::to_string(i));
+    EXPECT_GT(written[i].disparity().data().size(), 0u);
+  }
+  EXPECT_EQ(written[3].stream_stats().frames(), 3u);
+  EXPECT_EQ(written[3].stream_stats().dropped(), 0u);
+}
+
+TEST_F(StreamSessionTest, AChangedFrameSizeEndsTheStreamNamingTheFrame) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  session.Start(absl::OkStatus());
+  StereoRequest first, second;
+  SetPair(32, 24, 1, &first);
+  SetPair(40, 24, 2, &second);
+  Send(session, sink, std::move(first));
+  Send(session, sink, std::move(second));
+  while (sink.AwaitWrite()) session.OnWriteDone(true);
+  const absl::Status status = sink.AwaitFinish();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("frame 1: left: size 40x24"), absl::string_view::npos) << status;
+}
+
+TEST_F(StreamSessionTest, TheFirstCalibrationHoldsAndAChangeIsRefused) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  session.Start(absl::OkStatus());
+  StereoRequest first, second;
+  SetPair(32, 24, 1, &first);
+  *first.mutable_calibration() = RectifiedCalibration(100);
+  SetPair(32, 24, 2, &second);
+  *second.mutable_calibration() = RectifiedCalibration(120);
+  Send(session, sink, std::move(first));
+  Send(session, sink, std::move(second));
+  while (sink.AwaitWrite()) session.OnWriteDone(true);
+  const absl::Status status = sink.AwaitFinish();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("frame 1: calibration"), absl::string_view::npos) << status;
+}
+
+TEST_F(StreamSessionTest, ABadFrameIsRefusedNamingItAndItsField) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  session.Start(absl::OkStatus());
+  StereoRequest bad;
+  SetPair(32, 24, 1, &bad);
+  bad.mutable_right()->set_data("short");
+  Send(session, sink, std::move(bad));
+  const absl::Status status = sink.AwaitFinish();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("frame 0: right.data"), absl::string_view::npos) << status;
+  EXPECT_EQ(log_.items.load(), 0);
+}
+
+TEST_F(StreamSessionTest, ARefusedCallFinishesWithoutReading) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  session.Start(absl::UnavailableError("server is shutting down"));
+  EXPECT_EQ(sink.AwaitFinish().code(), absl::StatusCode::kUnavailable);
+  EXPECT_FALSE(sink.ReadPending());
+}
+
+}  // namespace
+}  // namespace depth::server
