@@ -73,9 +73,9 @@ std::unique_ptr<DepthServer> StartServer(int stream_window, size_t max_batch_siz
   options.port = 0;
   options.metrics_port = 0;
   options.stereo_weights = absl::GetFlag(FLAGS_stereo_weights);
-  options.vfm_weights = absl::GetFlag(FLAGS_vfm_weights);
-  options.vfm_torchscript = absl::GetFlag(FLAGS_vfm_torchscript);
-  options.vfm_input_size = absl::GetFlag(FLAGS_vfm_input_size);
+  options.vfm.depth_anything_v2_weights = absl::GetFlag(FLAGS_vfm_weights);
+  options.vfm.torchscript_path = absl::GetFlag(FLAGS_vfm_torchscript);
+  options.vfm.input_size = absl::GetFlag(FLAGS_vfm_input_size);
   options.service.limits.default_iterations = uint32_t(absl::GetFlag(FLAGS_iters));
   options.service.limits.min_iterations = 1;
   options.service.stream_window = uint32_t(stream_window);

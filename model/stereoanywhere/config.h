@@ -31,8 +31,6 @@ struct StereoAnywhereConfig {
   double lrc_th = 1.0;
   // Normals are taken from the low-res mono map scaled by width / normal_gain.
   double normal_gain = 10.0;
-  // GRU iterations of a one-shot inference when none is given.
-  int iterations = 32;
 };
 
 }  // namespace depth::model

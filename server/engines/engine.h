@@ -20,6 +20,15 @@
 
 namespace depth::server {
 
+// Where and how a native network computes; shared by the neural engines.
+struct ComputeOptions {
+  // "cpu", "cuda", "cuda:N".
+  std::string device = "cpu";
+  // "fp32" (exact to the reference), "bf16" (autocast; faster on CPUs with
+  // AVX-512 BF16) or "fp16" (CUDA autocast).
+  std::string precision = "fp32";
+};
+
 struct EngineIdentity {
   std::string engine;  // "sgbm", "stereoanywhere", "depth_anything_v2", ...
   std::string model;   // file name or configuration summary

@@ -136,9 +136,9 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
   if (!std::filesystem::is_regular_file(options.weights)) {
     return absl::NotFoundError(absl::StrCat("--stereo_weights: no file at ", options.weights));
   }
-  absl::StatusOr<torch::Device> device = ParseDevice(options.device);
+  absl::StatusOr<torch::Device> device = ParseDevice(options.compute.device);
   if (!device.ok()) return device.status();
-  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.compute.precision, *device);
   if (!precision.ok()) return precision.status();
   try {
     model::StereoAnywhere net =

@@ -14,11 +14,8 @@ namespace depth::server {
 struct StereoAnywhereEngineOptions {
   // Official checkpoint (.pth or .safetensors).
   std::string weights;
-  // "cpu", "cuda", "cuda:N".
-  std::string device = "cpu";
-  // "fp32" (exact to the reference), "bf16" or "fp16" (CUDA) autocast; see
-  // StereoAnywhereImpl::set_precision.
-  std::string precision = "fp32";
+  // See StereoAnywhereImpl::set_precision for what 16-bit autocast covers.
+  ComputeOptions compute;
 };
 
 // NOT_FOUND when the file is missing, INTERNAL when it does not load.

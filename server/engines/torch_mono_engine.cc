@@ -70,10 +70,10 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
     return absl::InvalidArgumentError(
         absl::StrCat("--vfm_input_size: ", options.input_size, " is below one 14-pixel patch"));
   }
-  absl::StatusOr<torch::Device> device = ParseDevice(options.device);
+  absl::StatusOr<torch::Device> device = ParseDevice(options.compute.device);
   if (!device.ok()) return device.status();
   // TorchScript modules run as they were scripted.
-  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.compute.precision, *device);
   if (!precision.ok()) return precision.status();
   std::shared_ptr<model::MonoDepthModel> model;
   try {

@@ -17,12 +17,8 @@ struct TorchMonoOptions {
   std::string torchscript_path;
   // Depth Anything v2 input size S.
   int input_size = 518;
-  // "cpu", "cuda", "cuda:N".
-  std::string device = "cpu";
-  // Depth Anything v2 compute precision: "fp32" (exact to the reference),
-  // "bf16" (autocast; faster on CPUs with AVX-512 BF16, maps differ by about
-  // 0.02 on average) or "fp16" (CUDA autocast).
-  std::string precision = "fp32";
+  // Depth Anything v2's maps differ by about 0.02 on average in bf16.
+  ComputeOptions compute;
 };
 
 // Loads the model (INVALID_ARGUMENT for bad options, NOT_FOUND / INTERNAL

@@ -12,5 +12,7 @@ target_link_libraries(depth_service PUBLIC
   absl::status absl::statusor absl::strings absl::synchronization absl::time
   absl::flat_hash_set Threads::Threads)
 
+target_compile_definitions(depth_service PRIVATE DEPTH_SERVICE_VERSION="${PROJECT_VERSION}")
+
 add_executable(depth_server main.cc)
 target_link_libraries(depth_server PRIVATE depth_service absl::flags absl::flags_parse absl::flags_usage)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <future>
+#include <thread>
 #include <utility>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
@@ -20,46 +21,39 @@ namespace depth::server {
 namespace {
 
 constexpr char kServiceName[] = "depth.v1.DepthService";
-constexpr char kVersion[] = "0.1.0";
 
 absl::StatusOr<std::unique_ptr<StereoEngineFactory>> MakeStereoEngine(
     const DepthServerOptions& options, ServerMetrics* metrics) {
-  std::string engine = options.stereo_engine;
-  if (engine == "auto") engine = options.stereo_weights.empty() ? "sgbm" : "stereoanywhere";
-  if (engine == "sgbm") {
+  StereoEngineKind engine = options.stereo_engine;
+  if (engine == StereoEngineKind::kAuto) {
+    engine = options.stereo_weights.empty() ? StereoEngineKind::kSgbm
+                                            : StereoEngineKind::kStereoAnywhere;
+  }
+  if (engine == StereoEngineKind::kSgbm) {
     SgbmOptions sgbm;
     sgbm.on_cache_event = [metrics](CacheEvent e) { metrics->RecordCacheEvent("sgbm", e); };
     auto factory = SgbmEngineFactory::Create(sgbm);
     if (!factory.ok()) return factory.status();
     return std::unique_ptr<StereoEngineFactory>(std::move(*factory));
   }
-  if (engine == "stereoanywhere") {
-    if (options.stereo_weights.empty()) {
-      return absl::InvalidArgumentError("--stereo_engine=stereoanywhere needs --stereo_weights");
-    }
-    StereoAnywhereEngineOptions neural;
-    neural.weights = options.stereo_weights;
-    neural.device = options.device;
-    neural.precision = options.precision;
-    return CreateStereoAnywhereEngine(neural);
+  if (options.stereo_weights.empty()) {
+    return absl::InvalidArgumentError("--stereo_engine=stereoanywhere needs --stereo_weights");
   }
-  return absl::InvalidArgumentError(
-      absl::StrCat("--stereo_engine: unknown engine '", engine, "' (auto, sgbm, stereoanywhere)"));
+  StereoAnywhereEngineOptions neural;
+  neural.weights = options.stereo_weights;
+  neural.compute = options.compute;
+  return CreateStereoAnywhereEngine(neural);
 }
 
 absl::StatusOr<std::unique_ptr<MonoEngineFactory>> MakeMonoEngine(const DepthServerOptions& options) {
-  if (!options.vfm_weights.empty() && !options.vfm_torchscript.empty()) {
+  if (!options.vfm.depth_anything_v2_weights.empty() && !options.vfm.torchscript_path.empty()) {
     return absl::InvalidArgumentError("give --vfm_weights or --vfm_torchscript, not both");
   }
-  if (options.vfm_weights.empty() && options.vfm_torchscript.empty()) {
+  if (options.vfm.depth_anything_v2_weights.empty() && options.vfm.torchscript_path.empty()) {
     return std::unique_ptr<MonoEngineFactory>();
   }
-  TorchMonoOptions mono;
-  mono.depth_anything_v2_weights = options.vfm_weights;
-  mono.torchscript_path = options.vfm_torchscript;
-  mono.input_size = options.vfm_input_size;
-  mono.device = options.device;
-  mono.precision = options.precision;
+  TorchMonoOptions mono = options.vfm;
+  mono.compute = options.compute;
   return CreateTorchMonoEngine(mono);
 }
 
@@ -104,7 +98,55 @@ absl::Status WarmUp(DepthPipeline& pipeline, bool engine_needs_mono, const Servi
 
 }  // namespace
 
+absl::StatusOr<StereoEngineKind> ParseStereoEngineKind(absl::string_view name) {
+  for (StereoEngineKind kind :
+       {StereoEngineKind::kAuto, StereoEngineKind::kSgbm, StereoEngineKind::kStereoAnywhere}) {
+    if (name == StereoEngineKindName(kind)) return kind;
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("--stereo_engine: unknown engine '", name, "' (auto, sgbm, stereoanywhere)"));
+}
+
+std::string StereoEngineKindName(StereoEngineKind kind) {
+  switch (kind) {
+    case StereoEngineKind::kSgbm: return "sgbm";
+    case StereoEngineKind::kStereoAnywhere: return "stereoanywhere";
+    default: return "auto";
+  }
+}
+
+DepthServerOptions::DepthServerOptions() {
+  for (WorkerPoolOptions* pool : {&pipeline.stereo_pool, &pipeline.vfm_pool}) {
+    pool->batching.max_batch_size = kAutoBatchSize;
+    pool->threads_per_worker = kAutoThreads;
+  }
+}
+
+namespace {
+
+absl::Status ValidateOptions(const DepthServerOptions& options) {
+  const RequestLimits& limits = options.service.limits;
+  if (limits.min_iterations < 1) return absl::InvalidArgumentError("--min_iters must be >= 1");
+  if (limits.max_iterations < limits.min_iterations) {
+    return absl::InvalidArgumentError("--max_iters must be >= --min_iters");
+  }
+  if (limits.default_iterations < 1 || limits.default_iterations > limits.max_iterations) {
+    return absl::InvalidArgumentError("--iters must be between 1 and --max_iters");
+  }
+  if (limits.image.max_pixels < 1) return absl::InvalidArgumentError("--max_pixels must be >= 1");
+  if (options.service.stream_window < 1) {
+    return absl::InvalidArgumentError("--stream_window must be >= 1");
+  }
+  if (options.max_message_bytes < 1) {
+    return absl::InvalidArgumentError("--max_message_bytes must be >= 1");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptions options) {
+  if (absl::Status s = ValidateOptions(options); !s.ok()) return s;
   std::unique_ptr<DepthServer> server(new DepthServer());
   server->metrics_ = std::make_unique<ServerMetrics>();
   if (options.metrics_port != 0) {
@@ -155,9 +197,14 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
     if (!mono.ok()) return mono.status();
     server->mono_factory_ = std::move(*mono);
   }
+  // The automatic settings, resolved here and nowhere else.
   const bool gpu = absl::StartsWith(server->stereo_factory_->Identity().device, "cuda");
+  const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
   for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
-    if (pool->batching.max_batch_size == 0) pool->batching.max_batch_size = gpu ? 4 : 1;
+    if (pool->batching.max_batch_size == kAutoBatchSize) pool->batching.max_batch_size = gpu ? 4 : 1;
+    if (pool->threads_per_worker == kAutoThreads) {
+      pool->threads_per_worker = std::max(1, cores / std::max(1, pool->workers));
+    }
   }
   auto pipeline = DepthPipeline::Create(options.pipeline, server->stereo_factory_.get(),
                                         server->mono_factory_.get(), server->metrics_.get());
@@ -167,7 +214,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   }
 
   depth::v1::ServerInfo& info = server->info_;
-  info.set_version(kVersion);
+  info.set_version(DEPTH_SERVICE_VERSION);
   const EngineIdentity stereo_id = server->stereo_factory_->Identity();
   FillIdentity(stereo_id, info.mutable_stereo_model());
   server->metrics_->SetModelInfo("stereo", stereo_id);
@@ -177,7 +224,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
     info.set_vfm_encoder(vfm_id.encoder);
     server->metrics_->SetModelInfo("vfm", vfm_id);
   }
-  info.set_vfm_input_size(uint32_t(options.vfm_input_size));
+  info.set_vfm_input_size(uint32_t(options.vfm.input_size));
   info.set_default_iterations(options.service.limits.default_iterations);
   info.set_min_iterations(options.service.limits.min_iterations);
   info.set_max_iterations(options.service.limits.max_iterations);

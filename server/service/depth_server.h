@@ -12,11 +12,13 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "absl/time/time.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
 #include "server/service/depth_service.h"
 #include "server/engines/engine.h"
+#include "server/engines/torch_mono_engine.h"
 #include "server/service/server_credentials.h"
 #include "server/service/server_metrics.h"
 
@@ -26,31 +28,46 @@ class Server;
 
 namespace depth::server {
 
+enum class StereoEngineKind {
+  kAuto,  // stereoanywhere when stereo_weights is set, else sgbm
+  kSgbm,
+  kStereoAnywhere,
+};
+// "auto", "sgbm", "stereoanywhere"; INVALID_ARGUMENT naming --stereo_engine.
+absl::StatusOr<StereoEngineKind> ParseStereoEngineKind(absl::string_view name);
+std::string StereoEngineKindName(StereoEngineKind kind);
+
+// Batch size and intra-op threads left at this are chosen at start from the
+// engine's device and the machine's cores (DepthServer::Start).
+inline constexpr size_t kAutoBatchSize = 0;
+inline constexpr int kAutoThreads = 0;
+
+// The whole server configuration; each default is written here or in the
+// Options struct it comes from, and depth_server's flags only map onto it.
 struct DepthServerOptions {
+  DepthServerOptions();
   // gRPC listening address; port 0 picks a free one (see DepthServer::port()).
   std::string host = "0.0.0.0";
   int port = 50051;
   // Metrics on this port (same host); 0 disables the endpoint, -1 picks a
   // free port (metrics_port() tells which).
   int metrics_port = 9464;
-  // "auto" (stereoanywhere when stereo_weights is set, else sgbm), "sgbm",
-  // "stereoanywhere".
-  std::string stereo_engine = "auto";
+  StereoEngineKind stereo_engine = StereoEngineKind::kAuto;
+  // Official Stereo Anywhere checkpoint; sets the engine under kAuto.
   std::string stereo_weights;
-  std::string vfm_weights;      // Depth Anything v2 .pth
-  std::string vfm_torchscript;  // any TorchScript VFM (see README)
-  int vfm_input_size = 518;
-  std::string device = "cpu";
-  // Precision of both native networks: "fp32", "bf16" or "fp16" (CUDA); see
-  // StereoAnywhereEngineOptions and TorchMonoOptions.
-  std::string precision = "fp32";
+  // The monocular model: Depth Anything v2 weights or any TorchScript VFM
+  // (files, input size); none loaded when both paths are empty.
+  TorchMonoOptions vfm;
+  // Device and precision of both native networks.
+  ComputeOptions compute;
   // TLS, mutual TLS and bearer tokens; plaintext by default.
   SecurityOptions security;
   // Largest gRPC message in either direction.
   int64_t max_message_bytes = 64ll << 20;
-  // A pool's batching.max_batch_size of 0 picks it from the engine's device:
-  // 1 on the CPU (a batch only loses the VFM / stereo overlap there: measured
-  // slower per request), 4 on a GPU.
+  // A pool's batching.max_batch_size of kAutoBatchSize (the default here)
+  // picks it from the engine's device: 1 on the CPU (a batch only loses the
+  // VFM / stereo overlap there: measured slower per request), 4 on a GPU;
+  // threads_per_worker of kAutoThreads (the default) is cores / workers.
   PipelineOptions pipeline;
   ServiceOptions service;
   // Threads decoding requests (and encoding nothing else) off gRPC's threads.

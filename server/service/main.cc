@@ -2,9 +2,7 @@
 #include <pthread.h>
 #include <signal.h>
 
-#include <algorithm>
 #include <cstdio>
-#include <thread>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
@@ -14,33 +12,56 @@
 #include "model/host_memory.h"
 #include "server/service/depth_server.h"
 
-ABSL_FLAG(std::string, host, "0.0.0.0", "Address to listen on");
-ABSL_FLAG(int, port, 50051, "gRPC port (0 picks a free one, printed at start)");
-ABSL_FLAG(int, metrics_port, 9464,
+namespace {
+
+// Every flag's default is the configuration's own (DepthServerOptions and the
+// Options structs it holds).
+const depth::server::DepthServerOptions& Defaults() {
+  static const auto* const defaults = new depth::server::DepthServerOptions();
+  return *defaults;
+}
+
+}  // namespace
+
+ABSL_FLAG(std::string, host, Defaults().host, "Address to listen on");
+ABSL_FLAG(int, port, Defaults().port, "gRPC port (0 picks a free one, printed at start)");
+ABSL_FLAG(int, metrics_port, Defaults().metrics_port,
           "Prometheus /metrics port; 0 disables it, -1 picks a free one (printed at start)");
-ABSL_FLAG(std::string, stereo_engine, "auto",
+ABSL_FLAG(std::string, stereo_engine, depth::server::StereoEngineKindName(Defaults().stereo_engine),
           "auto | sgbm | stereoanywhere (auto: stereoanywhere when --stereo_weights is set)");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (.pth or .safetensors)");
 ABSL_FLAG(std::string, vfm_weights, "", "Depth Anything v2 checkpoint (vits/vitb/vitl .pth)");
 ABSL_FLAG(std::string, vfm_torchscript, "", "Any TorchScript monocular model (see README)");
-ABSL_FLAG(int, vfm_input_size, 518, "VFM input size (shorter side, multiple of 14)");
-ABSL_FLAG(int, iters, 32, "Default refinement iterations of the neural engine");
-ABSL_FLAG(int, min_iters, 4, "Fewest iterations a latency budget may cut a request to");
-ABSL_FLAG(int, max_iters, 256, "Largest iteration count a request may ask for");
-ABSL_FLAG(int, max_batch_size, 0,
+ABSL_FLAG(int, vfm_input_size, Defaults().vfm.input_size,
+          "VFM input size (shorter side, multiple of 14)");
+ABSL_FLAG(uint32_t, iters, Defaults().service.limits.default_iterations,
+          "Default refinement iterations of the neural engine");
+ABSL_FLAG(uint32_t, min_iters, Defaults().service.limits.min_iterations,
+          "Fewest iterations a latency budget may cut a request to");
+ABSL_FLAG(uint32_t, max_iters, Defaults().service.limits.max_iterations,
+          "Largest iteration count a request may ask for");
+ABSL_FLAG(uint32_t, max_batch_size, uint32_t(Defaults().pipeline.stereo_pool.batching.max_batch_size),
           "Largest batch per pool; 0: 1 on the CPU (where a batch only loses the overlap of "
           "the VFM and stereo pools: measured slower per request), 4 on a GPU");
-ABSL_FLAG(int64_t, max_queue_delay_us, 2000, "Longest wait for batch companions");
-ABSL_FLAG(int, max_queue, 64, "Requests queued per pool before UNAVAILABLE");
-ABSL_FLAG(int, stereo_workers, 1, "Stereo worker threads");
-ABSL_FLAG(int, vfm_workers, 1, "VFM worker threads");
-ABSL_FLAG(int, stereo_threads, 0, "Intra-op threads per stereo worker (0: cores / workers)");
-ABSL_FLAG(int, vfm_threads, 0, "Intra-op threads per VFM worker (0: cores / workers)");
-ABSL_FLAG(int64_t, max_pixels, 4096ll * 4096ll, "Largest width x height accepted");
-ABSL_FLAG(int64_t, max_message_bytes, 64ll << 20, "Largest gRPC message");
-ABSL_FLAG(int, stream_window, 4, "Frames of a stream outstanding before reading pauses");
-ABSL_FLAG(std::string, device, "cpu", "cpu, cuda or cuda:N");
-ABSL_FLAG(std::string, precision, "fp32",
+ABSL_FLAG(int64_t, max_queue_delay_us, Defaults().pipeline.stereo_pool.batching.max_queue_delay_us,
+          "Longest wait for batch companions");
+ABSL_FLAG(uint32_t, max_queue, uint32_t(Defaults().pipeline.stereo_pool.batching.max_queue),
+          "Requests queued per pool before UNAVAILABLE");
+ABSL_FLAG(int, stereo_workers, Defaults().pipeline.stereo_pool.workers, "Stereo worker threads");
+ABSL_FLAG(int, vfm_workers, Defaults().pipeline.vfm_pool.workers, "VFM worker threads");
+ABSL_FLAG(int, stereo_threads, Defaults().pipeline.stereo_pool.threads_per_worker,
+          "Intra-op threads per stereo worker (0: cores / workers)");
+ABSL_FLAG(int, vfm_threads, Defaults().pipeline.vfm_pool.threads_per_worker,
+          "Intra-op threads per VFM worker (0: cores / workers)");
+ABSL_FLAG(int, decode_threads, Defaults().decode_threads,
+          "Threads decoding requests off gRPC's threads");
+ABSL_FLAG(uint64_t, max_pixels, Defaults().service.limits.image.max_pixels,
+          "Largest width x height accepted");
+ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes, "Largest gRPC message");
+ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
+          "Frames of a stream outstanding before reading pauses");
+ABSL_FLAG(std::string, device, Defaults().compute.device, "cpu, cuda or cuda:N");
+ABSL_FLAG(std::string, precision, Defaults().compute.precision,
           "Native networks' precision: fp32 (exact), bf16 (autocast; faster on AVX-512 BF16 "
           "CPUs) or fp16 (CUDA autocast)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");
@@ -54,21 +75,12 @@ ABSL_FLAG(int, lame_duck_ms, 1000,
 
 namespace {
 
-int DefaultThreads(int flag, int workers) {
-  if (flag > 0) return flag;
-  const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
-  return std::max(1, cores / std::max(1, workers));
-}
-
-depth::server::WorkerPoolOptions PoolOptions(const std::string& name, int workers, int threads) {
-  depth::server::WorkerPoolOptions pool;
-  pool.name = name;
-  pool.workers = workers;
-  pool.threads_per_worker = DefaultThreads(threads, workers);
-  pool.batching.max_batch_size = size_t(std::max(0, absl::GetFlag(FLAGS_max_batch_size)));
-  pool.batching.max_queue_delay_us = absl::GetFlag(FLAGS_max_queue_delay_us);
-  pool.batching.max_queue = size_t(std::max(1, absl::GetFlag(FLAGS_max_queue)));
-  return pool;
+void SetPool(int workers, int threads, depth::server::WorkerPoolOptions* pool) {
+  pool->workers = workers;
+  pool->threads_per_worker = threads;
+  pool->batching.max_batch_size = absl::GetFlag(FLAGS_max_batch_size);
+  pool->batching.max_queue_delay_us = absl::GetFlag(FLAGS_max_queue_delay_us);
+  pool->batching.max_queue = absl::GetFlag(FLAGS_max_queue);
 }
 
 }  // namespace
@@ -88,30 +100,37 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   depth::server::DepthServerOptions options;
+  absl::StatusOr<depth::server::StereoEngineKind> engine =
+      depth::server::ParseStereoEngineKind(absl::GetFlag(FLAGS_stereo_engine));
+  if (!engine.ok()) {
+    std::fprintf(stderr, "depth_server: %s\n", engine.status().ToString().c_str());
+    return 1;
+  }
+  options.stereo_engine = *engine;
   options.host = absl::GetFlag(FLAGS_host);
   options.port = absl::GetFlag(FLAGS_port);
   options.metrics_port = absl::GetFlag(FLAGS_metrics_port);
-  options.stereo_engine = absl::GetFlag(FLAGS_stereo_engine);
   options.stereo_weights = absl::GetFlag(FLAGS_stereo_weights);
-  options.vfm_weights = absl::GetFlag(FLAGS_vfm_weights);
-  options.vfm_torchscript = absl::GetFlag(FLAGS_vfm_torchscript);
-  options.vfm_input_size = absl::GetFlag(FLAGS_vfm_input_size);
-  options.device = absl::GetFlag(FLAGS_device);
-  options.precision = absl::GetFlag(FLAGS_precision);
+  options.vfm.depth_anything_v2_weights = absl::GetFlag(FLAGS_vfm_weights);
+  options.vfm.torchscript_path = absl::GetFlag(FLAGS_vfm_torchscript);
+  options.vfm.input_size = absl::GetFlag(FLAGS_vfm_input_size);
+  options.compute.device = absl::GetFlag(FLAGS_device);
+  options.compute.precision = absl::GetFlag(FLAGS_precision);
   options.max_message_bytes = absl::GetFlag(FLAGS_max_message_bytes);
+  options.decode_threads = absl::GetFlag(FLAGS_decode_threads);
   options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);
   options.security.tls_key = absl::GetFlag(FLAGS_tls_key);
   options.security.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
   options.security.auth_token_file = absl::GetFlag(FLAGS_auth_token_file);
-  options.pipeline.stereo_pool = PoolOptions("stereo", absl::GetFlag(FLAGS_stereo_workers),
-                                             absl::GetFlag(FLAGS_stereo_threads));
-  options.pipeline.vfm_pool =
-      PoolOptions("vfm", absl::GetFlag(FLAGS_vfm_workers), absl::GetFlag(FLAGS_vfm_threads));
-  options.service.limits.default_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_iters)));
-  options.service.limits.min_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_min_iters)));
-  options.service.limits.max_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_max_iters)));
-  options.service.limits.image.max_pixels = uint64_t(std::max<int64_t>(1, absl::GetFlag(FLAGS_max_pixels)));
-  options.service.stream_window = uint32_t(std::max(1, absl::GetFlag(FLAGS_stream_window)));
+  SetPool(absl::GetFlag(FLAGS_stereo_workers), absl::GetFlag(FLAGS_stereo_threads),
+          &options.pipeline.stereo_pool);
+  SetPool(absl::GetFlag(FLAGS_vfm_workers), absl::GetFlag(FLAGS_vfm_threads),
+          &options.pipeline.vfm_pool);
+  options.service.limits.default_iterations = absl::GetFlag(FLAGS_iters);
+  options.service.limits.min_iterations = absl::GetFlag(FLAGS_min_iters);
+  options.service.limits.max_iterations = absl::GetFlag(FLAGS_max_iters);
+  options.service.limits.image.max_pixels = absl::GetFlag(FLAGS_max_pixels);
+  options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
 
   auto server = depth::server::DepthServer::Start(std::move(options));
   if (!server.ok()) {

@@ -124,7 +124,7 @@ class InProcessServer {
 // SGBM with unbatched pools, as a small production server.
 inline server::DepthServerOptions SgbmServerOptions() {
   server::DepthServerOptions options;
-  options.stereo_engine = "sgbm";
+  options.stereo_engine = server::StereoEngineKind::kSgbm;
   return options;
 }
 

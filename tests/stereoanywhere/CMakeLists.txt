@@ -8,4 +8,4 @@ depth_add_gtest(stereo_ops_test
 add_test(NAME depth_model_bench_parity
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/model_bench_parity_test.sh
           $<TARGET_FILE:depth_model_bench> ${PROJECT_SOURCE_DIR})
-set_tests_properties(depth_model_bench_parity PROPERTIES TIMEOUT 600)
+set_tests_properties(depth_model_bench_parity PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)

@@ -6,7 +6,7 @@ set -euo pipefail
 BENCH=$1 FIXTURES=$2/../shared/fixtures/stereoanywhere
 if [[ ! -f $FIXTURES/pipeline_shared.safetensors ]]; then
   echo "SKIP: ../shared/fixtures/stereoanywhere is absent (a fresh clone)"
-  exit 0
+  exit 77  # SKIP_RETURN_CODE: ctest reports Skipped
 fi
 out=$("$BENCH" --stereo_weights="$FIXTURES/stereoanywhere_seeded.pth" \
   --vfm_weights="$FIXTURES/depth_anything_v2_vits_seeded.pth" --vfm_input_size=70 \

@@ -75,7 +75,7 @@ class StereoAnywhereEngineTest : public ::testing::Test {
 TEST_F(StereoAnywhereEngineTest, Bf16PrecisionIsReportedAndStaysNearFp32) {
   StereoAnywhereEngineOptions options;
   options.weights = testing::StereoAnywhereFixture("stereoanywhere_seeded.pth");
-  options.precision = "bf16";
+  options.compute.precision = "bf16";
   auto factory = CreateStereoAnywhereEngine(options);
   ASSERT_TRUE(factory.ok()) << factory.status();
   EXPECT_EQ((*factory)->Identity().dtype, "bfloat16");
@@ -99,7 +99,7 @@ TEST(StereoAnywhereEngineOptionsTest, PrecisionIsValidatedAgainstTheDevice) {
   for (const char* precision : {"fp64", "fp16"}) {  // unknown; fp16 is CUDA only
     StereoAnywhereEngineOptions options;
     options.weights = weights;
-    options.precision = precision;
+    options.compute.precision = precision;
     const auto factory = CreateStereoAnywhereEngine(options);
     EXPECT_EQ(factory.status().code(), absl::StatusCode::kInvalidArgument) << precision;
     EXPECT_NE(factory.status().message().find("--precision"), std::string::npos) << precision;
@@ -123,7 +123,8 @@ TEST_F(StereoAnywhereEngineTest, WarmStartFromTheColdInitialisationEqualsAColdSt
   warm.initial_disparity_low = initial.disparity_low;
   const StereoOutput warmed = RunOne(warm);
   ExpectNoiseEqual(warmed.disparity, reference.disparity, "disparity");
-  ExpectNoiseEqual(warmed.confidence, reference.confidence, "confidence");
+  // Confidence is fixed before refinement; the refined state can differ.
+  ExpectNoiseEqual(warmed.disparity_low, reference.disparity_low, "disparity_low");
 }
 
 TEST_F(StereoAnywhereEngineTest, BatchedPairsEqualSinglePairs) {
@@ -153,7 +154,7 @@ TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIteratio
   const StereoOutput plain = RunOne(asked);
   EXPECT_FALSE(plain.budget_cut);
   ExpectNoiseEqual(cut.disparity, plain.disparity, "disparity");
-  ExpectNoiseEqual(cut.confidence, plain.confidence, "confidence");
+  ExpectNoiseEqual(cut.disparity_low, plain.disparity_low, "disparity_low");
 
   StereoInput generous = input_;
   generous.iterations = 3;

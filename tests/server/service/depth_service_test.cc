@@ -75,7 +75,7 @@ class DepthServiceTest : public ::testing::Test {
     options.metrics_port = 0;
     stereo_log_.delay_ms = 0;  // no delay during warm-up
     if (setup.sgbm) {
-      options.stereo_engine = "sgbm";
+      options.stereo_engine = StereoEngineKind::kSgbm;
     } else {
       options.stereo_factory = std::make_unique<testing::FakeStereoFactory>(&stereo_log_, setup.needs_mono);
     }
@@ -110,7 +110,10 @@ class DepthServiceTest : public ::testing::Test {
 };
 
 TEST_F(DepthServiceTest, UnaryStereoWithSgbmReturnsMapsTimingsAndIdentity) {
-  StartServer({.sgbm = true, .with_mono = false});
+  ServerSetup setup;
+  setup.sgbm = true;
+  setup.with_mono = false;
+  StartServer(setup);
   StereoRequest request = PairRequest(96, 64, 1, "pair-1");
   request.mutable_options()->set_focal_baseline(100.0);
   StereoResponse response;
@@ -153,7 +156,9 @@ TEST_F(DepthServiceTest, MonoIsNormalisedPerImageAndStatesTheRawRange) {
 }
 
 TEST_F(DepthServiceTest, MonoWithoutAModelIsAFailedPrecondition) {
-  StartServer({.with_mono = false});
+  ServerSetup setup;
+  setup.with_mono = false;
+  StartServer(setup);
   depth::v1::MonoRequest request;
   SetRaw(RandomImage(8, 8, 1), request.mutable_image());
   depth::v1::MonoResponse response;
@@ -163,7 +168,9 @@ TEST_F(DepthServiceTest, MonoWithoutAModelIsAFailedPrecondition) {
 }
 
 TEST_F(DepthServiceTest, PairNeedingMonoGoesThroughTheVfmPoolWithJointNormalisation) {
-  StartServer({.needs_mono = true});
+  ServerSetup setup;
+  setup.needs_mono = true;
+  StartServer(setup);
   StereoRequest request = PairRequest(32, 32, 5);
   for (auto o : {depth::v1::OUTPUT_DISPARITY, depth::v1::OUTPUT_MONO_LEFT,
                  depth::v1::OUTPUT_MONO_RIGHT, depth::v1::OUTPUT_SCALED_MONO_LEFT}) {
@@ -186,7 +193,9 @@ TEST_F(DepthServiceTest, PairNeedingMonoGoesThroughTheVfmPoolWithJointNormalisat
 }
 
 TEST_F(DepthServiceTest, ClientMonoMapsSkipTheVfm) {
-  StartServer({.needs_mono = true});
+  ServerSetup setup;
+  setup.needs_mono = true;
+  StartServer(setup);
   StereoRequest request = PairRequest(16, 8, 2);
   std::vector<float> values(16 * 8, 0.5f);
   for (auto* map : {request.mutable_mono_left(), request.mutable_mono_right()}) {
@@ -203,7 +212,12 @@ TEST_F(DepthServiceTest, ClientMonoMapsSkipTheVfm) {
 }
 
 TEST_F(DepthServiceTest, BatchingIsObservableAndDoesNotChangeResults) {
-  StartServer({.sgbm = true, .with_mono = false, .max_batch_size = 8, .max_queue_delay_us = 20000});
+  ServerSetup setup;
+  setup.sgbm = true;
+  setup.with_mono = false;
+  setup.max_batch_size = 8;
+  setup.max_queue_delay_us = 20000;
+  StartServer(setup);
   std::vector<StereoResponse> batched(8), alone(8);
   std::vector<std::thread> clients;
   for (int i = 0; i < 8; ++i) {
@@ -230,7 +244,10 @@ TEST_F(DepthServiceTest, BatchingIsObservableAndDoesNotChangeResults) {
 }
 
 TEST_F(DepthServiceTest, FullQueueIsUnavailableRightAway) {
-  StartServer({.stereo_delay_ms = 400, .max_queue = 1});
+  ServerSetup setup;
+  setup.stereo_delay_ms = 400;
+  setup.max_queue = 1;
+  StartServer(setup);
   std::vector<std::thread> clients;
   std::atomic<int> ok{0}, unavailable{0};
   for (int i = 0; i < 6; ++i) {
@@ -251,7 +268,9 @@ TEST_F(DepthServiceTest, FullQueueIsUnavailableRightAway) {
 }
 
 TEST_F(DepthServiceTest, DeadlineExpiringInQueueIsNeverComputed) {
-  StartServer({.stereo_delay_ms = 300});
+  ServerSetup setup;
+  setup.stereo_delay_ms = 300;
+  StartServer(setup);
   const int items_before = stereo_log_.items.load();
   std::thread busy([&] {
     StereoResponse r;
@@ -267,7 +286,9 @@ TEST_F(DepthServiceTest, DeadlineExpiringInQueueIsNeverComputed) {
 }
 
 TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
-  StartServer({.stereo_delay_ms = 300});
+  ServerSetup setup;
+  setup.stereo_delay_ms = 300;
+  StartServer(setup);
   const int items_before = stereo_log_.items.load();
   std::thread busy([&] {
     StereoResponse r;
@@ -289,7 +310,9 @@ TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
 }
 
 TEST_F(DepthServiceTest, BadInputsAreInvalidArgumentNamingTheField) {
-  StartServer({.max_pixels = 100000});
+  ServerSetup setup;
+  setup.max_pixels = 100000;
+  StartServer(setup);
   struct Case {
     std::string name;
     std::function<void(StereoRequest*)> mutate;
@@ -378,7 +401,10 @@ TEST_F(DepthServiceTest, StreamAnswersThirtyFramesInOrderThenStats) {
 }
 
 TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
-  StartServer({.stereo_delay_ms = 60, .stream_window = 8});
+  ServerSetup setup;
+  setup.stereo_delay_ms = 60;
+  setup.stream_window = 8;
+  StartServer(setup);
   grpc::Status status;
   std::vector<StereoResponse> responses =
       RunStream(stub_.get(), 20, depth::v1::FRAME_POLICY_LATEST, &status, absl::Milliseconds(5));
@@ -396,7 +422,9 @@ TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
 }
 
 TEST_F(DepthServiceTest, AClientThatStopsReadingBoundsTheServersWork) {
-  StartServer({.stream_window = 2});
+  ServerSetup setup;
+  setup.stream_window = 2;
+  StartServer(setup);
   const int computed_before = stereo_log_.items.load();
   auto context = std::make_unique<grpc::ClientContext>();
   auto stream = stub_->StreamStereo(context.get());
@@ -439,7 +467,10 @@ TEST_F(DepthServiceTest, StreamWithChangingFrameSizeFails) {
 }
 
 TEST_F(DepthServiceTest, HealthServesAndInfoDescribesTheServer) {
-  StartServer({.max_batch_size = 4, .max_queue_delay_us = 1500});
+  ServerSetup setup;
+  setup.max_batch_size = 4;
+  setup.max_queue_delay_us = 1500;
+  StartServer(setup);
   auto health = grpc::health::v1::Health::NewStub(channel_);
   grpc::health::v1::HealthCheckRequest request;
   grpc::health::v1::HealthCheckResponse response;
@@ -467,7 +498,9 @@ TEST_F(DepthServiceTest, HealthServesAndInfoDescribesTheServer) {
 
 // max_batch_size 0 is resolved from the engine's device: no batching off a GPU.
 TEST_F(DepthServiceTest, AutomaticBatchSizeIsOneOffAGpu) {
-  StartServer({.max_batch_size = 0});
+  ServerSetup setup;
+  setup.max_batch_size = 0;
+  StartServer(setup);
   depth::v1::ServerInfo info;
   grpc::ClientContext context;
   ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
@@ -477,7 +510,9 @@ TEST_F(DepthServiceTest, AutomaticBatchSizeIsOneOffAGpu) {
 }
 
 TEST_F(DepthServiceTest, ShutdownFinishesAcceptedCallsAndRefusesNewOnes) {
-  StartServer({.stereo_delay_ms = 300});
+  ServerSetup setup;
+  setup.stereo_delay_ms = 300;
+  StartServer(setup);
   StereoResponse in_flight;
   grpc::Status in_flight_status;
   std::thread caller([&] { in_flight_status = Stereo(PairRequest(16, 16, 1), &in_flight); });

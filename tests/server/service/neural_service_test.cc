@@ -61,7 +61,7 @@ TEST(NeuralServiceTest, TorchScriptVfmMonoMatchesTheFixture) {
   DEPTH_REQUIRE_FIXTURE(expected_path, "tiny_vfm_expected.safetensors");
   const model::NamedTensors expected = model::ReadSafetensors(expected_path).tensors;
   DepthServerOptions options;
-  options.vfm_torchscript = script;
+  options.vfm.torchscript_path = script;
   std::unique_ptr<DepthServer> server = StartServer(std::move(options));
   ASSERT_NE(server, nullptr);
   EXPECT_EQ(server->info().vfm_model().engine(), "torchscript");
@@ -105,8 +105,8 @@ absl::Status StartFailure(DepthServerOptions options) {
 TEST(NeuralServiceTest, Fp16VfmPrecisionOffCudaIsRefused) {
   DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
   DepthServerOptions options;
-  options.vfm_weights = vfm_weights;
-  options.precision = "fp16";
+  options.vfm.depth_anything_v2_weights = vfm_weights;
+  options.compute.precision = "fp16";
   const absl::Status status = StartFailure(std::move(options));
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(status.message().find("--precision"), std::string::npos);
@@ -114,7 +114,7 @@ TEST(NeuralServiceTest, Fp16VfmPrecisionOffCudaIsRefused) {
 
 TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
   DepthServerOptions options;
-  options.vfm_torchscript = "/nonexistent/model.pt";
+  options.vfm.torchscript_path = "/nonexistent/model.pt";
   const absl::Status status = StartFailure(std::move(options));
   EXPECT_EQ(status.code(), absl::StatusCode::kNotFound);
   EXPECT_NE(status.message().find("/nonexistent/model.pt"), std::string::npos);
@@ -224,8 +224,8 @@ TEST_P(NeuralPipelineTest, MatchesTheReferencePipeline) {
   DepthServerOptions options;
   options.stereo_weights = stereo_weights;
   if (!client_mono) {
-    options.vfm_weights = vfm_weights;
-    options.vfm_input_size = std::stoi(fixture.metadata.at("mono_input_size"));
+    options.vfm.depth_anything_v2_weights = vfm_weights;
+    options.vfm.input_size = std::stoi(fixture.metadata.at("mono_input_size"));
   }
   std::unique_ptr<DepthServer> server = StartServer(std::move(options));
   ASSERT_NE(server, nullptr);
