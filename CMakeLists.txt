@@ -22,6 +22,28 @@ option(DEPTH_BUILD_TESTS "Build the tests" ON)
 
 find_package(Torch REQUIRED)
 
+# The LibTorch headers parsed once for every LibTorch translation unit: one
+# precompiled header (in a tiny library of its own) that the model libraries,
+# the engines and the LibTorch tests reuse. A cold build otherwise spends most
+# of its time re-parsing torch/torch.h.
+option(DEPTH_PRECOMPILED_HEADERS "Precompile the LibTorch headers shared by the big targets" ON)
+if(DEPTH_PRECOMPILED_HEADERS)
+  file(WRITE ${CMAKE_BINARY_DIR}/torch_pch.cc "// The precompiled LibTorch header's own unit.\n")
+  add_library(depth_torch_pch STATIC ${CMAKE_BINARY_DIR}/torch_pch.cc)
+  target_link_libraries(depth_torch_pch PRIVATE ${TORCH_LIBRARIES})
+  target_precompile_headers(depth_torch_pch PRIVATE <torch/torch.h>)
+  set_target_properties(depth_torch_pch PROPERTIES POSITION_INDEPENDENT_CODE ON)
+endif()
+# depth_use_torch_pch(TARGET...): those targets compile with the shared header.
+function(depth_use_torch_pch)
+  if(DEPTH_PRECOMPILED_HEADERS)
+    foreach(target IN LISTS ARGN)
+      set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+      target_precompile_headers(${target} REUSE_FROM depth_torch_pch)
+    endforeach()
+  endif()
+endfunction()
+
 add_subdirectory(model)
 
 # Sanitizer builds (scripts/sanitize.sh), e.g. -DDEPTH_SANITIZE_FLAGS="-fsanitize=thread".

@@ -7,3 +7,5 @@ export CCACHE_BASEDIR=$PWD
 # directory's absolute path and miss in every new clone.
 export CCACHE_NOHASHDIR=true
 mkdir -p "$CCACHE_DIR"
+# Precompiled headers (DEPTH_PRECOMPILED_HEADERS) are cached only with these.
+export CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime

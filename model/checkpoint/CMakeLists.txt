@@ -13,3 +13,4 @@ add_library(depth_checkpoint STATIC
 target_link_libraries(depth_checkpoint PUBLIC ${TORCH_LIBRARIES})
 target_include_directories(depth_checkpoint PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_checkpoint PROPERTIES POSITION_INDEPENDENT_CODE ON)
+depth_use_torch_pch(depth_checkpoint)

@@ -11,4 +11,4 @@ add_library(depth_vfm STATIC
 target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint depth_precision)
 target_include_directories(depth_vfm PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_vfm PROPERTIES POSITION_INDEPENDENT_CODE ON)
-
+depth_use_torch_pch(depth_vfm)

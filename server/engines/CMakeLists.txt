@@ -11,3 +11,4 @@ add_library(depth_engines STATIC
   torch_tensors.cc)
 target_link_libraries(depth_engines PUBLIC depth_engine_seam depth_scheduling depth_model
   opencv_core opencv_imgproc opencv_calib3d absl::strings)
+depth_use_torch_pch(depth_engines)
