@@ -88,7 +88,8 @@ absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes, absl::strin
 }
 
 absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_view field,
-                                    const ImageLimits& limits) {
+                                    const ImageLimits& limits, GrayHandling gray) {
+  const bool keep_gray = gray == GrayHandling::kKeepGray;
   const std::string data_field = absl::StrCat(field, ".data");
   auto check_size = [&](uint64_t w, uint64_t h) -> absl::Status {
     if (w == 0 || h == 0) return Invalid(field, "zero width or height");
@@ -106,12 +107,25 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
       if (absl::Status s = check_size(size->width, size->height); !s.ok()) return s;
       const cv::Mat buffer(1, int(image.data().size()), CV_8UC1,
                            const_cast<char*>(image.data().data()));
-      cv::Mat decoded;
-      try {
-        decoded = cv::imdecode(buffer, cv::IMREAD_COLOR);
-      } catch (const cv::Exception&) {
-        decoded.release();
+      // ANYCOLOR | ANYDEPTH keeps a gray file's single channel and 16 bits
+      // (and drops alpha, applies EXIF orientation like IMREAD_COLOR).
+      auto decode = [&buffer](int flags) {
+        try {
+          return cv::imdecode(buffer, flags);
+        } catch (const cv::Exception&) {
+          return cv::Mat();
+        }
+      };
+      cv::Mat decoded =
+          decode(keep_gray ? cv::IMREAD_ANYCOLOR | cv::IMREAD_ANYDEPTH : cv::IMREAD_COLOR);
+      if (keep_gray && !decoded.empty() && decoded.channels() == 1) {
+        if (decoded.cols != size->width || decoded.rows != size->height) {
+          return Invalid(data_field, "decoded size differs from its header");
+        }
+        return decoded;
       }
+      // A 16-bit colour file: the colour path's exact 8-bit conversion.
+      if (keep_gray && decoded.depth() != CV_8U) decoded = decode(cv::IMREAD_COLOR);
       if (decoded.empty()) return Invalid(data_field, "undecodable image");
       if (decoded.cols != size->width || decoded.rows != size->height) {
         return Invalid(data_field, "decoded size differs from its header");
@@ -123,7 +137,7 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
     case depth::v1::PIXEL_FORMAT_GRAY8: {
       if (absl::Status s = check_size(image.width(), image.height()); !s.ok()) return s;
       absl::StatusOr<cv::Mat> raw = wire::DecodeRawImage(image, field);
-      if (!raw.ok() || raw->channels() == 3) return raw;
+      if (!raw.ok() || raw->channels() == 3 || keep_gray) return raw;
       cv::Mat rgb;
       cv::cvtColor(*raw, rgb, cv::COLOR_GRAY2RGB);
       return rgb;

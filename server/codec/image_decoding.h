@@ -28,10 +28,21 @@ struct EncodedSize {
 absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes,
                                             absl::string_view field);
 
-// Decodes to CV_8UC3 RGB (gray inputs are replicated to three channels).
+enum class GrayHandling {
+  // Gray inputs are replicated to three channels: always CV_8UC3 RGB.
+  kReplicateToRgb,
+  // Gray inputs (GRAY8, 1-channel PNG/JPEG, gray+alpha PNG) stay
+  // single-channel: CV_8UC1, or CV_16UC1 for 16-bit files; colour inputs are
+  // CV_8UC3 RGB as with kReplicateToRgb.
+  kKeepGray,
+};
+
+// Decodes to CV_8UC3 RGB, or per `gray`. Alpha is dropped; 16-bit colour
+// files keep their high bytes.
 absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image,
                                     absl::string_view field,
-                                    const ImageLimits& limits);
+                                    const ImageLimits& limits,
+                                    GrayHandling gray = GrayHandling::kReplicateToRgb);
 
 }  // namespace depth::server
 

@@ -1,18 +1,26 @@
 // Converting between API messages and pipeline jobs: validating and decoding a
-// StereoRequest / MonoRequest, and building the response from a job result.
-// Shared by the unary and streaming calls. Errors are INVALID_ARGUMENT naming
-// the offending field.
+// StereoRequest / MonoRequest (rectifying raw calibrated views), and building
+// the response from a job result (metric maps, confidence masking). Shared by
+// the unary and streaming calls. Errors are INVALID_ARGUMENT naming the
+// offending field. PrepareStereo blocks for the decoding and remapping (and,
+// on a rectification cache miss, building the tables: ~10 ms at 640x480):
+// call it off the gRPC reaction threads.
 #ifndef DEPTH_SERVER_CODEC_STEREO_REQUEST_H_
 #define DEPTH_SERVER_CODEC_STEREO_REQUEST_H_
 
 #include <cstdint>
+#include <memory>
+#include <optional>
 
 #include <opencv2/core/mat.hpp>
 
 #include "absl/status/statusor.h"
 #include "depth/v1/depth_service.pb.h"
 #include "server/scheduling/depth_pipeline.h"
+#include "server/codec/calibration.h"
+#include "server/codec/disparity_geometry.h"
 #include "server/codec/image_decoding.h"
+#include "server/codec/rectifier.h"
 
 namespace depth::server {
 
@@ -27,7 +35,13 @@ struct RequestLimits {
   // request whose raw-encoded maps cannot fit is refused before any compute.
   // 0: no limit.
   int64_t max_response_bytes = 0;
+  // Remap tables shared by every request; null: built per request (tests).
+  std::shared_ptr<Rectifier> rectifier;
 };
+
+// options.focal_baseline given with a calibration must agree with the
+// calibration's rectified f * |T| within this fraction.
+inline constexpr double kFocalBaselineAgreement = 0.02;
 
 // Which maps to return and how.
 struct ResponsePlan {
@@ -38,9 +52,27 @@ struct ResponsePlan {
   bool mono_left = false;
   bool mono_right = false;
   bool depth = false;
+  bool point_cloud = false;
+  bool disparity_right = false;
+  bool stereo_confidence = false;
   depth::v1::MapEncoding encoding = depth::v1::MAP_ENCODING_FLOAT32;
   float png16_scale = 0;
   double focal_baseline = 0;
+  // Pixels whose stereo confidence is below it are invalid in the disparity,
+  // depth and point cloud; 0 = off.
+  float min_confidence = 0;
+  // Set by PrepareStereo: from the calibration, else from focal_baseline
+  // alone (no intrinsics: no point cloud).
+  std::optional<DisparityGeometry> geometry;
+  // Set by PrepareStereo when the request has a calibration.
+  std::optional<RectifiedGeometry> rectification;
+
+  // Maps the response will hold (a point cloud counts three).
+  int MapCount() const;
+  // The engine must compute the right view (and the stereo confidence).
+  bool NeedsRightView() const {
+    return disparity_right || stereo_confidence || min_confidence > 0;
+  }
 };
 
 struct PreparedStereo {
@@ -48,20 +80,34 @@ struct PreparedStereo {
   ResponsePlan plan;
 };
 
-// Validates `options` alone (shared by stream settings and per-frame ones).
+// Validates `options` alone (shared by stream settings and per-frame ones):
+// every enum (outputs, encoding, frame_policy, also on unary calls), scales,
+// min_confidence in [0, 1], PNG16 with OUTPUT_POINT_CLOUD. What needs the
+// images or the calibration (OUTPUT_DEPTH / OUTPUT_POINT_CLOUD having a
+// geometry, max_disparity against the width) is PrepareStereo's.
 absl::StatusOr<ResponsePlan> PlanResponse(const depth::v1::StereoOptions& options);
 
+// Validates and decodes `request` with `options` (the stream's settings or the
+// frame's own) into a job. A gray pair (both images gray) stays
+// single-channel for the engine, with RGB replicas in job.vfm_*_rgb for the
+// VFM; one gray and one colour image is refused. With an unrectified
+// calibration both views (and client mono maps) are remapped into the
+// rectified frame before the engine.
 absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& request,
                                              const depth::v1::StereoOptions& options,
                                              const RequestLimits& limits);
 
-// Fills the maps of `response` per `plan`; timings and identities are the
-// caller's. Returns INTERNAL when encoding fails.
+// Fills the maps of `response` per `plan` (masking by min_confidence, depth
+// and points from plan.geometry, response.rectification); timings and
+// identities are the caller's. INTERNAL when encoding fails or the engine
+// left out the stereo confidence min_confidence needs.
 absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePlan& plan,
                                 depth::v1::StereoResponse* response);
 
-// RESOURCE_EXHAUSTED when `maps` maps of width x height in `encoding` (plus
-// `other_bytes`) cannot fit in limits.max_response_bytes; PNG16 always passes.
+// RESOURCE_EXHAUSTED when `maps` one-channel maps of width x height in
+// `encoding` (plus `other_bytes`) cannot fit in limits.max_response_bytes
+// (count a point cloud as 3; ResponsePlan::MapCount does); PNG16 always
+// passes.
 absl::Status CheckResponseFits(int maps, depth::v1::MapEncoding encoding, int width, int height,
                                int64_t other_bytes, const RequestLimits& limits);
 

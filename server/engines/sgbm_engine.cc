@@ -15,7 +15,7 @@ namespace {
 // SGBM reports disparities in 1/16 pixel.
 constexpr float kDisparityScale = 16.0f;
 
-// What is derived from an input size: the configured matcher (OpenCV reuses its
+// What is derived from an input size and search range: the configured matcher (OpenCV reuses its
 // internal buffers across calls of the same size) and padded-view buffers.
 struct SgbmMatchers {
   cv::Ptr<cv::StereoSGBM> matcher;
@@ -24,9 +24,32 @@ struct SgbmMatchers {
   cv::Mat padded_reference, padded_other, padded_disparity;
 };
 
-int NumDisparities(int width, double fraction) {
-  const int wanted = std::max(16, int(std::ceil(width * fraction)));
+int NumDisparities(int width, double fraction, int requested) {
+  const int wanted = requested > 0 ? requested : std::max(16, int(std::ceil(width * fraction)));
   return (wanted + 15) / 16 * 16;
+}
+
+// SGBM matches 8-bit gray: RGB is converted, 16-bit pairs are stretched
+// jointly (one range for both views keeps their intensities comparable).
+void ToMatchingGray(const cv::Mat& left, const cv::Mat& right, cv::Mat* left_gray,
+                    cv::Mat* right_gray) {
+  if (left.channels() == 3) {
+    cv::cvtColor(left, *left_gray, cv::COLOR_RGB2GRAY);
+    cv::cvtColor(right, *right_gray, cv::COLOR_RGB2GRAY);
+    return;
+  }
+  if (left.depth() == CV_8U) {
+    *left_gray = left;
+    *right_gray = right;
+    return;
+  }
+  double lo_l, hi_l, lo_r, hi_r;
+  cv::minMaxLoc(left, &lo_l, &hi_l);
+  cv::minMaxLoc(right, &lo_r, &hi_r);
+  const double lo = std::min(lo_l, lo_r), hi = std::max(hi_l, hi_r);
+  const double scale = hi > lo ? 255.0 / (hi - lo) : 0.0;
+  left.convertTo(*left_gray, CV_8U, scale, -lo * scale);
+  right.convertTo(*right_gray, CV_8U, scale, -lo * scale);
 }
 
 cv::Ptr<cv::StereoSGBM> MakeMatcher(const SgbmOptions& options, int num_disparities) {
@@ -70,16 +93,18 @@ class SgbmEngine final : public StereoEngine {
  private:
   StereoOutput RunOne(const StereoInput& input) {
     const int width = input.left_rgb.cols, height = input.left_rgb.rows;
-    SgbmMatchers& matchers = cache_.GetOrCreate({width, height, 1}, [&] {
+    const int num_disparities =
+        NumDisparities(width, options_.max_disparity_fraction, input.max_disparity);
+    // Pairs run one at a time: the key's batch field carries the range.
+    SgbmMatchers& matchers = cache_.GetOrCreate({width, height, num_disparities}, [&] {
       auto m = std::make_unique<SgbmMatchers>();
-      m->num_disparities = NumDisparities(width, options_.max_disparity_fraction);
+      m->num_disparities = num_disparities;
       m->matcher = MakeMatcher(options_, m->num_disparities);
       return m;
     });
 
     cv::Mat left_gray, right_gray;
-    cv::cvtColor(input.left_rgb, left_gray, cv::COLOR_RGB2GRAY);
-    cv::cvtColor(input.right_rgb, right_gray, cv::COLOR_RGB2GRAY);
+    ToMatchingGray(input.left_rgb, input.right_rgb, &left_gray, &right_gray);
 
     const cv::Mat left_disp = Match(matchers, left_gray, right_gray);
     // Right-view disparities: match the mirrored pair, then mirror back.
@@ -105,6 +130,10 @@ class SgbmEngine final : public StereoEngine {
         if (xr < 0 || xr >= width || dr[xr] < 0) continue;
         confidence[x] = std::max(0.0f, 1.0f - std::abs(d - dr[xr]) / tolerance);
       }
+    }
+    if (input.want_right_view) {
+      out.stereo_confidence = out.confidence;
+      cv::max(right_disp, 0.0f, out.disparity_right);
     }
     return out;
   }

@@ -145,7 +145,8 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
         "send mono_left and mono_right with the request");
   }
   VfmPool::Item item;
-  item.input.images = {job.input.left_rgb, job.input.right_rgb};
+  item.input.images = {job.vfm_left_rgb.empty() ? job.input.left_rgb : job.vfm_left_rgb,
+                       job.vfm_right_rgb.empty() ? job.input.right_rgb : job.vfm_right_rgb};
   item.batch_key = SizeKey(job.input.left_rgb);
   item.deadline = job.deadline;
   item.is_cancelled = job.is_cancelled;

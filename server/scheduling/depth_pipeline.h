@@ -26,6 +26,10 @@ namespace depth::server {
 struct StereoJob {
   // Mono maps in `input` are the client's when present.
   StereoInput input;
+  // What the VFM sees when `input` holds a gray pair (the VFM takes RGB):
+  // the views replicated to RGB. Empty: input.left_rgb / right_rgb.
+  cv::Mat vfm_left_rgb;
+  cv::Mat vfm_right_rgb;
   // Also compute mono maps for the response when the engine does not need
   // them (SGBM with mono outputs requested); ignored without a VFM.
   bool want_mono = false;

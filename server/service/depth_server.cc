@@ -15,6 +15,7 @@
 #include "server/engines/sgbm_engine.h"
 #include "server/engines/stereoanywhere_engine.h"
 #include "server/engines/torch_mono_engine.h"
+#include "server/codec/rectifier.h"
 
 namespace depth::server {
 namespace {
@@ -119,6 +120,12 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   if (!credentials.ok()) return credentials.status();
 
   options.service.limits.max_response_bytes = options.max_message_bytes;
+  // Remap tables of raw calibrated pairs, shared by every call.
+  Rectifier::Options rectifier;
+  rectifier.on_event = [metrics = server->metrics_.get()](CacheEvent e) {
+    metrics->RecordRectificationCacheEvent(e);
+  };
+  options.service.limits.rectifier = std::make_shared<Rectifier>(std::move(rectifier));
   // Listen first, NOT_SERVING, so that probes see the server while it loads.
   server->service_ = std::make_unique<DepthServiceImpl>(options.service, server->metrics_.get());
   grpc::EnableDefaultHealthCheckService(true);

@@ -27,6 +27,10 @@ const prometheus::Histogram::BucketBoundaries& BatchBuckets() {
 
 std::string CodeName(absl::StatusCode code) { return absl::StatusCodeToString(code); }
 
+const char* CacheEventName(CacheEvent event) {
+  return event == CacheEvent::kHit ? "hit" : event == CacheEvent::kMiss ? "miss" : "eviction";
+}
+
 }  // namespace
 
 ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry>()) {
@@ -58,6 +62,11 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
                        .Name("depth_resolution_cache_events_total")
                        .Help("Per-resolution cache hits, misses and evictions by engine")
                        .Register(*registry_);
+  rectification_cache_events_ =
+      &prometheus::BuildCounter()
+           .Name("depth_rectification_cache_events_total")
+           .Help("Rectification remap tables per (calibration, size): hits, misses, evictions")
+           .Register(*registry_);
   model_info_ = &prometheus::BuildGauge()
                      .Name("depth_model_info")
                      .Help("Loaded models (value 1), labelled with their identity")
@@ -109,10 +118,11 @@ void ServerMetrics::RecordStage(const std::string& stage, double seconds) {
 }
 
 void ServerMetrics::RecordCacheEvent(const std::string& engine, CacheEvent event) {
-  const char* name = event == CacheEvent::kHit    ? "hit"
-                     : event == CacheEvent::kMiss ? "miss"
-                                                  : "eviction";
-  cache_events_->Add({{"engine", engine}, {"event", name}}).Increment();
+  cache_events_->Add({{"engine", engine}, {"event", CacheEventName(event)}}).Increment();
+}
+
+void ServerMetrics::RecordRectificationCacheEvent(CacheEvent event) {
+  rectification_cache_events_->Add({{"event", CacheEventName(event)}}).Increment();
 }
 
 void ServerMetrics::RecordStreamFramesDropped(uint64_t frames) {

@@ -35,6 +35,8 @@ class ServerMetrics final : public PoolObserver {
   void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds);
   void RecordStage(const std::string& stage, double seconds);
   void RecordCacheEvent(const std::string& engine, CacheEvent event);
+  // The shared rectification tables' cache (server/codec/rectifier.h).
+  void RecordRectificationCacheEvent(CacheEvent event);
   void RecordStreamFramesDropped(uint64_t frames);
   // Refinement iterations a request ran, and whether its budget cut them.
   void RecordIterations(int iterations, bool budget_cut);
@@ -64,6 +66,7 @@ class ServerMetrics final : public PoolObserver {
   prometheus::Family<prometheus::Gauge>* queue_depth_;
   prometheus::Family<prometheus::Counter>* dropped_;
   prometheus::Family<prometheus::Counter>* cache_events_;
+  prometheus::Family<prometheus::Counter>* rectification_cache_events_;
   prometheus::Family<prometheus::Gauge>* model_info_;
   prometheus::Histogram* iterations_run_;
   prometheus::Counter* budget_cut_;

@@ -1,0 +1,88 @@
+// Rectifying raw stereo views: remap tables per (calibration, image size),
+// built once and kept in a bounded LRU shared by every caller. Thread-safe:
+// lookups take a mutex for the index only; tables are built outside it (two
+// callers missing the same key at once may both build; one copy is kept) and
+// are immutable once published, so callers remap concurrently without a lock.
+#ifndef DEPTH_SERVER_CODEC_RECTIFIER_H_
+#define DEPTH_SERVER_CODEC_RECTIFIER_H_
+
+#include <cstddef>
+#include <functional>
+#include <list>
+#include <memory>
+#include <string>
+#include <utility>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "server/codec/calibration.h"
+#include "server/scheduling/resolution_cache.h"
+
+namespace depth::server {
+
+// initUndistortRectifyMap's fixed-point tables (CV_16SC2 integer positions +
+// CV_16UC1 1/32-pixel fractions): remap reads 6 bytes per pixel instead of 8
+// and runs about twice as fast as with CV_32FC1 tables
+// (bench/rectification_bench.cc) for a 1/32-pixel quantisation of the sample
+// positions.
+struct RectificationTables {
+  RectifiedGeometry geometry;
+  cv::Mat left_map1, left_map2;
+  cv::Mat right_map1, right_map2;
+
+  size_t bytes() const;
+};
+
+enum class StereoView { kLeft, kRight };
+
+// Builds the tables of an unrectified model for width x height images.
+// INVALID_ARGUMENT as RectifiedGeometryOf.
+absl::StatusOr<std::shared_ptr<const RectificationTables>> BuildRectificationTables(
+    const StereoCameraModel& model, int width, int height);
+
+// One raw view (8- or 16-bit images of 1 or 3 channels, CV_32FC1 maps) into
+// the rectified frame: bilinear, 0 outside the raw image.
+cv::Mat RectifyView(const RectificationTables& tables, StereoView view, const cv::Mat& raw);
+
+class Rectifier {
+ public:
+  struct Options {
+    // Most tables kept; the least recently used beyond it is evicted.
+    size_t max_entries = 16;
+    // Most table bytes kept (a 640x480 pair's tables take 3.7 MB, a 4K
+    // pair's 100 MB); the newest entry is kept even when alone above it.
+    size_t max_bytes = size_t{256} << 20;
+    // Called for every hit, miss and eviction (metrics); may be empty. Called
+    // without the cache's lock held.
+    std::function<void(CacheEvent)> on_event;
+  };
+
+  explicit Rectifier(Options options) : options_(std::move(options)) {}
+
+  // The tables of an unrectified `model` for width x height images.
+  absl::StatusOr<std::shared_ptr<const RectificationTables>> Tables(const StereoCameraModel& model,
+                                                                   int width, int height);
+
+  size_t size() const;
+
+ private:
+  using Entry = std::pair<std::string, std::shared_ptr<const RectificationTables>>;
+
+  void Notify(CacheEvent event) const {
+    if (options_.on_event) options_.on_event(event);
+  }
+
+  const Options options_;
+  mutable absl::Mutex mu_;
+  std::list<Entry> entries_ ABSL_GUARDED_BY(mu_);  // most recently used first
+  absl::flat_hash_map<std::string, std::list<Entry>::iterator> index_ ABSL_GUARDED_BY(mu_);
+  size_t bytes_ ABSL_GUARDED_BY(mu_) = 0;
+};
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_CODEC_RECTIFIER_H_
