@@ -191,7 +191,7 @@ absl::StatusOr<RectifiedGeometry> RectifiedGeometryOf(const StereoCameraModel& m
   // small factor of the cameras'; anything else means the distortion or
   // rotation folds the view (no usable rectified image).
   const double raw_f = model.k_left(0, 0);
-  if (!finite || !(g.fx > raw_f / 20 && g.fx < raw_f * 20) || !(g.cx >= 0 && g.cx <= width) ||
+  if (!finite || !(g.fx > raw_f / 4 && g.fx < raw_f * 4) || !(g.cx >= 0 && g.cx <= width) ||
       !(g.cy >= 0 && g.cy <= height)) {
     return absl::InvalidArgumentError(absl::StrCat(
         "calibration: the rectified projection is degenerate (f ", g.fx, ", principal point ",

@@ -31,7 +31,7 @@ absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes,
 enum class GrayHandling {
   // Gray inputs are replicated to three channels: always CV_8UC3 RGB.
   kReplicateToRgb,
-  // Gray inputs (GRAY8, 1-channel PNG/JPEG, gray+alpha PNG) stay
+  // Gray inputs (GRAY8, 1-channel PNG/JPEG) stay
   // single-channel: CV_8UC1, or CV_16UC1 for 16-bit files; colour inputs are
   // CV_8UC3 RGB as with kReplicateToRgb.
   kKeepGray,

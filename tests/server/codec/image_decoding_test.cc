@@ -47,6 +47,43 @@ TEST(ImageDecodingTest, DecodesPngToRgb) {
   EXPECT_EQ(out[2], in[0]);
 }
 
+TEST(ImageDecodingTest, KeepGrayLeavesGrayFilesSingleChannel) {
+  cv::Mat gray8(6, 9, CV_8UC1), gray16(6, 9, CV_16UC1);
+  cv::randu(gray8, 0, 255);
+  cv::randu(gray16, 0, 65535);
+  const cv::Mat colour = TestPattern(9, 6);
+  for (const char* ext : {".png", ".jpg"}) {
+    absl::StatusOr<cv::Mat> kept =
+        DecodeImage(Encoded(Encode(gray8, ext)), "left", {}, GrayHandling::kKeepGray);
+    ASSERT_TRUE(kept.ok()) << ext << " " << kept.status();
+    EXPECT_EQ(kept->type(), CV_8UC1) << ext;
+    // The default replicates gray to RGB; colour decodes the same either way.
+    EXPECT_EQ(DecodeImage(Encoded(Encode(gray8, ext)), "left", {})->type(), CV_8UC3) << ext;
+    const cv::Mat a = *DecodeImage(Encoded(Encode(colour, ext)), "left", {});
+    const cv::Mat b = *DecodeImage(Encoded(Encode(colour, ext)), "left", {}, GrayHandling::kKeepGray);
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << ext;
+  }
+  absl::StatusOr<cv::Mat> kept16 =
+      DecodeImage(Encoded(Encode(gray16, ".png")), "left", {}, GrayHandling::kKeepGray);
+  ASSERT_TRUE(kept16.ok()) << kept16.status();
+  ASSERT_EQ(kept16->type(), CV_16UC1);
+  EXPECT_EQ(cv::norm(*kept16, gray16, cv::NORM_INF), 0.0);
+  // 16-bit colour: the same 8-bit RGB as the default path.
+  cv::Mat colour16;
+  colour.convertTo(colour16, CV_16U, 257);
+  const cv::Mat c16 = *DecodeImage(Encoded(Encode(colour16, ".png")), "left", {}, GrayHandling::kKeepGray);
+  EXPECT_EQ(c16.type(), CV_8UC3);
+  EXPECT_EQ(cv::norm(c16, *DecodeImage(Encoded(Encode(colour16, ".png")), "left", {}), cv::NORM_INF), 0.0);
+  // GRAY8 raw images.
+  Image raw;
+  raw.set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+  raw.set_width(9);
+  raw.set_height(6);
+  raw.set_data(std::string(54, '\x11'));
+  EXPECT_EQ(DecodeImage(raw, "left", {}, GrayHandling::kKeepGray)->type(), CV_8UC1);
+  EXPECT_EQ(DecodeImage(raw, "left", {})->type(), CV_8UC3);
+}
+
 TEST(ImageDecodingTest, PeeksJpegAndPngSizes) {
   const cv::Mat bgr = TestPattern(40, 24);
   for (const char* ext : {".png", ".jpg"}) {

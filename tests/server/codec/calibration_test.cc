@@ -1,0 +1,270 @@
+// Calibration validation, the rectified geometry, the shared rectification
+// cache and the metric maps.
+#include "server/codec/calibration.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <functional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/match.h"
+#include "server/codec/disparity_geometry.h"
+#include "server/codec/rectifier.h"
+#include "tests/server/codec/synthetic_stereo.h"
+
+namespace depth::server {
+namespace {
+
+using depth::v1::StereoCalibration;
+using testing::RectifiedRig;
+using testing::SyntheticRig;
+
+constexpr int kW = 320, kH = 240;
+
+void ExpectRefused(const StereoCalibration& c, const std::string& field) {
+  absl::StatusOr<StereoCameraModel> model = ValidateCalibration(c, kW, kH);
+  absl::Status s = model.status();
+  if (model.ok()) s = RectifiedGeometryOf(*model, kW, kH).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << field << ": " << s;
+  EXPECT_TRUE(absl::StartsWith(s.message(), field)) << s << " does not start with " << field;
+}
+
+StereoCalibration Modified(const std::function<void(StereoCalibration*)>& change) {
+  StereoCalibration c = SyntheticRig().Proto();
+  change(&c);
+  return c;
+}
+
+TEST(ValidateCalibrationTest, AcceptsTheSyntheticRigs) {
+  absl::StatusOr<StereoCameraModel> model = ValidateCalibration(SyntheticRig().Proto(), kW, kH);
+  ASSERT_TRUE(model.ok()) << model.status();
+  EXPECT_FALSE(model->rectified);
+  EXPECT_EQ(model->d_left.total(), 5u);
+  absl::StatusOr<StereoCameraModel> rectified = ValidateCalibration(RectifiedRig().Proto(), kW, kH);
+  ASSERT_TRUE(rectified.ok()) << rectified.status();
+  EXPECT_TRUE(rectified->rectified);
+}
+
+TEST(ValidateCalibrationTest, RefusesEveryBadFieldByName) {
+  using C = StereoCalibration;
+  const double nan = std::nan("");
+  ExpectRefused(Modified([](C* c) { c->mutable_left()->set_fx(0); }), "calibration.left.fx: must be > 0");
+  ExpectRefused(Modified([](C* c) { c->mutable_right()->set_fy(-3); }), "calibration.right.fy: must be > 0");
+  ExpectRefused(Modified([&](C* c) { c->mutable_left()->set_cy(nan); }), "calibration.left.cy: not finite");
+  ExpectRefused(Modified([](C* c) { c->clear_left(); }), "calibration.left.fx");
+  ExpectRefused(Modified([](C* c) { c->mutable_right()->add_distortion(0.1); }),
+                "calibration.right.distortion: 6 values");
+  ExpectRefused(Modified([&](C* c) { c->mutable_left()->set_distortion(1, INFINITY); }),
+                "calibration.left.distortion[1]: not finite");
+  ExpectRefused(Modified([](C* c) { c->mutable_rotation()->RemoveLast(); }),
+                "calibration.rotation: 8 values");
+  ExpectRefused(Modified([](C* c) { c->clear_rotation(); }), "calibration.rotation: 0 values");
+  ExpectRefused(Modified([&](C* c) { c->set_rotation(4, nan); }), "calibration.rotation[4]: not finite");
+  // Scaled (not orthonormal) and a reflection (det -1).
+  ExpectRefused(Modified([](C* c) { c->set_rotation(0, c->rotation(0) * 1.01); }),
+                "calibration.rotation: not a rotation");
+  ExpectRefused(Modified([](C* c) {
+                  for (int i = 6; i < 9; ++i) c->set_rotation(i, -c->rotation(i));
+                }),
+                "calibration.rotation: not a rotation");
+  ExpectRefused(Modified([](C* c) { c->add_translation(0); }), "calibration.translation: 4 values");
+  ExpectRefused(Modified([&](C* c) { c->set_translation(2, nan); }),
+                "calibration.translation[2]: not finite");
+  ExpectRefused(Modified([](C* c) {
+                  for (int i = 0; i < 3; ++i) c->set_translation(i, 0);
+                }),
+                "calibration.translation: zero baseline");
+  // Mostly vertical: stereoRectify would make a vertical pair.
+  ExpectRefused(Modified([](C* c) {
+                  c->set_translation(0, -0.01);
+                  c->set_translation(1, -0.1);
+                }),
+                "calibration.translation: the baseline is mostly vertical");
+  ExpectRefused(Modified([](C* c) { c->set_translation(0, 0.1); }),
+                "calibration.translation: the right camera is left");
+  // A calibration of 640x480 images sent with 320x240 ones.
+  ExpectRefused(Modified([](C* c) { c->mutable_left()->set_cx(324); }), "calibration.left.cx: 324 is outside");
+  ExpectRefused(Modified([](C* c) { c->mutable_right()->set_cy(-1); }), "calibration.right.cy");
+  // Distortion that folds the view: no usable rectified projection.
+  ExpectRefused(Modified([](C* c) {
+                  c->mutable_left()->set_distortion(0, 40);
+                }),
+                "calibration: the rectified projection is degenerate");
+
+  auto rectified = [](const std::function<void(StereoCalibration*)>& change) {
+    StereoCalibration c = RectifiedRig().Proto();
+    change(&c);
+    return c;
+  };
+  ExpectRefused(rectified([](C* c) { c->mutable_left()->add_distortion(0.1); }),
+                "calibration.left.distortion: 1 values");
+  ExpectRefused(rectified([](C* c) {
+                  for (double v : {0.1, 0.0, 0.0, 0.0}) c->mutable_left()->add_distortion(v);
+                }),
+                "calibration.left.distortion: must be empty");
+  ExpectRefused(rectified([](C* c) { c->set_translation(1, 0.02); }),
+                "calibration.translation: a rectified pair's baseline lies along x");
+  ExpectRefused(rectified([](C* c) {
+                  for (double v : {1.0, 0.0, 0.0, 0.0, 0.9950042, -0.0998334, 0.0, 0.0998334, 0.9950042}) {
+                    c->add_rotation(v);
+                  }
+                }),
+                "calibration.rotation: must be the identity");
+  ExpectRefused(rectified([](C* c) { c->mutable_right()->set_fx(320); }), "calibration.right.fx");
+  ExpectRefused(rectified([](C* c) { c->mutable_right()->set_cy(125); }), "calibration.right.cy");
+}
+
+TEST(RectifiedGeometryTest, RectifiedPairKeepsItsIntrinsicsAndDoffs) {
+  const RectifiedRig rig;
+  absl::StatusOr<StereoCameraModel> model = ValidateCalibration(rig.Proto(), kW, kH);
+  ASSERT_TRUE(model.ok());
+  absl::StatusOr<RectifiedGeometry> g = RectifiedGeometryOf(*model, kW, kH);
+  ASSERT_TRUE(g.ok()) << g.status();
+  EXPECT_EQ(g->fx, rig.f);
+  EXPECT_EQ(g->cx, rig.cx_left);
+  EXPECT_DOUBLE_EQ(g->doffs, rig.cx_right - rig.cx_left);
+  EXPECT_DOUBLE_EQ(g->baseline, rig.baseline);
+  // Q maps (x, y, d, 1) to Z = f B / (d + doffs).
+  const double d = 8;
+  const cv::Vec4d p = g->q * cv::Vec4d(100, 50, d, 1);
+  EXPECT_NEAR(p[2] / p[3], rig.f * rig.baseline / (d + g->doffs), 1e-9);
+
+  depth::v1::Rectification proto;
+  ToProto(*g, &proto);
+  EXPECT_EQ(proto.r1_size(), 9);
+  EXPECT_EQ(proto.p2_size(), 12);
+  EXPECT_EQ(proto.q_size(), 16);
+  EXPECT_EQ(proto.width(), uint32_t(kW));
+}
+
+TEST(RectifiedGeometryTest, UnrectifiedPairIsRowAlignedByTheTables) {
+  const SyntheticRig rig;
+  absl::StatusOr<StereoCameraModel> model = ValidateCalibration(rig.Proto(), kW, kH);
+  ASSERT_TRUE(model.ok());
+  absl::StatusOr<std::shared_ptr<const RectificationTables>> tables =
+      BuildRectificationTables(*model, kW, kH);
+  ASSERT_TRUE(tables.ok()) << tables.status();
+  const RectifiedGeometry& g = (*tables)->geometry;
+  EXPECT_NEAR(g.baseline, cv::norm(rig.translation), 1e-12);
+  EXPECT_EQ(g.doffs, 0.0);  // CALIB_ZERO_DISPARITY
+  // A 3D point projects to the same rectified row in both views.
+  const cv::Matx33d r = rig.Rotation();
+  for (const cv::Vec3d& x_left : {cv::Vec3d(0.1, -0.2, 1.5), cv::Vec3d(-0.3, 0.25, 2.0)}) {
+    const cv::Vec3d x_right = r * x_left + rig.translation;
+    std::vector<cv::Point3d> in_left{cv::Point3d(x_left)}, in_right{cv::Point3d(x_right)};
+    std::vector<cv::Point2d> raw_left, raw_right, rect_left, rect_right;
+    cv::projectPoints(in_left, cv::Vec3d(), cv::Vec3d(), rig.k_left, rig.d_left, raw_left);
+    cv::projectPoints(in_right, cv::Vec3d(), cv::Vec3d(), rig.k_right, rig.d_right, raw_right);
+    cv::undistortPoints(raw_left, rect_left, rig.k_left, rig.d_left, g.r1, g.p1);
+    cv::undistortPoints(raw_right, rect_right, rig.k_right, rig.d_right, g.r2, g.p2);
+    EXPECT_NEAR(rect_left[0].y, rect_right[0].y, 1e-6);
+    const double d = rect_left[0].x - rect_right[0].x;
+    const double z_rect = (g.r1 * x_left)[2];
+    EXPECT_NEAR(g.fx * g.baseline / (d + g.doffs), z_rect, 1e-6);
+  }
+  // The tables move a raw pixel where undistortPoints says.
+  cv::Mat marker = cv::Mat::zeros(kH, kW, CV_32F);
+  std::vector<cv::Point2d> raw{{200, 90}}, rect;
+  cv::undistortPoints(raw, rect, rig.k_left, rig.d_left, g.r1, g.p1);
+  cv::circle(marker, cv::Point(200, 90), 2, cv::Scalar(1), cv::FILLED);
+  const cv::Mat moved = RectifyView(**tables, StereoView::kLeft, marker);
+  cv::Moments m = cv::moments(moved);
+  EXPECT_NEAR(m.m10 / m.m00, rect[0].x, 0.2);
+  EXPECT_NEAR(m.m01 / m.m00, rect[0].y, 0.2);
+}
+
+TEST(RectifierTest, BuildsOncePerCalibrationAndSizeAndEvictsTheOldest) {
+  std::atomic<int> hits{0}, misses{0}, evictions{0};
+  Rectifier::Options options;
+  options.max_entries = 2;
+  options.on_event = [&](CacheEvent e) {
+    (e == CacheEvent::kHit ? hits : e == CacheEvent::kMiss ? misses : evictions)++;
+  };
+  Rectifier rectifier(options);
+  absl::StatusOr<StereoCameraModel> a = ValidateCalibration(SyntheticRig().Proto(), kW, kH);
+  SyntheticRig other;
+  other.translation[0] = -0.12;
+  absl::StatusOr<StereoCameraModel> b = ValidateCalibration(other.Proto(), kW, kH);
+  ASSERT_TRUE(a.ok() && b.ok());
+
+  auto first = rectifier.Tables(*a, kW, kH);
+  ASSERT_TRUE(first.ok()) << first.status();
+  auto again = rectifier.Tables(*a, kW, kH);
+  EXPECT_EQ(first->get(), again->get());
+  EXPECT_EQ(hits, 1);
+  EXPECT_EQ(misses, 1);
+  ASSERT_TRUE(rectifier.Tables(*b, kW, kH).ok());
+  ASSERT_TRUE(rectifier.Tables(*a, kW, kH / 2 * 2 - 2).ok());  // another size: a third key
+  EXPECT_EQ(misses, 3);
+  EXPECT_EQ(evictions, 1);
+  EXPECT_EQ(rectifier.size(), 2u);
+  // The oldest (a at full size) was evicted: built again.
+  ASSERT_TRUE(rectifier.Tables(*a, kW, kH).ok());
+  EXPECT_EQ(misses, 4);
+
+  // A bad calibration is refused and not cached.
+  SyntheticRig vertical;
+  vertical.translation = cv::Vec3d(0.0, -0.1, 0.0);
+  absl::StatusOr<StereoCameraModel> v = ValidateCalibration(vertical.Proto(), kW, kH);
+  ASSERT_TRUE(v.ok());
+  EXPECT_EQ(rectifier.Tables(*v, kW, kH).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(RectifierTest, ConcurrentCallersShareOneCopy) {
+  Rectifier rectifier({});
+  absl::StatusOr<StereoCameraModel> model = ValidateCalibration(SyntheticRig().Proto(), kW, kH);
+  ASSERT_TRUE(model.ok());
+  std::vector<const RectificationTables*> seen(8);
+  std::vector<std::thread> threads;
+  for (int i = 0; i < 8; ++i) {
+    threads.emplace_back([&, i] {
+      for (int k = 0; k < 5; ++k) seen[size_t(i)] = rectifier.Tables(*model, kW, kH)->get();
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const RectificationTables* t : seen) EXPECT_EQ(t, seen[0]);
+  EXPECT_EQ(rectifier.size(), 1u);
+}
+
+TEST(DisparityGeometryTest, DepthAndPointsWithDoffsAndNaNHoles) {
+  DisparityGeometry g;
+  g.fx = 300;
+  g.fy = 310;
+  g.cx = 150;
+  g.cy = 120;
+  g.doffs = 12;
+  g.focal_baseline = 300 * 0.1;
+  cv::Mat disparity(2, 3, CV_32F, cv::Scalar(8));
+  disparity.at<float>(0, 1) = 0;
+  disparity.at<float>(1, 2) = -1;
+  disparity.at<float>(1, 0) = std::nanf("");
+  const cv::Mat depth = DepthMap(disparity, g);
+  EXPECT_FLOAT_EQ(depth.at<float>(0, 0), 30.0f / 20.0f);
+  EXPECT_TRUE(std::isnan(depth.at<float>(0, 1)));
+  EXPECT_TRUE(std::isnan(depth.at<float>(1, 2)));
+  EXPECT_TRUE(std::isnan(depth.at<float>(1, 0)));
+  const cv::Mat points = PointCloud(disparity, g);
+  ASSERT_EQ(points.type(), CV_32FC3);
+  const cv::Vec3f p = points.at<cv::Vec3f>(1, 1);
+  const float z = 1.5f;
+  EXPECT_FLOAT_EQ(p[2], z);
+  EXPECT_FLOAT_EQ(p[0], float((1 - 150) * z / 300.0));
+  EXPECT_FLOAT_EQ(p[1], float((1 - 120) * z / 310.0));
+  EXPECT_TRUE(std::isnan(points.at<cv::Vec3f>(0, 1)[0]));
+
+  cv::Mat confidence(2, 3, CV_32F, cv::Scalar(0.9));
+  confidence.at<float>(0, 2) = 0.2f;
+  const cv::Mat original = disparity.clone();
+  cv::Mat masked = disparity;
+  MaskBelowConfidence(confidence, 0.5f, &masked);
+  EXPECT_EQ(masked.at<float>(0, 2), 0.0f);
+  EXPECT_EQ(masked.at<float>(0, 0), 8.0f);
+  EXPECT_EQ(disparity.at<float>(0, 2), 8.0f);  // the engine's map is untouched
+}
+
+}  // namespace
+}  // namespace depth::server
