@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include "tests/support/aloe.h"
 
 namespace depth::server {
@@ -78,6 +80,88 @@ TEST(SgbmEngineTest, BatchedResultsEqualSingleResults) {
   ASSERT_TRUE(together.ok() && single.ok());
   EXPECT_EQ(cv::norm((*together)[1].disparity, (*single)[0].disparity, cv::NORM_INF), 0.0);
   EXPECT_EQ(cv::norm((*together)[1].confidence, (*single)[0].confidence, cv::NORM_INF), 0.0);
+}
+
+// left(x) = texture(x), right(x) = texture(x + shift).
+void ShiftedPair(int shift, int width, StereoInput* input) {
+  cv::Mat texture(64, width + shift, CV_8UC3);
+  cv::RNG rng(11);
+  rng.fill(texture, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(texture, texture, cv::Size(3, 3), 0);
+  input->left_rgb = texture.colRange(0, width).clone();
+  input->right_rgb = texture.colRange(shift, width + shift).clone();
+}
+
+double FractionNear(const cv::Mat& d, float expected, int margin) {
+  int good = 0, total = 0;
+  for (int y = 8; y < d.rows - 8; ++y) {
+    for (int x = margin; x < d.cols - 8; ++x) {
+      ++total;
+      good += std::abs(d.at<float>(y, x) - expected) <= 1.0f;
+    }
+  }
+  return double(good) / total;
+}
+
+TEST(SgbmEngineTest, GrayPairsMatchLikeTheirRgb) {
+  StereoInput rgb;
+  ShiftedPair(10, 128, &rgb);
+  StereoInput gray8, gray16;
+  cv::cvtColor(rgb.left_rgb, gray8.left_rgb, cv::COLOR_RGB2GRAY);
+  cv::cvtColor(rgb.right_rgb, gray8.right_rgb, cv::COLOR_RGB2GRAY);
+  // 12 significant bits in 16, as IR cameras send: stretched jointly to 8.
+  gray8.left_rgb.convertTo(gray16.left_rgb, CV_16U, 16);
+  gray8.right_rgb.convertTo(gray16.right_rgb, CV_16U, 16);
+  auto engine = MakeEngine();
+  const StereoInput* batch[] = {&rgb, &gray8, &gray16};
+  auto out = engine->Run(batch);
+  ASSERT_TRUE(out.ok()) << out.status();
+  EXPECT_EQ(cv::norm((*out)[0].disparity, (*out)[1].disparity, cv::NORM_INF), 0.0);
+  EXPECT_GT(FractionNear((*out)[2].disparity, 10, 24), 0.9);
+}
+
+TEST(SgbmEngineTest, RequestedSearchRangeReachesLargeDisparities) {
+  // 48 px at 128 wide: beyond the default quarter of the width (32).
+  StereoInput input;
+  ShiftedPair(48, 128, &input);
+  auto engine = MakeEngine();
+  const StereoInput* batch[] = {&input};
+  auto short_range = engine->Run(batch);
+  input.max_disparity = 50;  // rounded up to 64
+  auto long_range = engine->Run(batch);
+  ASSERT_TRUE(short_range.ok() && long_range.ok());
+  EXPECT_LT(FractionNear((*short_range)[0].disparity, 48, 56), 0.1);
+  EXPECT_GT(FractionNear((*long_range)[0].disparity, 48, 56), 0.9);
+}
+
+TEST(SgbmEngineTest, RightViewAndStereoConfidenceFromTheLeftRightCheck) {
+  StereoInput input;
+  ShiftedPair(12, 160, &input);
+  auto engine = MakeEngine();
+  const StereoInput* batch[] = {&input};
+  auto plain = engine->Run(batch);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_TRUE((*plain)[0].disparity_right.empty());
+  EXPECT_TRUE((*plain)[0].stereo_confidence.empty());
+  input.want_right_view = true;
+  auto both = engine->Run(batch);
+  ASSERT_TRUE(both.ok());
+  const StereoOutput& o = (*both)[0];
+  ASSERT_EQ(o.disparity_right.size(), o.disparity.size());
+  // The right view sees the same 12 px shift; its left edge has no match.
+  int good = 0, total = 0;
+  for (int y = 8; y < o.disparity_right.rows - 8; ++y) {
+    for (int x = 8; x < o.disparity_right.cols - 20; ++x) {
+      ++total;
+      good += std::abs(o.disparity_right.at<float>(y, x) - 12) <= 1.0f;
+    }
+  }
+  EXPECT_GT(good, total * 9 / 10);
+  double lo;
+  cv::minMaxLoc(o.disparity_right, &lo);
+  EXPECT_GE(lo, 0.0);
+  EXPECT_EQ(cv::norm(o.stereo_confidence, o.confidence, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(o.disparity, (*plain)[0].disparity, cv::NORM_INF), 0.0);
 }
 
 TEST(SgbmEngineTest, CreateValidatesOptions) {
