@@ -9,4 +9,8 @@ if(DEPTH_BUILD_SERVICE)
   # Serving overhead, stream pipelining and latency budgets over loopback gRPC.
   add_executable(depth_serving_bench serving_bench.cc)
   target_link_libraries(depth_serving_bench PRIVATE depth_service absl::flags absl::flags_parse)
+
+  # Rectification per frame: building remap tables (cache miss) vs remapping.
+  add_executable(depth_rectification_bench rectification_bench.cc)
+  target_link_libraries(depth_rectification_bench PRIVATE depth_codec)
 endif()

@@ -25,10 +25,11 @@
 namespace depth::server {
 
 // initUndistortRectifyMap's fixed-point tables (CV_16SC2 integer positions +
-// CV_16UC1 1/32-pixel fractions): remap reads 6 bytes per pixel instead of 8
-// and runs about twice as fast as with CV_32FC1 tables
-// (bench/rectification_bench.cc) for a 1/32-pixel quantisation of the sample
-// positions.
+// CV_16UC1 1/32-pixel fractions) rather than CV_32FC1 ones: 6 bytes per pixel
+// instead of 8 in the cache, and a remap as fast or slightly faster (5.9 vs
+// 6.2 ms per 640x480 RGB pair on one thread, bench/rectification_bench.cc);
+// building them costs more (6.5 vs 1.8 ms), but only on a miss. The price
+// is a 1/32-pixel quantisation of the sample positions.
 struct RectificationTables {
   RectifiedGeometry geometry;
   cv::Mat left_map1, left_map2;
