@@ -3,7 +3,7 @@
 // the response from a job result (metric maps, confidence masking). Shared by
 // the unary and streaming calls. Errors are INVALID_ARGUMENT naming the
 // offending field. PrepareStereo blocks for the decoding and remapping (and,
-// on a rectification cache miss, building the tables: ~10 ms at 640x480):
+// on a rectification cache miss, building the tables: ~7 ms at 640x480):
 // call it off the gRPC reaction threads.
 #ifndef DEPTH_SERVER_CODEC_STEREO_REQUEST_H_
 #define DEPTH_SERVER_CODEC_STEREO_REQUEST_H_
