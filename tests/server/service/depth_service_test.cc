@@ -1,6 +1,8 @@
 // The service end to end over loopback gRPC, against an in-process server.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <grpcpp/grpcpp.h>
 
 #include <atomic>
@@ -132,7 +134,7 @@ TEST_F(DepthServiceTest, UnaryStereoWithSgbmReturnsMapsTimingsAndIdentity) {
   for (int i = 0; i < int(d.total()); ++i) {
     const float di = d.at<float>(i), zi = z.at<float>(i);
     if (di > 0) EXPECT_NEAR(zi, 100.0f / di, 1e-3f * zi);
-    else EXPECT_EQ(zi, 0.0f);
+    else EXPECT_TRUE(std::isnan(zi));  // metric outputs mark holes NaN
   }
 }
 
