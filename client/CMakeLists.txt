@@ -1,11 +1,14 @@
 # client/: the C++ client library (depth::client) and the depthctl CLI.
 add_library(depth_client STATIC
+  calibration_files.cc
   channel.cc
   depth_client.cc
   file_bytes.cc
   grpc_status.cc
+  left_view_colors.cc
   map_io.cc
   messages.cc
+  point_cloud_io.cc
   stereo_stream.cc)
 add_library(depth::client ALIAS depth_client)
 target_include_directories(depth_client PUBLIC
@@ -13,11 +16,14 @@ target_include_directories(depth_client PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(depth_client PUBLIC
   depth_proto depth_wire gRPC::grpc++ absl::status absl::statusor absl::strings
-  opencv_core opencv_imgproc opencv_imgcodecs)
+  opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d)
 set_target_properties(depth_client PROPERTIES EXPORT_NAME client)
 
 add_library(depthctl_commands STATIC
   cli/bench_command.cc
+  cli/calibrate_command.cc
+  cli/eval_command.cc
+  cli/eval_dataset.cc
   cli/frame_source.cc
   cli/gt_metrics.cc
   cli/mono_command.cc
@@ -40,8 +46,8 @@ set(DEPTH_CLIENT_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/DepthClient)
 install(TARGETS depth_client depth_wire depth_proto depth_proto_messages EXPORT DepthClientTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT depth_client)
 install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT depth_client)
-install(FILES channel.h client_options.h depth_client.h file_bytes.h grpc_status.h
-  map_io.h messages.h stereo_stream.h
+install(FILES calibration_files.h channel.h client_options.h depth_client.h file_bytes.h
+  grpc_status.h left_view_colors.h map_io.h messages.h point_cloud_io.h stereo_stream.h
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client COMPONENT depth_client)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/proto/wire/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/proto/wire
   COMPONENT depth_client FILES_MATCHING PATTERN "*.h")

@@ -1,12 +1,14 @@
 // depthctl: command-line client of the depth service.
 //
-//   depthctl <stereo|mono|stream|bench|health|info> --server=HOST:PORT [flags]
+//   depthctl <stereo|mono|stream|bench|eval|health|info> --server=HOST:PORT [flags]
+//   depthctl calibrate --left_glob=... --right_glob=... [flags]
 //   depthctl <command> --help
 //
 // Exit status: 0 on success, 1 when the call or a file failed, 2 for usage errors.
 #include <algorithm>
 #include <cstdio>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -16,9 +18,13 @@
 #include "absl/flags/usage.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "client/calibration_files.h"
 #include "client/cli/bench_command.h"
+#include "client/cli/calibrate_command.h"
+#include "client/cli/eval_command.h"
 #include "client/cli/mono_command.h"
 #include "client/cli/server_commands.h"
 #include "client/cli/stereo_command.h"
@@ -65,6 +71,22 @@ ABSL_FLAG(int, concurrency, 1, "Bench: calls in flight");
 ABSL_FLAG(int64_t, requests, 0, "Bench: number of calls");
 ABSL_FLAG(double, duration_s, 0, "Bench: run for this many seconds instead");
 ABSL_FLAG(std::string, service, "", "Health: service name ('' = whole server)");
+// Calibrated cameras and geometry.
+ABSL_FLAG(std::string, calib, "",
+          "Calibration file: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury calib.txt or KITTI "
+          "calib_cam_to_cam.txt; also writes depth.pfm, depth_mm.png (metres) and points.ply");
+ABSL_FLAG(std::string, outputs, "",
+          "Comma-separated outputs to ask for: disparity, confidence, scaled_mono_left, "
+          "scaled_mono_right, mono_left, mono_right, depth, point_cloud, disparity_right, "
+          "stereo_confidence ('' = the image and mono maps, plus depth and point_cloud when "
+          "they can be computed)");
+ABSL_FLAG(double, min_confidence, 0, "Stereo confidence below which pixels are invalid (0 = off)");
+ABSL_FLAG(int, max_disparity, 0, "SGBM search range in pixels (0 = the engine's default)");
+ABSL_FLAG(std::string, board, "9x6", "Calibrate: inner corners of the chessboard, COLSxROWS");
+ABSL_FLAG(double, square, 0.025, "Calibrate: side of a chessboard square in metres");
+ABSL_FLAG(std::string, out, "calib.yml", "Calibrate: the calibration file written");
+ABSL_FLAG(std::string, dataset, "", "Eval: the dataset folder");
+ABSL_FLAG(std::string, format, "middlebury", "Eval: dataset layout, middlebury (2014) or kitti (2015)");
 
 namespace {
 
@@ -115,7 +137,28 @@ depth::client::StereoCallOptions CallFromFlags() {
   call.encoding = EncodingFromFlag();
   call.focal_baseline = absl::GetFlag(FLAGS_focal_baseline);
   call.latency_budget_ms = absl::GetFlag(FLAGS_latency_budget_ms);
+  call.min_confidence = static_cast<float>(absl::GetFlag(FLAGS_min_confidence));
+  if (call.min_confidence < 0 || call.min_confidence > 1) {
+    throw UsageError{"--min_confidence must be in [0, 1]"};
+  }
+  if (absl::GetFlag(FLAGS_max_disparity) < 0) throw UsageError{"--max_disparity must be >= 0"};
+  call.max_disparity = static_cast<uint32_t>(absl::GetFlag(FLAGS_max_disparity));
+  const std::string outputs = absl::GetFlag(FLAGS_outputs);
+  if (!outputs.empty()) {
+    absl::StatusOr<std::vector<v1::Output>> parsed = depth::client::ParseOutputNames(outputs);
+    if (!parsed.ok()) throw UsageError{absl::StrCat("--outputs: ", parsed.status().message())};
+    call.outputs = *std::move(parsed);
+  }
   return call;
+}
+
+// The --calib file, if given; its read error (naming the file and entry) otherwise.
+absl::StatusOr<std::optional<depth::client::CalibrationFile>> CalibrationFromFlag() {
+  const std::string path = absl::GetFlag(FLAGS_calib);
+  if (path.empty()) return std::nullopt;
+  absl::StatusOr<depth::client::CalibrationFile> file = depth::client::ReadCalibrationFile(path);
+  if (!file.ok()) return file.status();
+  return std::optional<depth::client::CalibrationFile>(*std::move(file));
 }
 
 std::string Required(const absl::Flag<std::string>& flag, const char* name) {
@@ -133,6 +176,9 @@ absl::Status Stereo() {
   o.mono_left_path = absl::GetFlag(FLAGS_mono_left);
   o.mono_right_path = absl::GetFlag(FLAGS_mono_right);
   o.call = CallFromFlags();
+  absl::StatusOr<std::optional<depth::client::CalibrationFile>> calibration = CalibrationFromFlag();
+  if (!calibration.ok()) return calibration.status();
+  o.calibration = *std::move(calibration);
   o.gt_path = absl::GetFlag(FLAGS_gt);
   o.gt_scale = absl::GetFlag(FLAGS_gt_scale);
   if (o.gt_scale <= 0) throw UsageError{"--gt_scale must be > 0"};
@@ -162,6 +208,9 @@ absl::Status Stream() {
   if (o.stream.window < 1) throw UsageError{"--window must be >= 1"};
   o.call = CallFromFlags();
   o.call.warm_start = absl::GetFlag(FLAGS_warm_start);
+  absl::StatusOr<std::optional<depth::client::CalibrationFile>> calibration = CalibrationFromFlag();
+  if (!calibration.ok()) return calibration.status();
+  o.calibration = *std::move(calibration);
   const std::string policy = absl::GetFlag(FLAGS_policy);
   if (policy == "all") {
     o.call.frame_policy = v1::FRAME_POLICY_ALL;
@@ -190,6 +239,34 @@ absl::Status Bench() {
   return cli::RunBench(o);
 }
 
+absl::Status Calibrate() {
+  cli::CalibrateCommandOptions o;
+  o.left_glob = Required(FLAGS_left_glob, "left_glob");
+  o.right_glob = Required(FLAGS_right_glob, "right_glob");
+  o.out_path = Required(FLAGS_out, "out");
+  const std::vector<std::string> board = absl::StrSplit(absl::GetFlag(FLAGS_board), 'x');
+  if (board.size() != 2 || !absl::SimpleAtoi(board[0], &o.chessboard.board.width) ||
+      !absl::SimpleAtoi(board[1], &o.chessboard.board.height) || o.chessboard.board.width < 2 ||
+      o.chessboard.board.height < 2) {
+    throw UsageError{absl::StrCat("--board must be COLSxROWS inner corners (each >= 2), not ",
+                                  absl::GetFlag(FLAGS_board))};
+  }
+  o.chessboard.square_m = absl::GetFlag(FLAGS_square);
+  if (!(o.chessboard.square_m > 0)) throw UsageError{"--square must be > 0"};
+  return cli::RunCalibrate(o);
+}
+
+absl::Status Eval() {
+  cli::EvalCommandOptions o;
+  o.client = ClientFromFlags();
+  o.dataset_dir = Required(FLAGS_dataset, "dataset");
+  absl::StatusOr<cli::DatasetFormat> format = cli::ParseDatasetFormat(absl::GetFlag(FLAGS_format));
+  if (!format.ok()) throw UsageError{std::string(format.status().message())};
+  o.format = *format;
+  o.call = CallFromFlags();
+  return cli::RunEval(o);
+}
+
 absl::Status Health() { return cli::RunHealth(ClientFromFlags(), absl::GetFlag(FLAGS_service)); }
 
 absl::Status Info() { return cli::RunInfo(ClientFromFlags()); }
@@ -199,13 +276,15 @@ struct Command {
   const char* summary;
   std::vector<std::string> flags;  // Besides the connection flags.
   std::function<absl::Status()> run;
+  bool uses_server = true;
 };
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"stereo", "Estimate disparity of one pair; writes PFM/PNG maps to --out_dir",
        {"left", "right", "out_dir", "iters", "mono_left", "mono_right", "encoding",
-        "focal_baseline", "latency_budget_ms", "gt", "gt_scale"},
+        "focal_baseline", "latency_budget_ms", "gt", "gt_scale", "calib", "outputs",
+        "min_confidence", "max_disparity"},
        Stereo},
       {"mono", "Monocular relative depth of one image; writes mono.pfm, mono_color.png",
        {"image", "out_dir", "encoding"},
@@ -213,12 +292,20 @@ const std::vector<Command>& Commands() {
       {"stream", "Stream a sequence; writes <out_dir>/<frame>/ per answered frame",
        {"left_glob", "right_glob", "video", "left_video", "right_video", "out_dir", "max_frames",
         "policy", "window", "iters", "encoding", "focal_baseline", "latency_budget_ms",
-        "warm_start", "color_min", "color_max"},
+        "warm_start", "color_min", "color_max", "calib", "outputs", "min_confidence",
+        "max_disparity"},
        Stream},
       {"bench", "Load test: send one pair repeatedly with --concurrency calls in flight",
        {"left", "right", "concurrency", "requests", "duration_s", "iters", "encoding",
         "latency_budget_ms"},
        Bench},
+      {"eval", "Score every pair of a Middlebury 2014 or KITTI 2015 folder (bad-1/2/3, EPE, D1)",
+       {"dataset", "format", "iters", "encoding", "latency_budget_ms", "max_disparity"},
+       Eval},
+      {"calibrate", "Stereo calibration from chessboard pairs; writes the YAML --calib reads",
+       {"left_glob", "right_glob", "board", "square", "out"},
+       Calibrate,
+       false},
       {"health", "grpc.health.v1 check; exit 0 only when SERVING", {"service"}, Health},
       {"info", "Print the server's engines, models, limits and pools", {}, Info},
   };
@@ -235,13 +322,14 @@ std::string CommandHelp(const Command& command) {
   std::string text = absl::StrCat("Usage: depthctl ", command.name, " [flags]\n",
                                   command.summary, "\n\nFlags:\n");
   for (const std::string& flag : command.flags) text += FlagHelp(flag);
+  if (!command.uses_server) return text;
   text += "\nConnection flags:\n";
   for (const std::string& flag : kConnectionFlags) text += FlagHelp(flag);
   return text;
 }
 
 std::string MainHelp() {
-  std::string text = "Usage: depthctl <command> --server=ADDR [flags]\n\nCommands:\n";
+  std::string text = "Usage: depthctl <command> [--server=ADDR] [flags]\n\nCommands:\n";
   for (const Command& command : Commands()) {
     absl::StrAppend(&text, "  ", command.name, "  ", command.summary, "\n");
   }

@@ -100,6 +100,21 @@ absl::Status WritePng16(const std::string& path, const cv::Mat& map, float scale
   return absl::OkStatus();
 }
 
+absl::Status WriteDepthPngMillimetres(const std::string& path, const cv::Mat& depth_m) {
+  if (absl::Status s = RequireFloatMap(depth_m); !s.ok()) return s;
+  cv::Mat stored(depth_m.size(), CV_16UC1);
+  for (int y = 0; y < depth_m.rows; ++y) {
+    const float* d = depth_m.ptr<float>(y);
+    uint16_t* out = stored.ptr<uint16_t>(y);
+    for (int x = 0; x < depth_m.cols; ++x) {
+      const double mm = std::round(double(d[x]) * 1000.0);
+      out[x] = std::isfinite(mm) && mm > 0 && mm <= 65535 ? static_cast<uint16_t>(mm) : 0;
+    }
+  }
+  if (!cv::imwrite(path, stored)) return absl::InternalError(absl::StrCat("cannot write ", path));
+  return absl::OkStatus();
+}
+
 absl::StatusOr<cv::Mat> ReadPng16(const std::string& path, float scale) {
   absl::StatusOr<std::string> bytes = ReadFileBytes(path);
   if (!bytes.ok()) return bytes.status();

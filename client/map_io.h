@@ -26,6 +26,12 @@ absl::StatusOr<cv::Mat> ReadPfm(const std::string& path);
 
 absl::Status WritePng16(const std::string& path, const cv::Mat& map,
                         float scale = wire::kDefaultPng16Scale);
+
+// Depth in metres as a 16-bit PNG of whole millimetres (the depth-camera
+// convention): 0 = invalid, which also holds depths past 65.535 m rather than
+// clamping them to a wrong value. INVALID_ARGUMENT for a non-CV_32FC1 map,
+// INTERNAL naming the file.
+absl::Status WriteDepthPngMillimetres(const std::string& path, const cv::Mat& depth_m);
 // NOT_FOUND naming a missing file, DATA_LOSS when it is not a 16-bit gray PNG.
 absl::StatusOr<cv::Mat> ReadPng16(const std::string& path,
                                   float scale = wire::kDefaultPng16Scale);

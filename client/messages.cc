@@ -1,7 +1,13 @@
 #include "client/messages.h"
 
+#include <algorithm>
 #include <utility>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
 #include "client/file_bytes.h"
 #include "proto/wire/image_codec.h"
 #include "proto/wire/map_codec.h"
@@ -42,6 +48,33 @@ std::vector<v1::Output> AllStereoOutputs() {
           v1::OUTPUT_MONO_LEFT,         v1::OUTPUT_MONO_RIGHT};
 }
 
+std::string OutputName(v1::Output output) {
+  return absl::AsciiStrToLower(absl::StripPrefix(v1::Output_Name(output), "OUTPUT_"));
+}
+
+absl::StatusOr<std::vector<v1::Output>> ParseOutputNames(const std::string& names) {
+  std::vector<v1::Output> outputs;
+  for (absl::string_view name : absl::StrSplit(names, ',', absl::SkipWhitespace())) {
+    name = absl::StripAsciiWhitespace(name);
+    v1::Output output = v1::OUTPUT_UNSPECIFIED;
+    if (!v1::Output_Parse(absl::StrCat("OUTPUT_", absl::AsciiStrToUpper(name)), &output) ||
+        output == v1::OUTPUT_UNSPECIFIED) {
+      std::vector<std::string> known;
+      for (int value = v1::Output_MIN + 1; value <= v1::Output_MAX; ++value) {
+        if (v1::Output_IsValid(value)) known.push_back(OutputName(v1::Output(value)));
+      }
+      return absl::InvalidArgumentError(absl::StrCat("unknown output '", name, "' (known: ",
+                                                     absl::StrJoin(known, ", "), ")"));
+    }
+    if (std::find(outputs.begin(), outputs.end(), output) != outputs.end()) {
+      return absl::InvalidArgumentError(absl::StrCat("output '", name, "' given twice"));
+    }
+    outputs.push_back(output);
+  }
+  if (outputs.empty()) return absl::InvalidArgumentError("no output names given");
+  return outputs;
+}
+
 absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
                                                     const StereoCallOptions& options) {
   v1::StereoRequest request;
@@ -70,6 +103,12 @@ absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
   wire.set_frame_policy(options.frame_policy);
   wire.set_warm_start(options.warm_start);
   wire.set_warm_start_iterations(options.warm_start_iterations);
+  wire.set_min_confidence(options.min_confidence);
+  wire.set_max_disparity(options.max_disparity);
+  if (options.vol_downsample) wire.set_vol_downsample(*options.vol_downsample);
+  wire.set_inference_scale(options.inference_scale);
+  wire.set_allow_downscale(options.allow_downscale);
+  if (options.calibration) *request.mutable_calibration() = *options.calibration;
   return request;
 }
 
@@ -83,12 +122,16 @@ absl::StatusOr<StereoResult> DecodeStereoResponse(v1::StereoResponse response) {
       {&response.mono_left(), &result.mono_left},
       {&response.mono_right(), &result.mono_right},
       {&response.depth(), &result.depth},
+      {&response.point_cloud(), &result.point_cloud},
+      {&response.disparity_right(), &result.disparity_right},
+      {&response.stereo_confidence(), &result.stereo_confidence},
   };
   for (const auto& [wire, mat] : maps) {
     absl::StatusOr<cv::Mat> decoded = wire::DecodeMap(*wire);
     if (!decoded.ok()) return decoded.status();
     *mat = *std::move(decoded);
   }
+  if (response.has_rectification()) result.rectification = response.rectification();
   result.response = std::move(response);
   return result;
 }

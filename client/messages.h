@@ -3,6 +3,7 @@
 #define DEPTH_CLIENT_MESSAGES_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,7 +14,7 @@
 
 namespace depth::client {
 
-// One rectified stereo pair. Images come from wire::EncodeImage (raw pixels of a
+// One stereo pair: rectified, or raw with StereoCallOptions::calibration. Images come from wire::EncodeImage (raw pixels of a
 // cv::Mat) or ReadEncodedImage (a PNG/JPEG file's bytes).
 struct StereoFrame {
   v1::Image left;
@@ -47,17 +48,44 @@ struct StereoCallOptions {
   bool warm_start = false;
   // Iterations of warm-started frames; 0 = `iterations`.
   uint32_t warm_start_iterations = 0;
+  // The cameras (calibration_files.h reads them from files): the server
+  // rectifies raw pairs (unless `rectified`) and answers depth and points in
+  // the unit of the translation. Streams: the first frame's holds throughout.
+  std::optional<v1::StereoCalibration> calibration;
+  // Pixels whose stereo confidence is below this are invalid in every
+  // geometric output; 0 = off.
+  float min_confidence = 0;
+  // SGBM's search range in pixels; 0 = the engine's default.
+  uint32_t max_disparity = 0;
+  // Neural engine: mono volume at 1/2^v of the 1/4 resolution; unset = the
+  // server's --vol_downsample.
+  std::optional<uint32_t> vol_downsample;
+  // The network runs on the images shrunk by this factor; 0 or 1 = full size.
+  float inference_scale = 0;
+  // Too large for the memory budget: run downscaled instead of being refused.
+  bool allow_downscale = false;
 };
 
-// Every map decoded to CV_32FC1; a map the server did not return is empty.
+// Every map decoded to CV_32FC1 (point_cloud CV_32FC3: X, Y, Z); a map the
+// server did not return is empty.
 struct StereoResult {
   cv::Mat disparity;
+  // The model's mono-guidance confidence (SGBM: its own).
   cv::Mat confidence;
   cv::Mat scaled_mono_left;
   cv::Mat scaled_mono_right;
   cv::Mat mono_left;
   cv::Mat mono_right;
+  // In the calibration's length unit (metres with focal_baseline).
   cv::Mat depth;
+  // In the rectified left camera's frame; NaN where the disparity is invalid.
+  cv::Mat point_cloud;
+  cv::Mat disparity_right;
+  // Left-right consistency of the final disparities, in [0, 1].
+  cv::Mat stereo_confidence;
+  // What the server did to raw images (set when a calibration was sent);
+  // every map is in its frame.
+  std::optional<v1::Rectification> rectification;
   // The response as received (tag, timings, models, stream fields, payloads).
   v1::StereoResponse response;
 };
@@ -74,8 +102,15 @@ absl::StatusOr<StereoFrame> StereoFrameFromMats(const cv::Mat& left, const cv::M
 absl::StatusOr<StereoFrame> StereoFrameFromFiles(const std::string& left_path,
                                                  const std::string& right_path);
 
-// All outputs; what `depthctl stereo` asks for.
+// The image and mono outputs; what `depthctl stereo` asks for by default.
 std::vector<v1::Output> AllStereoOutputs();
+
+// The lower-case output name without its prefix ("disparity_right" for
+// OUTPUT_DISPARITY_RIGHT), as depthctl --outputs and the file names use it.
+std::string OutputName(v1::Output output);
+// Comma-separated output names, e.g. "disparity,depth,point_cloud".
+// INVALID_ARGUMENT naming an unknown or repeated name and listing the known.
+absl::StatusOr<std::vector<v1::Output>> ParseOutputNames(const std::string& names);
 
 // INVALID_ARGUMENT when only one mono map is given or one is not CV_32FC1.
 absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <utility>
 
+#include <google/protobuf/util/message_differencer.h>
+
 #include "client/grpc_status.h"
 
 namespace depth::client {
@@ -25,6 +27,19 @@ StereoStream::~StereoStream() {
 absl::Status StereoStream::Write(const StereoFrame& frame, const StereoCallOptions& options) {
   absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(frame, options);
   if (!request.ok()) return request.status();
+  // The server keeps the first frame's calibration for the whole stream: send
+  // it once, and refuse a change here rather than after a round trip.
+  if (!wrote_first_frame_) {
+    if (request->has_calibration()) stream_calibration_ = request->calibration();
+  } else if (request->has_calibration()) {
+    if (!stream_calibration_ || !google::protobuf::util::MessageDifferencer::Equals(
+                                    *stream_calibration_, request->calibration())) {
+      return absl::InvalidArgumentError(
+          "options.calibration: a stream's calibration is its first frame's and cannot change");
+    }
+    request->clear_calibration();
+  }
+  wrote_first_frame_ = true;
   {
     std::unique_lock<std::mutex> lock(mu_);
     if (writes_done_) return absl::FailedPreconditionError("Write after WritesDone");

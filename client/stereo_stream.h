@@ -36,7 +36,9 @@ class StereoStream {
   // Cancels the call if Finish was not called.
   ~StereoStream();
 
-  // Blocks while the window is full. INVALID_ARGUMENT for a bad frame,
+  // Blocks while the window is full. The first frame's calibration holds for
+  // the whole stream and is sent once; later frames may repeat it or give
+  // none. INVALID_ARGUMENT for a bad frame or a changed calibration,
   // FAILED_PRECONDITION after WritesDone, ABORTED when the call has ended
   // (Finish gives the server's status).
   absl::Status Write(const StereoFrame& frame, const StereoCallOptions& options = {});
@@ -77,6 +79,9 @@ class StereoStream {
   bool writes_done_ = false; // Guarded by mu_.
   bool finished_ = false;
   std::optional<v1::StreamStats> stats_;  // Only the reader thread touches it.
+  // Only the writer thread touches these.
+  bool wrote_first_frame_ = false;
+  std::optional<v1::StereoCalibration> stream_calibration_;
 };
 
 }  // namespace depth::client

@@ -11,7 +11,6 @@
 #include "absl/strings/str_cat.h"
 
 namespace depth::client::cli {
-namespace {
 
 std::vector<std::string> SortedMatches(const std::string& pattern) {
   glob_t matches{};
@@ -23,6 +22,8 @@ std::vector<std::string> SortedMatches(const std::string& pattern) {
   std::sort(paths.begin(), paths.end());
   return paths;
 }
+
+namespace {
 
 class ImageFileSource : public FrameSource {
  public:

@@ -6,11 +6,15 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "client/messages.h"
 
 namespace depth::client::cli {
+
+// The paths matching a glob(7) pattern, sorted; empty when none match.
+std::vector<std::string> SortedMatches(const std::string& pattern);
 
 // Frames in order; not thread-safe.
 class FrameSource {

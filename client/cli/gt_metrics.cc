@@ -57,4 +57,41 @@ absl::StatusOr<BadPixelMetrics> BadPixels(const cv::Mat& disparity, const cv::Ma
   return m;
 }
 
+void DisparityErrors::Add(const DisparityErrors& other) {
+  gt_pixels += other.gt_pixels;
+  estimated_pixels += other.estimated_pixels;
+  abs_error_sum += other.abs_error_sum;
+  over_1px += other.over_1px;
+  over_2px += other.over_2px;
+  over_3px += other.over_3px;
+  kitti_outliers += other.kitti_outliers;
+}
+
+absl::StatusOr<DisparityErrors> MeasureDisparityErrors(const cv::Mat& disparity,
+                                                       const cv::Mat& gt) {
+  if (disparity.size() != gt.size()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "ground truth is ", gt.cols, "x", gt.rows, " but the disparity is ", disparity.cols,
+        "x", disparity.rows));
+  }
+  DisparityErrors e;
+  for (int y = 0; y < gt.rows; ++y) {
+    const float* g = gt.ptr<float>(y);
+    const float* d = disparity.ptr<float>(y);
+    for (int x = 0; x < gt.cols; ++x) {
+      if (!(std::isfinite(g[x]) && g[x] > 0)) continue;
+      const bool estimated = std::isfinite(d[x]) && d[x] > 0;
+      const double error = std::abs((estimated ? d[x] : 0.0) - g[x]);
+      ++e.gt_pixels;
+      e.estimated_pixels += estimated;
+      e.abs_error_sum += error;
+      e.over_1px += error > 1;
+      e.over_2px += error > 2;
+      e.over_3px += error > 3;
+      e.kitti_outliers += error > 3 && error > 0.05 * g[x];
+    }
+  }
+  return e;
+}
+
 }  // namespace depth::client::cli

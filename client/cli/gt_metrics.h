@@ -32,6 +32,40 @@ absl::StatusOr<BadPixelMetrics> BadPixels(const cv::Mat& disparity, const cv::Ma
                                           const cv::Mat& gt, float threshold = 2.0f,
                                           float confidence_threshold = 0.5f);
 
+// The benchmark figures of a disparity map over the pixels whose ground truth
+// is valid (finite and > 0). A pixel without an estimate (disparity <= 0 or
+// not finite) counts as disparity 0: holes are errors of the whole true
+// disparity, so a sparse map cannot look better than a dense one.
+// Accumulates: Add() pools the pixels of several pairs.
+struct DisparityErrors {
+  int64_t gt_pixels = 0;
+  // Of those, the pixels with an estimate.
+  int64_t estimated_pixels = 0;
+  double abs_error_sum = 0;
+  // |d - gt| > 1, 2, 3 px.
+  int64_t over_1px = 0;
+  int64_t over_2px = 0;
+  int64_t over_3px = 0;
+  // KITTI's outliers: |d - gt| > 3 px and > 5% of gt.
+  int64_t kitti_outliers = 0;
+
+  void Add(const DisparityErrors& other);
+  // Percentages of gt_pixels and the mean absolute error (0 without pixels).
+  double Bad1() const { return Percent(over_1px); }
+  double Bad2() const { return Percent(over_2px); }
+  double Bad3() const { return Percent(over_3px); }
+  double D1() const { return Percent(kitti_outliers); }
+  double Density() const { return Percent(estimated_pixels); }
+  double Epe() const { return gt_pixels > 0 ? abs_error_sum / gt_pixels : 0.0; }
+
+ private:
+  double Percent(int64_t n) const { return gt_pixels > 0 ? 100.0 * n / gt_pixels : 0.0; }
+};
+
+// Both CV_32FC1; INVALID_ARGUMENT naming both sizes when they differ.
+absl::StatusOr<DisparityErrors> MeasureDisparityErrors(const cv::Mat& disparity,
+                                                       const cv::Mat& gt);
+
 }  // namespace depth::client::cli
 
 #endif  // DEPTH_CLIENT_CLI_GT_METRICS_H_

@@ -43,4 +43,11 @@ void ProgressBar::Update(int64_t done) {
   std::fflush(stdout);
 }
 
+void ProgressBar::PrintLine(const std::string& line) {
+  std::printf("%s%s\n", enabled_ ? "\r\033[K" : "", line.c_str());
+  // Draw again at the next Update.
+  last_draw_ = {};
+  std::fflush(stdout);
+}
+
 }  // namespace depth::client::cli

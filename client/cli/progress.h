@@ -19,6 +19,10 @@ class ProgressBar {
   // Redraws at most every 100 ms. Not thread-safe: call from one thread.
   void Update(int64_t done);
 
+  // Prints `line` and a newline on stdout above the bar (which the next
+  // Update redraws).
+  void PrintLine(const std::string& line);
+
  private:
   const std::string label_;
   const int64_t total_;

@@ -6,6 +6,7 @@
 #include "client/cli/gt_metrics.h"
 #include "client/cli/stereo_outputs.h"
 #include "client/depth_client.h"
+#include "client/left_view_colors.h"
 #include "client/map_io.h"
 
 namespace depth::client::cli {
@@ -43,12 +44,25 @@ absl::Status RunStereo(const StereoCommandOptions& options) {
   absl::StatusOr<std::unique_ptr<DepthClient>> client = DepthClient::Create(options.client);
   if (!client.ok()) return client.status();
   StereoCallOptions call = options.call;
-  call.outputs = AllStereoOutputs();
-  if (call.focal_baseline > 0) call.outputs.push_back(v1::OUTPUT_DEPTH);
+  if (options.calibration) call.calibration = options.calibration->calibration;
+  if (call.outputs.empty()) call.outputs = DefaultStereoOutputs(call);
   absl::StatusOr<StereoResult> result = (*client)->EstimateStereo(*frame, call);
   if (!result.ok()) return result.status();
-  if (absl::Status s = WriteStereoOutputs(*result, options.out_dir); !s.ok()) return s;
+  GeometryFiles geometry;
+  geometry.depth_in_metres = options.calibration && options.calibration->length_unit == kMetres;
+  if (!result->point_cloud.empty()) {
+    absl::StatusOr<cv::Mat> left = DecodeImageBgr(frame->left, options.left_path);
+    if (!left.ok()) return left.status();
+    absl::StatusOr<cv::Mat> colors =
+        LeftViewColors(call.calibration).InMapFrame(*left, result->rectification);
+    if (!colors.ok()) return colors.status();
+    geometry.left_colors = *std::move(colors);
+  }
+  absl::StatusOr<int64_t> points =
+      WriteStereoOutputs(*result, options.out_dir, ColorizeOptions(), geometry);
+  if (!points.ok()) return points.status();
   std::printf("%s\n", StereoSummary(*result).c_str());
+  if (!result->point_cloud.empty()) std::printf("points=%lld\n", static_cast<long long>(*points));
   if (!options.gt_path.empty()) {
     absl::StatusOr<BadPixelMetrics> m = BadPixels(result->disparity, result->confidence, *gt);
     if (!m.ok()) return m.status();

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/point_cloud_io.h"
 
 namespace depth::client::cli {
 
@@ -21,8 +22,16 @@ absl::Status MakeDirectory(const std::string& dir) {
   return absl::OkStatus();
 }
 
-absl::Status WriteStereoOutputs(const StereoResult& result, const std::string& dir,
-                                const ColorizeOptions& disparity_colors) {
+std::vector<v1::Output> DefaultStereoOutputs(const StereoCallOptions& call) {
+  std::vector<v1::Output> outputs = AllStereoOutputs();
+  if (call.focal_baseline > 0 || call.calibration) outputs.push_back(v1::OUTPUT_DEPTH);
+  if (call.calibration) outputs.push_back(v1::OUTPUT_POINT_CLOUD);
+  return outputs;
+}
+
+absl::StatusOr<int64_t> WriteStereoOutputs(const StereoResult& result, const std::string& dir,
+                                           const ColorizeOptions& disparity_colors,
+                                           const GeometryFiles& geometry) {
   if (absl::Status s = MakeDirectory(dir); !s.ok()) return s;
   const std::pair<const char*, const cv::Mat*> maps[] = {
       {"disparity", &result.disparity},
@@ -32,18 +41,32 @@ absl::Status WriteStereoOutputs(const StereoResult& result, const std::string& d
       {"mono_left", &result.mono_left},
       {"mono_right", &result.mono_right},
       {"depth", &result.depth},
+      {"disparity_right", &result.disparity_right},
+      {"stereo_confidence", &result.stereo_confidence},
   };
   for (const auto& [name, map] : maps) {
     if (map->empty()) continue;
     if (absl::Status s = WritePfm(absl::StrCat(dir, "/", name, ".pfm"), *map); !s.ok()) return s;
   }
-  if (result.disparity.empty()) return absl::OkStatus();
+  if (!result.depth.empty() && geometry.depth_in_metres) {
+    if (absl::Status s = WriteDepthPngMillimetres(dir + "/depth_mm.png", result.depth); !s.ok()) {
+      return s;
+    }
+  }
+  int64_t points = 0;
+  if (!result.point_cloud.empty()) {
+    absl::StatusOr<int64_t> written =
+        WritePointCloudPly(dir + "/points.ply", result.point_cloud, geometry.left_colors);
+    if (!written.ok()) return written.status();
+    points = *written;
+  }
+  if (result.disparity.empty()) return points;
   if (absl::Status s = WritePng16(dir + "/disparity.png", result.disparity); !s.ok()) return s;
   const std::string color_path = dir + "/disparity_color.png";
   if (!cv::imwrite(color_path, Colorize(result.disparity, disparity_colors))) {
     return absl::InternalError(absl::StrCat("cannot write ", color_path));
   }
-  return absl::OkStatus();
+  return points;
 }
 
 std::string StereoSummary(const StereoResult& result) {

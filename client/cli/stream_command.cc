@@ -1,16 +1,21 @@
 #include "client/cli/stream_command.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <map>
+#include <mutex>
 #include <thread>
 
 #include <opencv2/core.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/cli/frame_source.h"
 #include "client/cli/progress.h"
 #include "client/cli/stereo_outputs.h"
 #include "client/depth_client.h"
+#include "client/left_view_colors.h"
 
 namespace depth::client::cli {
 namespace {
@@ -37,6 +42,21 @@ void FixColorRange(const cv::Mat& disparity, ColorizeOptions& colors) {
   if (!colors.max_value) colors.max_value = static_cast<float>(hi);
 }
 
+// The colours of a point cloud answered for the frame whose left image is `left`.
+absl::Status LeftColors(const std::optional<v1::Image>& left, const StereoResult& result,
+                        LeftViewColors& converter, cv::Mat* colors) {
+  if (!left) {
+    return absl::InternalError(
+        absl::StrCat("answer tagged '", result.response.tag(), "' matches no frame sent"));
+  }
+  absl::StatusOr<cv::Mat> bgr = DecodeImageBgr(*left, "left");
+  if (!bgr.ok()) return bgr.status();
+  absl::StatusOr<cv::Mat> in_frame = converter.InMapFrame(*bgr, result.rectification);
+  if (!in_frame.ok()) return in_frame.status();
+  *colors = *std::move(in_frame);
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status RunStream(const StreamCommandOptions& options) {
@@ -46,6 +66,18 @@ absl::Status RunStream(const StreamCommandOptions& options) {
   if (!client.ok()) return client.status();
   absl::StatusOr<std::unique_ptr<StereoStream>> stream = (*client)->OpenStream(options.stream);
   if (!stream.ok()) return stream.status();
+
+  StereoCallOptions call = options.call;
+  if (options.calibration) call.calibration = options.calibration->calibration;
+  if (call.outputs.empty()) call.outputs = DefaultStereoOutputs(call);
+  const bool wants_points = std::find(call.outputs.begin(), call.outputs.end(),
+                                      v1::OUTPUT_POINT_CLOUD) != call.outputs.end();
+  GeometryFiles geometry;
+  geometry.depth_in_metres = options.calibration && options.calibration->length_unit == kMetres;
+  LeftViewColors left_colors(call.calibration);
+  // Left images of the frames in flight, by tag, for the point clouds' colours.
+  std::mutex left_images_mu;
+  std::map<std::string, v1::Image> left_images;
 
   const auto start = std::chrono::steady_clock::now();
   // The writer feeds frames while this thread reads answers, so that the
@@ -57,8 +89,12 @@ absl::Status RunStream(const StreamCommandOptions& options) {
       if (!frame.ok()) write_status = frame.status();
       if (!frame.ok() || !frame->has_value()) break;
       (*frame)->tag = absl::StrFormat("%06d", i);
+      if (wants_points) {
+        std::lock_guard<std::mutex> lock(left_images_mu);
+        left_images[(*frame)->tag] = (*frame)->left;
+      }
       // A failed Write means the call ended: Finish reports why.
-      if (!(*stream)->Write(**frame, options.call).ok()) break;
+      if (!(*stream)->Write(**frame, call).ok()) break;
     }
     (*stream)->WritesDone().IgnoreError();
   });
@@ -77,12 +113,26 @@ absl::Status RunStream(const StreamCommandOptions& options) {
       absl::Status status = result.status();
       if (result.ok()) {
         const StereoResult& r = **result;
+        std::optional<v1::Image> left;
+        if (wants_points) {
+          std::lock_guard<std::mutex> lock(left_images_mu);
+          if (auto it = left_images.find(r.response.tag()); it != left_images.end()) {
+            left = std::move(it->second);
+            left_images.erase(it);
+          }
+        }
         if (r.response.dropped()) {
           ++dropped;
         } else {
           if (!colors.min_value || !colors.max_value) FixColorRange(r.disparity, colors);
-          status = WriteStereoOutputs(r, absl::StrFormat("%s/%06d", options.out_dir, frames),
-                                      colors);
+          if (!r.point_cloud.empty()) {
+            status = LeftColors(left, r, left_colors, &geometry.left_colors);
+          }
+          if (status.ok()) {
+            status = WriteStereoOutputs(r, absl::StrFormat("%s/%06d", options.out_dir, frames),
+                                        colors, geometry)
+                         .status();
+          }
         }
       }
       if (!status.ok() && read_status.ok()) {

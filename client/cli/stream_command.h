@@ -3,9 +3,11 @@
 #define DEPTH_CLIENT_CLI_STREAM_COMMAND_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "absl/status/status.h"
+#include "client/calibration_files.h"
 #include "client/client_options.h"
 #include "client/map_io.h"
 #include "client/messages.h"
@@ -26,6 +28,10 @@ struct StreamCommandOptions {
   // Stop after this many frames; 0 = the whole source.
   int64_t max_frames = 0;
   StreamOptions stream;
+  // Optional cameras (--calib), sent with the first frame; depth_mm.png when
+  // its unit is metres.
+  std::optional<CalibrationFile> calibration;
+  // Empty `call.outputs` = DefaultStereoOutputs(call).
   StereoCallOptions call;
   // Disparity preview range; unset bounds come from the first answered frame
   // and stay fixed so that the previews do not flicker.

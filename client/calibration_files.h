@@ -1,0 +1,69 @@
+// Stereo calibrations from and to files, and from OpenCV matrices.
+//
+// ReadCalibrationFile tells the formats apart by content:
+// - OpenCV FileStorage YAML or XML with K1 D1 K2 D2 R T (as cv::FileStorage
+//   saves stereoCalibrate's results and `depthctl calibrate` writes them;
+//   M1 / M2, the names of OpenCV's stereo_calib sample, stand for K1 / K2):
+//   raw cameras that the server rectifies.
+// - Middlebury calib.txt (cam0, cam1, doffs, baseline in millimetres, width,
+//   height, ndisp): rectified; the baseline is converted to metres.
+// - KITTI calib_cam_to_cam.txt (P_rect_02, P_rect_03, S_rect_02): rectified,
+//   the baseline from the projections' x translations, in metres.
+// Blocks on file I/O only. Errors name the file and the entry: NOT_FOUND for a
+// missing file, INVALID_ARGUMENT for an unknown format or a bad entry.
+#ifndef DEPTH_CLIENT_CALIBRATION_FILES_H_
+#define DEPTH_CLIENT_CALIBRATION_FILES_H_
+
+#include <optional>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "depth/v1/depth_service.pb.h"
+
+namespace depth::client {
+
+// The length unit known to be metres; depth then also goes to millimetre PNGs.
+inline constexpr char kMetres[] = "m";
+
+struct CalibrationFile {
+  v1::StereoCalibration calibration;
+  // kMetres when the translation is known to be in metres (Middlebury, KITTI,
+  // files with `length_unit: m` such as depthctl calibrate's); "" = unknown
+  // (e.g. OpenCV's sample, in chessboard squares).
+  std::string length_unit;
+  // The image size the calibration belongs to, when the file gives it.
+  std::optional<cv::Size> image_size;
+  // Middlebury's ndisp (a bound on the disparity range); 0 = not given.
+  int disparity_levels = 0;
+  // depthctl calibrate's overall RMS reprojection error, when given.
+  std::optional<double> rms_reprojection_error_px;
+};
+
+absl::StatusOr<CalibrationFile> ReadCalibrationFile(const std::string& path);
+
+// OpenCV's K 3x3 and D (0, 4, 5 or 8 coefficients) per camera, R 3x3 and T
+// (3 values) of stereoCalibrate (x_right = R x_left + T), any float type or
+// shape of the right size. INVALID_ARGUMENT naming the matrix ("K1", "D2",
+// "K1.fx") for a wrong size, a non-finite value or fx / fy <= 0.
+absl::StatusOr<v1::StereoCalibration> CalibrationFromOpenCv(const cv::Mat& k1, const cv::Mat& d1,
+                                                            const cv::Mat& k2, const cv::Mat& d2,
+                                                            const cv::Mat& r, const cv::Mat& t,
+                                                            bool rectified = false);
+
+// A calibration as OpenCV matrices (CV_64F): K 3x3, D 1xN, R 3x3, T 3x1.
+struct CalibrationMatrices {
+  cv::Mat k1, d1, k2, d2, r, t;
+};
+CalibrationMatrices ToOpenCv(const v1::StereoCalibration& calibration);
+
+// OpenCV FileStorage YAML that ReadCalibrationFile reads back: K1 D1 K2 D2 R T,
+// image_width / image_height, length_unit and rms when set. INTERNAL naming
+// the file when it cannot be written.
+absl::Status WriteCalibrationYaml(const std::string& path, const CalibrationFile& file);
+
+}  // namespace depth::client
+
+#endif  // DEPTH_CLIENT_CALIBRATION_FILES_H_

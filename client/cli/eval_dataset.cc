@@ -1,0 +1,110 @@
+#include "client/cli/eval_dataset.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <system_error>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "client/calibration_files.h"
+#include "client/map_io.h"
+
+namespace depth::client::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+// KITTI's ground truth stores disparity x 256.
+constexpr float kKittiDisparityScale = 256.0f;
+
+absl::Status RequireFile(const fs::path& path) {
+  std::error_code error;
+  if (!fs::is_regular_file(path, error)) {
+    return absl::NotFoundError(absl::StrCat("missing ", path.string()));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<EvalPair>> ListMiddlebury(const fs::path& dir) {
+  std::vector<EvalPair> pairs;
+  std::error_code error;
+  for (const fs::directory_entry& scene : fs::directory_iterator(dir, error)) {
+    if (!scene.is_directory() || !fs::exists(scene.path() / "im0.png")) continue;
+    EvalPair pair{scene.path().filename().string(), (scene.path() / "im0.png").string(),
+                  (scene.path() / "im1.png").string(), (scene.path() / "disp0GT.pfm").string()};
+    for (const std::string& path : {pair.right_path, pair.gt_path}) {
+      if (absl::Status s = RequireFile(path); !s.ok()) return s;
+    }
+    if (fs::exists(scene.path() / "calib.txt")) {
+      absl::StatusOr<CalibrationFile> calib = ReadCalibrationFile((scene.path() / "calib.txt").string());
+      if (!calib.ok()) return calib.status();
+      pair.disparity_levels = calib->disparity_levels;
+    }
+    pairs.push_back(std::move(pair));
+  }
+  if (error) return absl::NotFoundError(absl::StrCat("cannot list ", dir.string(), ": ", error.message()));
+  return pairs;
+}
+
+absl::StatusOr<std::vector<EvalPair>> ListKitti(const fs::path& dir) {
+  std::vector<EvalPair> pairs;
+  std::error_code error;
+  for (const fs::directory_entry& left : fs::directory_iterator(dir / "image_2", error)) {
+    const std::string file = left.path().filename().string();
+    // Frame 10 of each sequence is the one with ground truth.
+    if (!absl::EndsWith(file, "_10.png")) continue;
+    EvalPair pair{file.substr(0, file.size() - 4), left.path().string(),
+                  (dir / "image_3" / file).string(), (dir / "disp_occ_0" / file).string()};
+    for (const std::string& path : {pair.right_path, pair.gt_path}) {
+      if (absl::Status s = RequireFile(path); !s.ok()) return s;
+    }
+    pairs.push_back(std::move(pair));
+  }
+  if (error) {
+    return absl::NotFoundError(
+        absl::StrCat("cannot list ", (dir / "image_2").string(), ": ", error.message()));
+  }
+  return pairs;
+}
+
+}  // namespace
+
+absl::StatusOr<DatasetFormat> ParseDatasetFormat(const std::string& name) {
+  if (name == "middlebury") return DatasetFormat::kMiddlebury;
+  if (name == "kitti") return DatasetFormat::kKitti;
+  return absl::InvalidArgumentError(
+      absl::StrCat("--format must be middlebury or kitti, not '", name, "'"));
+}
+
+absl::StatusOr<std::vector<EvalPair>> ListDataset(const std::string& dir, DatasetFormat format) {
+  absl::StatusOr<std::vector<EvalPair>> pairs =
+      format == DatasetFormat::kMiddlebury ? ListMiddlebury(dir) : ListKitti(dir);
+  if (!pairs.ok()) return pairs.status();
+  if (pairs->empty()) {
+    return absl::NotFoundError(absl::StrCat(
+        dir, " holds no ",
+        format == DatasetFormat::kMiddlebury ? "<scene>/im0.png (Middlebury 2014)"
+                                             : "image_2/<id>_10.png (KITTI 2015)",
+        " pair"));
+  }
+  std::sort(pairs->begin(), pairs->end(),
+            [](const EvalPair& a, const EvalPair& b) { return a.name < b.name; });
+  return pairs;
+}
+
+absl::StatusOr<cv::Mat> ReadDatasetGroundTruth(const EvalPair& pair, DatasetFormat format) {
+  if (format == DatasetFormat::kKitti) return ReadPng16(pair.gt_path, kKittiDisparityScale);
+  absl::StatusOr<cv::Mat> gt = ReadPfm(pair.gt_path);
+  if (!gt.ok()) return gt.status();
+  // Middlebury marks unknown disparities with inf.
+  for (int y = 0; y < gt->rows; ++y) {
+    float* g = gt->ptr<float>(y);
+    for (int x = 0; x < gt->cols; ++x) {
+      if (!std::isfinite(g[x]) || g[x] < 0) g[x] = 0;
+    }
+  }
+  return gt;
+}
+
+}  // namespace depth::client::cli
