@@ -219,6 +219,15 @@ absl::StatusOr<CalibrationFile> ParseOpenCv(const std::string& text) {
     absl::StatusOr<cv::Mat> matrix = Matrix(storage, names[i]);
     if (!matrix.ok()) return matrix.status();
     m[i] = *std::move(matrix);
+    // Report a camera's bad matrix before a later missing one, in file order.
+    if (i == 1 || i == 3) {
+      v1::CameraIntrinsics camera;
+      const std::string index = i == 1 ? "1" : "2";
+      if (absl::Status s = FillIntrinsics(m[i - 1], m[i], "K" + index, "D" + index, &camera);
+          !s.ok()) {
+        return s;
+      }
+    }
   }
   CalibrationFile file;
   absl::StatusOr<v1::StereoCalibration> calibration =
@@ -264,6 +273,7 @@ CalibrationMatrices ToOpenCv(const v1::StereoCalibration& c) {
     return cv::Mat((cv::Mat_<double>(3, 3) << i.fx(), 0, i.cx(), 0, i.fy(), i.cy(), 0, 0, 1));
   };
   const auto d = [](const v1::CameraIntrinsics& i) {
+    if (i.distortion().empty()) return cv::Mat();
     return cv::Mat(std::vector<double>(i.distortion().begin(), i.distortion().end()), true)
         .reshape(1, 1);
   };

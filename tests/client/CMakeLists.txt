@@ -4,12 +4,14 @@ target_include_directories(depth_client_fake PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(depth_client_fake PUBLIC depth_client gRPC::grpc++ depth_test_paths)
 
 depth_add_gtest(client_map_io_test SOURCES map_io_test.cc LIBS depth_client)
+depth_add_gtest(client_calibration_files_test SOURCES calibration_files_test.cc LIBS depth_client)
+depth_add_gtest(client_geometry_files_test SOURCES geometry_files_test.cc LIBS depth_client)
 depth_add_gtest(client_channel_test SOURCES channel_test.cc LIBS depth_client)
 depth_add_gtest(client_messages_test SOURCES messages_test.cc LIBS depth_client)
 depth_add_gtest(client_depth_client_test SOURCES depth_client_test.cc LIBS depth_client_fake)
 depth_add_gtest(client_stereo_stream_test SOURCES stereo_stream_test.cc LIBS depth_client_fake)
-depth_add_gtest(client_cli_test SOURCES bench_command_test.cc frame_source_test.cc gt_metrics_test.cc
-  LIBS depthctl_commands)
+depth_add_gtest(client_cli_test SOURCES bench_command_test.cc eval_dataset_test.cc
+  frame_source_test.cc gt_metrics_test.cc LIBS depthctl_commands)
 depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake opencv_videoio)
 add_dependencies(client_depthctl_test depthctl)
 

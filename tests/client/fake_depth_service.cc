@@ -1,6 +1,8 @@
 #include "tests/client/fake_depth_service.h"
 
 #include <chrono>
+#include <cmath>
+#include <optional>
 #include <thread>
 
 #include <grpcpp/health_check_service_interface.h>
@@ -51,9 +53,50 @@ bool Wants(const v1::StereoOptions& options, v1::Output output) {
   return false;
 }
 
+// Depth and points of a calibrated request by the rectified-pair formulas
+// (Z = fx |T| / (d + doffs)); a raw calibration gets an identity
+// rectification with the left camera as P1.
+void AnswerGeometry(const v1::StereoCalibration& c, const cv::Mat& disparity,
+                    const v1::StereoOptions& options, v1::StereoResponse* response) {
+  const double fx = c.left().fx(), fy = c.left().fy(), cx = c.left().cx(), cy = c.left().cy();
+  const double doffs = c.rectified() ? c.right().cx() - cx : 0.0;
+  const double baseline = std::sqrt(c.translation(0) * c.translation(0) +
+                                    c.translation(1) * c.translation(1) +
+                                    c.translation(2) * c.translation(2));
+  cv::Mat depth(disparity.size(), CV_32FC1), points(disparity.size(), CV_32FC3);
+  for (int y = 0; y < disparity.rows; ++y) {
+    for (int x = 0; x < disparity.cols; ++x) {
+      const float z = static_cast<float>(fx * baseline / (disparity.at<float>(y, x) + doffs));
+      depth.at<float>(y, x) = z;
+      points.at<cv::Vec3f>(y, x) = cv::Vec3f(static_cast<float>((x - cx) * z / fx),
+                                             static_cast<float>((y - cy) * z / fy), z);
+    }
+  }
+  if (Wants(options, v1::OUTPUT_DEPTH)) {
+    *response->mutable_depth() = *wire::EncodeMap(depth, options.encoding(), options.png16_scale());
+  }
+  if (Wants(options, v1::OUTPUT_POINT_CLOUD)) {
+    *response->mutable_point_cloud() = *wire::EncodeMap(points, options.encoding(), 0);
+  }
+  if (c.rectified()) return;
+  v1::Rectification& r = *response->mutable_rectification();
+  for (int i = 0; i < 9; ++i) {
+    r.add_r1(i % 4 == 0);
+    r.add_r2(i % 4 == 0);
+  }
+  for (double v : {fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0}) r.add_p1(v);
+  for (double v : {fx, 0.0, cx, -fx * baseline, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0}) r.add_p2(v);
+  for (double v : {1.0, 0.0, 0.0, -cx, 0.0, 1.0, 0.0, -cy, 0.0, 0.0, 0.0, fx, 0.0, 0.0,
+                   1.0 / baseline, 0.0}) {
+    r.add_q(v);
+  }
+  r.set_width(disparity.cols);
+  r.set_height(disparity.rows);
+}
+
 // Answers one frame with the deterministic maps in the requested encoding.
 grpc::Status Answer(const v1::StereoRequest& request, const v1::StereoOptions& options,
-                    v1::StereoResponse* response) {
+                    const v1::StereoCalibration* calibration, v1::StereoResponse* response) {
   const cv::Size size = ImageSize(request.left());
   if (size.empty() || size != ImageSize(request.right())) {
     return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "undecodable or mismatched images");
@@ -73,11 +116,15 @@ grpc::Status Answer(const v1::StereoRequest& request, const v1::StereoOptions& o
       {v1::OUTPUT_MONO_LEFT, {response->mutable_mono_left(), mono_left}},
       {v1::OUTPUT_MONO_RIGHT, {response->mutable_mono_right(), mono_right}},
       {v1::OUTPUT_DEPTH, {response->mutable_depth(), options.focal_baseline() / disparity}},
+      {v1::OUTPUT_DISPARITY_RIGHT, {response->mutable_disparity_right(), disparity + 0.5}},
+      {v1::OUTPUT_STEREO_CONFIDENCE,
+       {response->mutable_stereo_confidence(), FakeDepthService::Confidence(w, h) * 0.5}},
   };
   for (const auto& [output, target] : maps) {
     if (!Wants(options, output)) continue;
     *target.first = *wire::EncodeMap(target.second, options.encoding(), options.png16_scale());
   }
+  if (calibration != nullptr) AnswerGeometry(*calibration, disparity, options, response);
   response->set_tag(request.tag());
   response->set_iterations_run(options.iterations() > 0 ? options.iterations() : 32);
   response->mutable_stereo_model()->set_engine("fake");
@@ -138,6 +185,11 @@ std::vector<v1::StereoRequest> FakeDepthService::stereo_requests() const {
   return stereo_requests_;
 }
 
+std::vector<v1::StereoRequest> FakeDepthService::stream_requests() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stream_requests_;
+}
+
 std::vector<std::string> FakeDepthService::authorizations() const {
   std::lock_guard<std::mutex> lock(mu_);
   return authorizations_;
@@ -176,7 +228,8 @@ grpc::Status FakeDepthService::EstimateStereo(grpc::ServerContext* context,
     stereo_requests_.push_back(*request);
   }
   Delay(context);
-  return Answer(*request, request->options(), response);
+  return Answer(*request, request->options(),
+                request->has_calibration() ? &request->calibration() : nullptr, response);
 }
 
 grpc::Status FakeDepthService::EstimateMono(grpc::ServerContext* context,
@@ -201,11 +254,13 @@ grpc::Status FakeDepthService::StreamStereo(
   if (grpc::Status s = BeginCall(context); !s.ok()) return s;
   v1::StereoRequest request;
   v1::StereoOptions stream_options;
+  std::optional<v1::StereoCalibration> stream_calibration;
   uint64_t index = 0, dropped = 0;
   while (stream->Read(&request)) {
     {
       std::unique_lock<std::mutex> lock(mu_);
       ++stream_frames_;
+      stream_requests_.push_back(request);
       // Polls so that a cancelled call stops waiting too.
       while (stream_answers_allowed_ >= 0 && int(index) >= stream_answers_allowed_ &&
              !context->IsCancelled()) {
@@ -214,13 +269,18 @@ grpc::Status FakeDepthService::StreamStereo(
     }
     if (context->IsCancelled()) return grpc::Status::CANCELLED;
     if (index == 0 || request.has_options()) stream_options = request.options();
+    // The first frame's calibration holds for the stream, as on the server.
+    if (index == 0 && request.has_calibration()) stream_calibration = request.calibration();
     v1::StereoResponse response;
     // LATEST: every odd frame counts as stale and is answered as dropped.
     if (stream_options.frame_policy() == v1::FRAME_POLICY_LATEST && index % 2 == 1) {
       response.set_tag(request.tag());
       response.set_dropped(true);
       ++dropped;
-    } else if (grpc::Status s = Answer(request, stream_options, &response); !s.ok()) {
+    } else if (grpc::Status s = Answer(request, stream_options,
+                                       stream_calibration ? &*stream_calibration : nullptr,
+                                       &response);
+               !s.ok()) {
       return s;
     }
     response.set_frame_index(index++);

@@ -20,7 +20,11 @@ namespace depth::client::testing {
 // Maps of a w x h request: disparity 1 + x % 16, confidence 0.25 on even
 // columns and 0.75 on odd ones, mono maps x / w (left) and y / h (right);
 // scaled mono maps are 10 x the mono maps (the client's when it sent them);
-// depth focal_baseline / disparity.
+// depth focal_baseline / disparity; disparity_right disparity + 0.5,
+// stereo_confidence half the confidence. With a calibration (a stream's
+// first frame's): depth fx |T| / (d + doffs) and the points of a pinhole
+// camera at the left intrinsics, plus an identity rectification for a raw
+// calibration.
 class FakeDepthService final : public v1::DepthService::Service {
  public:
   static cv::Mat Disparity(int width, int height);
@@ -40,6 +44,8 @@ class FakeDepthService final : public v1::DepthService::Service {
   int stream_frames() const;
   // Stereo requests of unary calls, and each call's authorization metadata.
   std::vector<v1::StereoRequest> stereo_requests() const;
+  // Every frame read from streams, in order.
+  std::vector<v1::StereoRequest> stream_requests() const;
   std::vector<std::string> authorizations() const;
 
   grpc::Status EstimateStereo(grpc::ServerContext* context, const v1::StereoRequest* request,
@@ -67,6 +73,7 @@ class FakeDepthService final : public v1::DepthService::Service {
   int stream_answers_allowed_ = -1;
   int stream_frames_ = 0;
   std::vector<v1::StereoRequest> stereo_requests_;
+  std::vector<v1::StereoRequest> stream_requests_;
   std::vector<std::string> authorizations_;
 };
 

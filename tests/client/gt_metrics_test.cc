@@ -1,5 +1,8 @@
 #include "client/cli/gt_metrics.h"
 
+#include <cmath>
+#include <limits>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
@@ -33,6 +36,32 @@ TEST(ReadGroundTruthTest, DividesByTheScale) {
   EXPECT_EQ(gt->at<float>(0, 0), 0.f);
   EXPECT_EQ(gt->at<float>(0, 1), 30.f);
   EXPECT_EQ(ReadGroundTruth("/no/gt.png", 1).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(DisparityErrorsTest, BadEpeAndKittiOutliersOverValidGroundTruth) {
+  // Errors 0.5, 1.5, 2.5, 4 (4 > 5% of 100? no: 4 < 5), 4 (> 5% of 20 = 1),
+  // a hole (error = gt = 10); unknown ground truth (0, inf, NaN) is skipped.
+  const float inf = std::numeric_limits<float>::infinity();
+  const cv::Mat gt = (cv::Mat_<float>(1, 9) << 10, 10, 10, 100, 20, 10, 0, inf, std::nanf(""));
+  const cv::Mat d = (cv::Mat_<float>(1, 9) << 10.5f, 8.5f, 12.5f, 104, 24, 0, 5, 5, 5);
+  absl::StatusOr<DisparityErrors> e = MeasureDisparityErrors(d, gt);
+  ASSERT_TRUE(e.ok()) << e.status();
+  EXPECT_EQ(e->gt_pixels, 6);
+  EXPECT_EQ(e->estimated_pixels, 5);
+  EXPECT_DOUBLE_EQ(e->Bad1(), 100.0 * 5 / 6);
+  EXPECT_DOUBLE_EQ(e->Bad2(), 100.0 * 4 / 6);
+  EXPECT_DOUBLE_EQ(e->Bad3(), 100.0 * 3 / 6);
+  EXPECT_DOUBLE_EQ(e->D1(), 100.0 * 2 / 6);  // 24 vs 20 and the hole.
+  EXPECT_DOUBLE_EQ(e->Epe(), (0.5 + 1.5 + 2.5 + 4 + 4 + 10) / 6);
+  EXPECT_DOUBLE_EQ(e->Density(), 100.0 * 5 / 6);
+
+  DisparityErrors pooled = *e;
+  pooled.Add(*MeasureDisparityErrors(cv::Mat_<float>(1, 2, 3.f), cv::Mat_<float>(1, 2, 3.f)));
+  EXPECT_EQ(pooled.gt_pixels, 8);
+  EXPECT_DOUBLE_EQ(pooled.Bad3(), 100.0 * 3 / 8);
+  EXPECT_DOUBLE_EQ(DisparityErrors().Epe(), 0);
+  EXPECT_EQ(MeasureDisparityErrors(d, cv::Mat_<float>(2, 2)).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

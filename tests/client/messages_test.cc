@@ -1,5 +1,6 @@
 #include "client/messages.h"
 
+#include <cmath>
 #include <cstring>
 
 #include <gtest/gtest.h>
@@ -51,6 +52,52 @@ TEST(MakeStereoRequestTest, CopiesEveryOption) {
   EXPECT_EQ(o.frame_policy(), v1::FRAME_POLICY_LATEST);
   EXPECT_TRUE(o.warm_start());
   EXPECT_EQ(o.warm_start_iterations(), 4u);
+  // Left at their defaults.
+  EXPECT_FALSE(o.has_vol_downsample());
+  EXPECT_FALSE(request->has_calibration());
+}
+
+TEST(MakeStereoRequestTest, CopiesTheCalibrationAndTheGeometryAndMemoryOptions) {
+  StereoCallOptions options;
+  options.min_confidence = 0.4f;
+  options.max_disparity = 200;
+  options.vol_downsample = 0;  // Set, even to 0, overrides the server's flag.
+  options.inference_scale = 2;
+  options.allow_downscale = true;
+  v1::StereoCalibration calibration;
+  calibration.mutable_left()->set_fx(700);
+  calibration.add_translation(-0.1);
+  calibration.set_rectified(true);
+  options.calibration = calibration;
+  absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(Frame(), options);
+  ASSERT_TRUE(request.ok()) << request.status();
+  const v1::StereoOptions& o = request->options();
+  EXPECT_EQ(o.min_confidence(), 0.4f);
+  EXPECT_EQ(o.max_disparity(), 200u);
+  ASSERT_TRUE(o.has_vol_downsample());
+  EXPECT_EQ(o.vol_downsample(), 0u);
+  EXPECT_EQ(o.inference_scale(), 2.f);
+  EXPECT_TRUE(o.allow_downscale());
+  ASSERT_TRUE(request->has_calibration());
+  EXPECT_EQ(request->calibration().left().fx(), 700);
+  EXPECT_TRUE(request->calibration().rectified());
+}
+
+TEST(OutputNamesTest, ParsesCommaSeparatedNamesAndNamesTheBadOne) {
+  absl::StatusOr<std::vector<v1::Output>> outputs =
+      ParseOutputNames("disparity, point_cloud,disparity_right,stereo_confidence");
+  ASSERT_TRUE(outputs.ok()) << outputs.status();
+  EXPECT_EQ(*outputs, (std::vector<v1::Output>{v1::OUTPUT_DISPARITY, v1::OUTPUT_POINT_CLOUD,
+                                               v1::OUTPUT_DISPARITY_RIGHT,
+                                               v1::OUTPUT_STEREO_CONFIDENCE}));
+  EXPECT_EQ(OutputName(v1::OUTPUT_SCALED_MONO_LEFT), "scaled_mono_left");
+  const absl::Status unknown = ParseOutputNames("disparity,dept").status();
+  EXPECT_EQ(unknown.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(unknown.message().find("unknown output 'dept'"), std::string::npos) << unknown;
+  EXPECT_NE(unknown.message().find("stereo_confidence"), std::string::npos) << unknown;
+  EXPECT_FALSE(ParseOutputNames("unspecified").ok());
+  EXPECT_FALSE(ParseOutputNames("depth,depth").ok());
+  EXPECT_FALSE(ParseOutputNames(",").ok());
 }
 
 TEST(MakeStereoRequestTest, SendsBothMonoMapsOrNone) {
@@ -83,9 +130,31 @@ TEST(DecodeStereoResponseTest, DecodesReturnedMapsAndKeepsTheResponse) {
   EXPECT_TRUE(result->confidence.empty());
   EXPECT_EQ(result->response.tag(), "x");
 
+  EXPECT_FALSE(result->rectification.has_value());
+
   response.mutable_confidence()->set_width(9);
   response.mutable_confidence()->set_height(9);
   EXPECT_EQ(DecodeStereoResponse(response).status().code(), absl::StatusCode::kDataLoss);
+}
+
+TEST(DecodeStereoResponseTest, DecodesThePointCloudRightViewAndRectification) {
+  v1::StereoResponse response;
+  cv::Mat points(2, 3, CV_32FC3, cv::Scalar(1, 2, 3));
+  points.at<cv::Vec3f>(1, 2) = cv::Vec3f(std::nanf(""), std::nanf(""), std::nanf(""));
+  *response.mutable_point_cloud() = *wire::EncodeMap(points, v1::MAP_ENCODING_FLOAT32, 0);
+  const cv::Mat right(2, 3, CV_32FC1, cv::Scalar(7)), consistency(2, 3, CV_32FC1, cv::Scalar(0.5));
+  *response.mutable_disparity_right() = *wire::EncodeMap(right, v1::MAP_ENCODING_FLOAT16, 0);
+  *response.mutable_stereo_confidence() = *wire::EncodeMap(consistency, v1::MAP_ENCODING_FLOAT32, 0);
+  response.mutable_rectification()->set_width(3);
+  absl::StatusOr<StereoResult> result = DecodeStereoResponse(response);
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->point_cloud.type(), CV_32FC3);
+  EXPECT_EQ(result->point_cloud.at<cv::Vec3f>(0, 0), cv::Vec3f(1, 2, 3));
+  EXPECT_TRUE(std::isnan(result->point_cloud.at<cv::Vec3f>(1, 2)[2]));
+  EXPECT_EQ(cv::norm(result->disparity_right, right, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(result->stereo_confidence, consistency, cv::NORM_INF), 0);
+  ASSERT_TRUE(result->rectification.has_value());
+  EXPECT_EQ(result->rectification->width(), 3u);
 }
 
 TEST(ReadEncodedImageTest, SendsTheFileBytes) {

@@ -150,5 +150,53 @@ TEST_F(StereoStreamTest, WritesDoneTwiceAndWriteAfterItAreRejected) {
   EXPECT_TRUE(stream->Finish().ok());
 }
 
+v1::StereoCalibration RectifiedCalibration(double baseline) {
+  v1::StereoCalibration c;
+  for (v1::CameraIntrinsics* camera : {c.mutable_left(), c.mutable_right()}) {
+    camera->set_fx(20);
+    camera->set_fy(20);
+    camera->set_cx(12);
+    camera->set_cy(8);
+  }
+  for (int i = 0; i < 9; ++i) c.add_rotation(i % 4 == 0);
+  for (double v : {-baseline, 0.0, 0.0}) c.add_translation(v);
+  c.set_rectified(true);
+  return c;
+}
+
+TEST_F(StereoStreamTest, SendsTheCalibrationWithTheFirstFrameOnlyAndRefusesAChange) {
+  std::unique_ptr<StereoStream> stream = Open(4);
+  StereoCallOptions options;
+  options.outputs = {v1::OUTPUT_DISPARITY, v1::OUTPUT_DEPTH};
+  options.calibration = RectifiedCalibration(0.5);
+  ASSERT_TRUE(stream->Write(Frame(0), options).ok());
+  ASSERT_TRUE(stream->Write(Frame(1), options).ok());  // The same again: fine, not resent.
+  StereoCallOptions changed = options;
+  changed.calibration = RectifiedCalibration(0.25);
+  const absl::Status refused = stream->Write(Frame(2), changed);
+  EXPECT_EQ(refused.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.message().find("options.calibration"), std::string::npos) << refused;
+  StereoCallOptions without = options;
+  without.calibration.reset();
+  ASSERT_TRUE(stream->Write(Frame(3), without).ok());
+  ASSERT_TRUE(stream->WritesDone().ok());
+  for (int i : {0, 1, 3}) {
+    absl::StatusOr<std::optional<StereoResult>> result = stream->Read();
+    ASSERT_TRUE(result.ok() && result->has_value()) << result.status();
+    EXPECT_EQ((*result)->response.tag(), absl::StrCat("f", i));
+    // The first frame's calibration holds: depth = fx |T| / d.
+    EXPECT_LE(cv::norm((*result)->depth, 10.0 / FakeDepthService::Disparity(24, 16), cv::NORM_INF),
+              1e-5);
+  }
+  EXPECT_FALSE(stream->Read()->has_value());
+  EXPECT_TRUE(stream->Finish().ok());
+  const std::vector<v1::StereoRequest> sent = server_.service().stream_requests();
+  ASSERT_EQ(sent.size(), 3u);
+  EXPECT_TRUE(sent[0].has_calibration());
+  EXPECT_DOUBLE_EQ(sent[0].calibration().translation(0), -0.5);
+  EXPECT_FALSE(sent[1].has_calibration());
+  EXPECT_FALSE(sent[2].has_calibration());
+}
+
 }  // namespace
 }  // namespace depth::client

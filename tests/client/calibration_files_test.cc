@@ -1,0 +1,207 @@
+#include "client/calibration_files.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+namespace depth::client {
+namespace {
+
+namespace fs = std::filesystem;
+
+class CalibrationFilesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+
+  std::string Write(const std::string& name, const std::string& text) {
+    const std::string path = (dir_ / name).string();
+    std::ofstream(path) << text;
+    return path;
+  }
+
+  // K1 D1 K2 D2 R T through cv::FileStorage, K named `k_name` (K or M).
+  std::string WriteOpenCv(const std::string& name, const std::string& k_name) {
+    const std::string path = (dir_ / name).string();
+    cv::FileStorage fs(path, cv::FileStorage::WRITE);
+    const cv::Mat k1 = (cv::Mat_<double>(3, 3) << 500, 0, 320, 0, 501, 240, 0, 0, 1);
+    const cv::Mat k2 = (cv::Mat_<double>(3, 3) << 510, 0, 330, 0, 511, 250, 0, 0, 1);
+    // Row or column vectors, double or float: as different writers store them.
+    fs << k_name + "1" << k1 << "D1" << (cv::Mat_<double>(1, 5) << 0.1, -0.2, 0.001, 0.002, 0.05);
+    fs << k_name + "2" << k2 << "D2" << (cv::Mat_<float>(4, 1) << -0.1f, 0.2f, 0.f, 0.f);
+    fs << "R" << cv::Mat::eye(3, 3, CV_64F) << "T" << (cv::Mat_<double>(3, 1) << -0.12, 0.001, 0);
+    return path;
+  }
+
+  fs::path dir_;
+};
+
+void ExpectRawOpenCvPair(const v1::StereoCalibration& c) {
+  EXPECT_FALSE(c.rectified());
+  EXPECT_EQ(c.left().fx(), 500);
+  EXPECT_EQ(c.left().fy(), 501);
+  EXPECT_EQ(c.left().cx(), 320);
+  EXPECT_EQ(c.left().cy(), 240);
+  ASSERT_EQ(c.left().distortion_size(), 5);
+  EXPECT_EQ(c.left().distortion(4), 0.05);
+  EXPECT_EQ(c.right().cx(), 330);
+  ASSERT_EQ(c.right().distortion_size(), 4);
+  EXPECT_FLOAT_EQ(c.right().distortion(1), 0.2f);
+  ASSERT_EQ(c.rotation_size(), 9);
+  EXPECT_EQ(c.rotation(4), 1);
+  ASSERT_EQ(c.translation_size(), 3);
+  EXPECT_EQ(c.translation(0), -0.12);
+}
+
+TEST_F(CalibrationFilesTest, OpenCvYamlAndXmlWithKOrMNames) {
+  for (const std::string& name : {"k.yml", "m.yml", "k.xml", "m.xml"}) {
+    absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(
+        WriteOpenCv(name, name[0] == 'k' ? "K" : "M"));
+    ASSERT_TRUE(file.ok()) << name << ": " << file.status();
+    ExpectRawOpenCvPair(file->calibration);
+    // Nothing in these files says the unit.
+    EXPECT_EQ(file->length_unit, "") << name;
+  }
+}
+
+TEST_F(CalibrationFilesTest, WrittenYamlReadsBack) {
+  CalibrationFile written;
+  written.calibration = ReadCalibrationFile(WriteOpenCv("in.yml", "K"))->calibration;
+  written.length_unit = kMetres;
+  written.image_size = cv::Size(640, 480);
+  written.rms_reprojection_error_px = 0.25;
+  const std::string path = (dir_ / "out.yml").string();
+  ASSERT_TRUE(WriteCalibrationYaml(path, written).ok());
+  absl::StatusOr<CalibrationFile> read = ReadCalibrationFile(path);
+  ASSERT_TRUE(read.ok()) << read.status();
+  ExpectRawOpenCvPair(read->calibration);
+  EXPECT_EQ(read->length_unit, kMetres);
+  EXPECT_EQ(read->image_size, cv::Size(640, 480));
+  EXPECT_EQ(read->rms_reprojection_error_px, 0.25);
+}
+
+TEST_F(CalibrationFilesTest, MiddleburyIsRectifiedWithTheBaselineInMetres) {
+  // Middlebury 2014's Adirondack calib.txt.
+  absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(Write("calib.txt",
+      "cam0=[4161.221 0 1445.577; 0 4161.221 984.686; 0 0 1]\n"
+      "cam1=[4161.221 0 1654.636; 0 4161.221 984.686; 0 0 1]\n"
+      "doffs=209.059\nbaseline=176.252\nwidth=2880\nheight=1988\nndisp=280\nisint=0\n"
+      "vmin=33\nvmax=218\ndyavg=0\ndymax=0\n"));
+  ASSERT_TRUE(file.ok()) << file.status();
+  const v1::StereoCalibration& c = file->calibration;
+  EXPECT_TRUE(c.rectified());
+  EXPECT_EQ(c.left().fx(), 4161.221);
+  EXPECT_EQ(c.left().cx(), 1445.577);
+  EXPECT_EQ(c.right().cx(), 1654.636);
+  EXPECT_EQ(c.right().cy(), 984.686);
+  EXPECT_EQ(c.left().distortion_size(), 0);
+  EXPECT_DOUBLE_EQ(c.translation(0), -0.176252);
+  EXPECT_EQ(c.translation(1), 0);
+  EXPECT_EQ(c.rotation(0), 1);
+  EXPECT_EQ(file->length_unit, kMetres);
+  EXPECT_EQ(file->image_size, cv::Size(2880, 1988));
+  EXPECT_EQ(file->disparity_levels, 280);
+}
+
+TEST_F(CalibrationFilesTest, KittiIsRectifiedWithTheBaselineFromTheProjections) {
+  absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(Write("calib_cam_to_cam.txt",
+      "calib_time: 09-Jan-2012 13:57:47\ncorner_dist: 9.950000e-02\n"
+      "S_rect_02: 1.242000e+03 3.750000e+02\n"
+      "P_rect_02: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 "
+      "7.215377e+02 1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 "
+      "2.745884e-03\n"
+      "P_rect_03: 7.215377e+02 0.000000e+00 6.095593e+02 -3.395242e+02 0.000000e+00 "
+      "7.215377e+02 1.728540e+02 2.199936e+00 0.000000e+00 0.000000e+00 1.000000e+00 "
+      "2.729905e-03\n"));
+  ASSERT_TRUE(file.ok()) << file.status();
+  const v1::StereoCalibration& c = file->calibration;
+  EXPECT_TRUE(c.rectified());
+  EXPECT_EQ(c.left().fx(), 721.5377);
+  EXPECT_EQ(c.left().cy(), 172.854);
+  EXPECT_EQ(c.right().cx(), 609.5593);
+  EXPECT_NEAR(c.translation(0), -(44.85728 + 339.5242) / 721.5377, 1e-12);
+  EXPECT_NEAR(-c.translation(0), 0.5327, 1e-4);
+  EXPECT_EQ(file->length_unit, kMetres);
+  EXPECT_EQ(file->image_size, cv::Size(1242, 375));
+}
+
+TEST_F(CalibrationFilesTest, OpenCvSampleStereoCalibFileIsAnImageListNotACalibration) {
+  // opencv-doc's stereo_calib.xml lists the chessboard images; it must be
+  // refused by name, not read as an empty calibration.
+  const std::string sample = "/usr/share/doc/opencv-doc/examples/data/stereo_calib.xml";
+  if (!fs::exists(sample)) GTEST_SKIP() << "opencv-doc is not installed";
+  absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(sample);
+  EXPECT_EQ(file.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(file.status().message().find(sample), std::string::npos) << file.status();
+  EXPECT_NE(file.status().message().find("K1 or M1"), std::string::npos) << file.status();
+}
+
+// Each bad file's error names the file and the entry.
+TEST_F(CalibrationFilesTest, ErrorsNameTheFileAndTheEntry) {
+  const std::string good_cam = "[700 0 300; 0 700 200; 0 0 1]";
+  const struct {
+    const char* name;
+    std::string text;
+    const char* entry;
+  } cases[] = {
+      {"no_baseline.txt", "cam0=" + good_cam + "\ncam1=" + good_cam + "\n", "no baseline"},
+      {"short_cam.txt", "cam0=[700 0 300; 0 700]\ncam1=" + good_cam + "\nbaseline=100\n", "cam0"},
+      {"bad_number.txt", "cam0=" + good_cam + "\ncam1=" + good_cam + "\nbaseline=abc\n", "baseline"},
+      {"unrectified.txt",
+       "cam0=" + good_cam + "\ncam1=[710 0 300; 0 710 200; 0 0 1]\nbaseline=100\n", "cam1.fx"},
+      {"doffs.txt", "cam0=" + good_cam + "\ncam1=" + good_cam + "\ndoffs=5\nbaseline=100\n", "doffs"},
+      {"zero_f.txt", "cam0=[0 0 300; 0 0 200; 0 0 1]\ncam1=[0 0 300; 0 0 200; 0 0 1]\nbaseline=1\n",
+       "K1.fx"},
+      {"kitti.txt", "P_rect_02: 1 2 3\nP_rect_03: 1 0 0 0 0 1 0 0 0 0 1 0\n", "P_rect_02"},
+      {"kitti_left.txt",
+       "P_rect_02: 700 0 300 -10 0 700 200 0 0 0 1 0\nP_rect_03: 700 0 300 0 0 700 200 0 0 0 1 0\n",
+       "P_rect_03"},
+      {"k_shape.yml",
+       "%YAML:1.0\nK1: !!opencv-matrix\n   rows: 2\n   cols: 2\n   dt: d\n   data: [ 1., 0., 0., 1. ]\n"
+       "D1: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n   data: [ 0., 0., 0., 0. ]\n",
+       "K1: expected 9 values"},
+      {"no_t.yml",
+       "%YAML:1.0\nK1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 5., 0., 1., 0., 5., 1., 0., 0., 1. ]\n"
+       "D1: !!opencv-matrix\n   rows: 1\n   cols: 3\n   dt: d\n   data: [ 0., 0., 0. ]\n",
+       "D1: expected 0, 4, 5 or 8"},
+      {"unknown.txt", "hello\n", "neither OpenCV"},
+  };
+  for (const auto& c : cases) {
+    const std::string path = Write(c.name, c.text);
+    absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(path);
+    ASSERT_FALSE(file.ok()) << c.name;
+    EXPECT_EQ(file.status().code(), absl::StatusCode::kInvalidArgument) << c.name;
+    EXPECT_NE(file.status().message().find(path), std::string::npos) << file.status();
+    EXPECT_NE(file.status().message().find(c.entry), std::string::npos) << c.name << ": " << file.status();
+  }
+  absl::StatusOr<CalibrationFile> missing = ReadCalibrationFile((dir_ / "none.yml").string());
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("none.yml"), std::string::npos);
+}
+
+TEST(CalibrationFromOpenCvTest, RefusesNonFiniteValuesAndWrongCounts) {
+  const cv::Mat k = (cv::Mat_<double>(3, 3) << 500, 0, 320, 0, 500, 240, 0, 0, 1);
+  const cv::Mat r = cv::Mat::eye(3, 3, CV_64F);
+  const cv::Mat t = (cv::Mat_<double>(3, 1) << -0.1, 0, 0);
+  EXPECT_TRUE(CalibrationFromOpenCv(k, cv::Mat(), k, cv::Mat(), r, t).ok());
+  cv::Mat bad_t = t.clone();
+  bad_t.at<double>(1) = std::nan("");
+  absl::StatusOr<v1::StereoCalibration> c = CalibrationFromOpenCv(k, cv::Mat(), k, cv::Mat(), r, bad_t);
+  EXPECT_NE(c.status().message().find("T: values must be finite"), std::string::npos) << c.status();
+  c = CalibrationFromOpenCv(k, cv::Mat(), k, cv::Mat(), cv::Mat::eye(2, 2, CV_64F), t);
+  EXPECT_NE(c.status().message().find("R: expected 9 values"), std::string::npos) << c.status();
+  // And back to matrices.
+  const CalibrationMatrices m = ToOpenCv(*CalibrationFromOpenCv(k, cv::Mat(), k, cv::Mat(), r, t));
+  EXPECT_EQ(cv::norm(m.k1, k, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(m.t, t, cv::NORM_INF), 0);
+  EXPECT_EQ(m.d1.total(), 0u);
+}
+
+}  // namespace
+}  // namespace depth::client
