@@ -1,8 +1,14 @@
 // Runs <build>/bin/depthctl as a subprocess against the in-process fake.
 #include <sys/wait.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
@@ -11,6 +17,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/calibration_files.h"
 #include "client/map_io.h"
 #include "tests/client/fake_depth_service.h"
 #include "tests/support/fixtures.h"
@@ -256,12 +263,265 @@ TEST_F(DepthctlTest, UsageErrorsExitTwo) {
 }
 
 TEST_F(DepthctlTest, EveryCommandHasHelp) {
-  for (const char* command : {"stereo", "mono", "stream", "bench", "health", "info"}) {
+  for (const char* command : {"stereo", "mono", "stream", "bench", "eval", "health", "info"}) {
     const CliRun run = Depthctl(absl::StrCat(command, " --help"));
     EXPECT_EQ(run.exit_code, 0) << command;
     EXPECT_TRUE(Contains(run.output, absl::StrCat("Usage: depthctl ", command))) << run.output;
     EXPECT_TRUE(Contains(run.output, "--server")) << run.output;
   }
+  const CliRun calibrate = Depthctl("calibrate --help");
+  EXPECT_EQ(calibrate.exit_code, 0);
+  EXPECT_TRUE(Contains(calibrate.output, "--board")) << calibrate.output;
+  EXPECT_FALSE(Contains(calibrate.output, "--server")) << calibrate.output;
+}
+
+// A rectified Middlebury-style calib.txt for the 48x32 test images: fx 20,
+// doffs 2, baseline 500 mm.
+constexpr char kMiddleburyCalib[] =
+    "cam0=[20 0 24; 0 20 16; 0 0 1]\ncam1=[20 0 26; 0 20 16; 0 0 1]\ndoffs=2\n"
+    "baseline=500\nwidth=48\nheight=32\nndisp=64\n";
+
+cv::Mat ExpectedDepth() {
+  cv::Mat depth = FakeDepthService::Disparity(kWidth, kHeight) + 2.0;
+  return 10.0 / depth;  // 20 px x 0.5 m / (d + doffs)
+}
+
+struct Ply {
+  int64_t vertices = -1;
+  std::string body;
+};
+
+Ply ReadPly(const std::string& path) {
+  std::ifstream file(path, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+  Ply ply;
+  const size_t end = text.find("end_header\n");
+  const size_t count = text.find("element vertex ");
+  if (end == std::string::npos || count == std::string::npos) return ply;
+  ply.vertices = std::stoll(text.substr(count + 15));
+  ply.body = text.substr(end + 11);
+  return ply;
+}
+
+TEST_F(DepthctlTest, StereoWithRectifiedCalibWritesMetricDepthMillimetresAndPoints) {
+  std::ofstream(Out("calib.txt")) << kMiddleburyCalib;
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=", right_,
+                                           " --out_dir=", Out("out"), " --calib=", Out("calib.txt")));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const v1::StereoRequest request = server_.service().stereo_requests().at(0);
+  ASSERT_TRUE(request.has_calibration());
+  EXPECT_TRUE(request.calibration().rectified());
+  EXPECT_DOUBLE_EQ(request.calibration().translation(0), -0.5);  // Millimetres to metres.
+  const auto& outputs = request.options().outputs();
+  EXPECT_NE(std::find(outputs.begin(), outputs.end(), v1::OUTPUT_DEPTH), outputs.end());
+  EXPECT_NE(std::find(outputs.begin(), outputs.end(), v1::OUTPUT_POINT_CLOUD), outputs.end());
+
+  EXPECT_LE(cv::norm(Pfm(Out("out/depth.pfm")), ExpectedDepth(), cv::NORM_INF), 1e-6);
+  const cv::Mat mm = cv::imread(Out("out/depth_mm.png"), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(mm.type(), CV_16UC1);
+  EXPECT_EQ(mm.at<uint16_t>(0, 0), static_cast<uint16_t>(std::lround(ExpectedDepth().at<float>(0, 0) * 1000)));
+  EXPECT_EQ(mm.at<uint16_t>(5, 15), static_cast<uint16_t>(std::lround(ExpectedDepth().at<float>(5, 15) * 1000)));
+  const Ply ply = ReadPly(Out("out/points.ply"));
+  ASSERT_EQ(ply.vertices, kWidth * kHeight);
+  ASSERT_EQ(ply.body.size(), size_t(kWidth * kHeight * 15));
+  float first[3];
+  std::memcpy(first, ply.body.data(), sizeof(first));
+  EXPECT_FLOAT_EQ(first[2], ExpectedDepth().at<float>(0, 0));
+  EXPECT_FLOAT_EQ(first[0], -24 * first[2] / 20);  // (x - cx) Z / fx at x = 0.
+  // Colours of the (rectified) left image, which is gray 10.
+  EXPECT_EQ(ply.body.substr(12, 3), std::string(3, '\x0a'));
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("points=", kWidth * kHeight))) << run.output;
+}
+
+TEST_F(DepthctlTest, StereoWithRawOpenCvCalibColoursPointsThroughTheRectification) {
+  {
+    cv::FileStorage fs(Out("calib.yml"), cv::FileStorage::WRITE);
+    const cv::Mat k = (cv::Mat_<double>(3, 3) << 20, 0, 24, 0, 20, 16, 0, 0, 1);
+    fs << "K1" << k << "D1" << cv::Mat::zeros(1, 5, CV_64F) << "K2" << k << "D2"
+       << cv::Mat::zeros(1, 5, CV_64F) << "R" << cv::Mat::eye(3, 3, CV_64F) << "T"
+       << (cv::Mat_<double>(3, 1) << -0.5, 0, 0);
+  }
+  // A left image whose colours show where they come from.
+  cv::Mat left(kHeight, kWidth, CV_8UC3);
+  for (int y = 0; y < kHeight; ++y)
+    for (int x = 0; x < kWidth; ++x) left.at<cv::Vec3b>(y, x) = cv::Vec3b(x, y, 200);
+  ASSERT_TRUE(cv::imwrite(Out("left_xy.png"), left));
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", Out("left_xy.png"),
+                                           " --right=", right_, " --out_dir=", Out("out"),
+                                           " --calib=", Out("calib.yml"), " --max_disparity=128"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const v1::StereoRequest request = server_.service().stereo_requests().at(0);
+  EXPECT_FALSE(request.calibration().rectified());
+  EXPECT_EQ(request.options().max_disparity(), 128u);
+  // The unit of an OpenCV file that does not say it is unknown: no millimetre PNG.
+  EXPECT_TRUE(fs::exists(Out("out/depth.pfm")));
+  EXPECT_FALSE(fs::exists(Out("out/depth_mm.png")));
+  const Ply ply = ReadPly(Out("out/points.ply"));
+  ASSERT_EQ(ply.vertices, kWidth * kHeight);
+  // The fake's rectification is the identity: vertex (y=3, x=7) is pixel (7, 3), as RGB.
+  const size_t vertex = (3 * kWidth + 7) * 15;
+  EXPECT_EQ(static_cast<uint8_t>(ply.body[vertex + 12]), 200);
+  EXPECT_EQ(static_cast<uint8_t>(ply.body[vertex + 13]), 3);
+  EXPECT_EQ(static_cast<uint8_t>(ply.body[vertex + 14]), 7);
+}
+
+TEST_F(DepthctlTest, StereoOutputsFlagAsksForExactlyThoseAndWritesTheRightView) {
+  const CliRun run = Depthctl(absl::StrCat(
+      "stereo ", Server(), " --left=", left_, " --right=", right_, " --out_dir=", Out("out"),
+      " --outputs=disparity,disparity_right,stereo_confidence --min_confidence=0.3"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const v1::StereoRequest request = server_.service().stereo_requests().at(0);
+  ASSERT_EQ(request.options().outputs_size(), 3);
+  EXPECT_EQ(request.options().outputs(1), v1::OUTPUT_DISPARITY_RIGHT);
+  EXPECT_FLOAT_EQ(request.options().min_confidence(), 0.3f);
+  const cv::Mat disparity = FakeDepthService::Disparity(kWidth, kHeight);
+  EXPECT_EQ(cv::norm(Pfm(Out("out/disparity_right.pfm")), disparity + 0.5, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(Pfm(Out("out/stereo_confidence.pfm")),
+                     FakeDepthService::Confidence(kWidth, kHeight) * 0.5, cv::NORM_INF), 0);
+  EXPECT_TRUE(fs::exists(Out("out/disparity.pfm")));
+  EXPECT_FALSE(fs::exists(Out("out/confidence.pfm")));
+  EXPECT_FALSE(fs::exists(Out("out/mono_left.pfm")));
+}
+
+TEST_F(DepthctlTest, BadOutputNamesAndCalibFilesAreNamed) {
+  const std::string pair = absl::StrCat(" --left=", left_, " --right=", right_, " --out_dir=", Out("o"));
+  CliRun run = Depthctl(absl::StrCat("stereo ", Server(), pair, " --outputs=disparity,depht"));
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  EXPECT_TRUE(Contains(run.output, "--outputs: unknown output 'depht'")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "point_cloud")) << run.output;  // The known names.
+  std::ofstream(Out("bad.txt")) << "cam0=[20 0 24; 0 20 16; 0 0 1]\ncam1=[20 0 26; 0 20 16; 0 0 1]\n";
+  run = Depthctl(absl::StrCat("stereo ", Server(), pair, " --calib=", Out("bad.txt")));
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, Out("bad.txt"))) << run.output;
+  EXPECT_TRUE(Contains(run.output, "no baseline entry")) << run.output;
+  EXPECT_EQ(server_.service().calls(), 0);
+}
+
+TEST_F(DepthctlTest, StreamWithCalibSendsItOnceAndWritesPointsPerFrame) {
+  fs::create_directories(dir_ / "seq");
+  for (int i = 0; i < 3; ++i) {
+    WriteImage(absl::StrFormat("seq/l%02d.png", i), 10 * i);
+    WriteImage(absl::StrFormat("seq/r%02d.png", i), 10 * i);
+  }
+  std::ofstream(Out("calib.txt")) << kMiddleburyCalib;
+  const CliRun run = Depthctl(absl::StrCat("stream ", Server(), " --left_glob='", Out("seq/l*.png"),
+                                           "' --right_glob='", Out("seq/r*.png"), "' --out_dir=",
+                                           Out("s"), " --calib=", Out("calib.txt")));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::vector<v1::StereoRequest> sent = server_.service().stream_requests();
+  ASSERT_EQ(sent.size(), 3u);
+  EXPECT_TRUE(sent[0].has_calibration());
+  EXPECT_FALSE(sent[2].has_calibration());
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LE(cv::norm(Pfm(Out(absl::StrFormat("s/%06d/depth.pfm", i))), ExpectedDepth(),
+                       cv::NORM_INF), 1e-6) << i;
+    EXPECT_TRUE(fs::exists(Out(absl::StrFormat("s/%06d/depth_mm.png", i)))) << i;
+    const Ply ply = ReadPly(Out(absl::StrFormat("s/%06d/points.ply", i)));
+    ASSERT_EQ(ply.vertices, kWidth * kHeight) << i;
+    // Each frame coloured by its own left image.
+    EXPECT_EQ(static_cast<uint8_t>(ply.body[12]), 10 * i) << i;
+  }
+}
+
+// OpenCV's 13 chessboard pairs (opencv-doc), plus one pair without a board.
+TEST_F(DepthctlTest, CalibrateOpenCvChessboardPairs) {
+  const fs::path data = "/usr/share/doc/opencv-doc/examples/data";
+  if (!fs::exists(data / "left01.jpg")) GTEST_SKIP() << "opencv-doc's chessboard pairs are not installed";
+  fs::create_directories(dir_ / "l");
+  fs::create_directories(dir_ / "r");
+  int pairs = 0;
+  for (int i = 1; i <= 14; ++i) {
+    const std::string name = absl::StrFormat("%02d.jpg", i);
+    if (!fs::exists(data / ("left" + name))) continue;
+    fs::copy_file(data / ("left" + name), dir_ / "l" / name);
+    fs::copy_file(data / ("right" + name), dir_ / "r" / name);
+    ++pairs;
+  }
+  ASSERT_TRUE(cv::imwrite(Out("l/99.jpg"), cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(128))));
+  ASSERT_TRUE(cv::imwrite(Out("r/99.jpg"), cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(128))));
+  const CliRun run = Depthctl(absl::StrCat("calibrate --left_glob='", Out("l/*.jpg"),
+                                           "' --right_glob='", Out("r/*.jpg"),
+                                           "' --board=9x6 --square=0.025 --out=", Out("calib.yml")));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "skipped 99.jpg / 99.jpg: no 9x6 chessboard in the left image"))
+      << run.output;
+  EXPECT_TRUE(Contains(run.output, "view=01.jpg,01.jpg rms_left_px=")) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("pairs=", pairs, " skipped=1"))) << run.output;
+  absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(Out("calib.yml"));
+  ASSERT_TRUE(file.ok()) << file.status();
+  EXPECT_EQ(file->length_unit, kMetres);
+  EXPECT_EQ(file->image_size, cv::Size(640, 480));
+  ASSERT_TRUE(file->rms_reprojection_error_px.has_value());
+  // Sub-pixel corners on a well-lit board: a fraction of a pixel.
+  EXPECT_LT(*file->rms_reprojection_error_px, 1.0) << run.output;
+  const auto& t = file->calibration.translation();
+  const double baseline = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+  // The sample rig's cameras sit a few centimetres apart, right of each other.
+  EXPECT_GT(baseline, 0.05) << run.output;
+  EXPECT_LT(baseline, 0.12) << run.output;
+  EXPECT_LT(t[0], 0);
+  EXPECT_GT(file->calibration.left().fx(), 400);
+  EXPECT_EQ(file->calibration.left().distortion_size(), 5);
+
+  const CliRun bad = Depthctl(absl::StrCat("calibrate --left_glob='", Out("l/*.jpg"),
+                                           "' --right_glob='", Out("r/*.jpg"), "' --board=9"));
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+}
+
+// The fake's disparity 1 + x % 16 against a ground truth equal to it on even
+// columns and 2.5 px off on odd ones, first row unknown.
+cv::Mat EvalGroundTruth(float unknown) {
+  cv::Mat gt = FakeDepthService::Disparity(kWidth, kHeight);
+  for (int y = 0; y < kHeight; ++y)
+    for (int x = 1; x < kWidth; x += 2) gt.at<float>(y, x) += 2.5f;
+  gt.row(0).setTo(unknown);
+  return gt;
+}
+
+TEST_F(DepthctlTest, EvalScoresMiddleburyAndKittiFolders) {
+  const std::string expected = absl::StrFormat(
+      "gt_pixels=%d density=100.00%% bad1=50.00%% bad2=50.00%% bad3=0.00%% epe=1.250 d1=0.00%%",
+      (kHeight - 1) * kWidth);
+  // Middlebury 2014: two scenes, inf = unknown.
+  for (const char* scene : {"mb/SceneB", "mb/SceneA"}) {
+    fs::create_directories(dir_ / scene);
+    fs::copy_file(left_, dir_ / scene / "im0.png");
+    fs::copy_file(right_, dir_ / scene / "im1.png");
+    ASSERT_TRUE(WritePfm(Out(absl::StrCat(scene, "/disp0GT.pfm")),
+                         EvalGroundTruth(std::numeric_limits<float>::infinity())).ok());
+    std::ofstream(Out(absl::StrCat(scene, "/calib.txt"))) << kMiddleburyCalib;
+  }
+  CliRun run = Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("mb"), " --format=middlebury"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("pair=SceneA size=48x32 ", expected))) << run.output;
+  EXPECT_LT(run.output.find("pair=SceneA"), run.output.find("pair=SceneB")) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("pairs=2 ", expected.substr(0, 10)))) << run.output;
+  // Pooled over both scenes: twice the pixels, the same rates.
+  EXPECT_TRUE(Contains(run.output, absl::StrFormat("pairs=2 gt_pixels=%d density=100.00%% bad1=50.00%%",
+                                                   2 * (kHeight - 1) * kWidth))) << run.output;
+  // Each scene's ndisp bounds the search; only the disparity is asked for.
+  EXPECT_EQ(server_.service().stereo_requests().at(0).options().max_disparity(), 64u);
+  EXPECT_EQ(server_.service().stereo_requests().at(0).options().outputs_size(), 1);
+
+  // KITTI 2015: 0 = unknown, disparity x 256.
+  for (const char* sub : {"kitti/image_2", "kitti/image_3", "kitti/disp_occ_0"}) {
+    fs::create_directories(dir_ / sub);
+  }
+  fs::copy_file(left_, dir_ / "kitti/image_2/000000_10.png");
+  fs::copy_file(right_, dir_ / "kitti/image_3/000000_10.png");
+  cv::Mat stored;
+  EvalGroundTruth(0).convertTo(stored, CV_16UC1, 256.0);
+  ASSERT_TRUE(cv::imwrite(Out("kitti/disp_occ_0/000000_10.png"), stored));
+  run = Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=kitti"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("pair=000000_10 size=48x32 ", expected))) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("pairs=1 ", expected))) << run.output;
+
+  EXPECT_EQ(Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=eth3d"))
+                .exit_code, 2);
+  run = Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=middlebury"));
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_TRUE(Contains(run.output, "holds no")) << run.output;
 }
 
 }  // namespace
