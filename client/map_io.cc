@@ -107,7 +107,8 @@ absl::Status WriteDepthPngMillimetres(const std::string& path, const cv::Mat& de
     const float* d = depth_m.ptr<float>(y);
     uint16_t* out = stored.ptr<uint16_t>(y);
     for (int x = 0; x < depth_m.cols; ++x) {
-      const double mm = std::round(double(d[x]) * 1000.0);
+      // Round half to even, like numpy.rint in the Python client.
+      const double mm = std::nearbyint(double(d[x]) * 1000.0);
       out[x] = std::isfinite(mm) && mm > 0 && mm <= 65535 ? static_cast<uint16_t>(mm) : 0;
     }
   }

@@ -127,8 +127,9 @@ TEST_F(SgbmServerTest, EvalAloeAsMiddleburyAndAsKitti) {
   std::string middlebury, kitti;
   ASSERT_EQ(Depthctl({"eval", "--server=" + address_, "--dataset=" + Path("middlebury"),
                       "--format=middlebury"}, &middlebury), 0) << middlebury;
+  // KITTI has no ndisp: the same search range as calib.txt's by flag.
   ASSERT_EQ(Depthctl({"eval", "--server=" + address_, "--dataset=" + Path("kitti"),
-                      "--format=kitti"}, &kitti), 0) << kitti;
+                      "--format=kitti", "--max_disparity=256"}, &kitti), 0) << kitti;
   std::printf("middlebury:\n%skitti:\n%s", middlebury.c_str(), kitti.c_str());
   const auto mb = Fields(middlebury, "pair=Aloe");
   const auto kt = Fields(kitti, "pair=000000_10");

@@ -8,14 +8,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 from typing import List, Optional
 
 import numpy as np
 
+from depth_client.calibration import Calibration
 from depth_client.client import DepthClient
 from depth_client.errors import DepthError
-from depth_client.files import read_ground_truth, read_pfm, write_color, write_pfm, write_png16
+from depth_client.files import (_cv2, read_ground_truth, read_pfm, write_color, write_pfm,
+                                write_png16)
 from depth_client.messages import ALL_STEREO_OUTPUTS, MAP_NAMES, StereoResult
 
 PROG = "depth_client"
@@ -78,6 +81,10 @@ def _parser() -> argparse.ArgumentParser:
     stereo.add_argument("--gt", default="", help="Ground-truth disparity PNG (0 = unknown) for bad-2")
     stereo.add_argument("--gt_scale", type=float, default=1.0,
                         help="Ground-truth disparity = stored value / gt_scale")
+    stereo.add_argument("--calib", default="",
+                        help="Calibration file: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury "
+                             "calib.txt or KITTI calib_cam_to_cam.txt; also writes depth.pfm, "
+                             "depth_mm.png (metres) and points.ply")
     _connection_flags(stereo)
 
     mono = commands.add_parser(
@@ -151,6 +158,76 @@ def bad_pixels(disparity: np.ndarray, confidence: Optional[np.ndarray], gt: np.n
             f"confident_coverage={coverage:.2f}%")
 
 
+def calibration_in_metres(path: str) -> bool:
+    """depthctl's rule: Middlebury and KITTI files are in metres, OpenCV files
+    when they say `length_unit: m` (as depthctl calibrate writes them)."""
+    with open(path, "r", encoding="utf-8", errors="replace") as f:
+        text = f.read()
+    stripped = text.lstrip()
+    if stripped.startswith(("<?xml", "<opencv_storage", "%YAML")) or "!!opencv-matrix" in text:
+        return re.search(r'^length_unit:\s*"?m"?\s*$|<length_unit>\s*"?m"?\s*</length_unit>',
+                         text, re.M) is not None
+    return re.search(r"^\s*(cam0\s*=|P_rect_02\s*:)", text, re.M) is not None
+
+
+def left_colors(path: str, calibration: Optional[Calibration], rectification) -> np.ndarray:
+    """The left image (BGR or gray, 8 bits) in the maps' frame: remapped with
+    the response's rectification for a raw calibration, as depthctl does."""
+    cv2 = _cv2()
+    image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"left: {path} is not a PNG or JPEG image")
+    if image.dtype == np.uint16:
+        image = np.clip(np.rint(image / 257.0), 0, 255).astype(np.uint8)
+    if image.ndim == 3 and image.shape[2] == 4:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    if calibration is None or calibration.rectified:
+        return image
+    if rectification is None:
+        raise ValueError("rectification: the server answered a raw calibration without one")
+    height, width = image.shape[:2]
+    if (rectification.width, rectification.height) != (width, height):
+        raise ValueError(f"rectification: {rectification.width}x{rectification.height} but the "
+                         f"left image is {width}x{height}")
+    distortion = calibration.d1 if calibration.d1.size else None
+    map_x, map_y = cv2.initUndistortRectifyMap(calibration.k1, distortion, rectification.r1,
+                                               rectification.p1, (width, height), cv2.CV_32FC1)
+    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+
+def write_depth_mm(path: str, depth: np.ndarray) -> None:
+    """Whole millimetres in 16 bits, 0 = invalid or past 65.535 m (as depthctl)."""
+    with np.errstate(invalid="ignore"):
+        mm = np.rint(depth.astype(np.float64) * 1000.0)
+        valid = np.isfinite(mm) & (mm > 0) & (mm <= 65535)
+    if not _cv2().imwrite(path, np.where(valid, mm, 0).astype(np.uint16)):
+        raise OSError(f"cannot write {path}")
+
+
+def write_ply(path: str, points: np.ndarray, colors: np.ndarray) -> int:
+    """Binary little-endian PLY of the finite points, x y z float then
+    red green blue uchar; returns the vertex count (depthctl's points.ply)."""
+    if colors.shape[:2] != points.shape[:2]:
+        raise ValueError(f"point cloud colours: expected {points.shape[1]}x{points.shape[0]}, "
+                         f"got {colors.shape[1]}x{colors.shape[0]}")
+    valid = np.isfinite(points).all(axis=2)
+    rgb = colors[..., ::-1] if colors.ndim == 3 else np.repeat(colors[..., None], 3, axis=2)
+    vertices = np.empty(int(valid.sum()), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
+                                                 ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+    for i, name in enumerate(("x", "y", "z")):
+        vertices[name] = points[..., i][valid]
+    for i, name in enumerate(("red", "green", "blue")):
+        vertices[name] = rgb[..., i][valid]
+    header = ("ply\nformat binary_little_endian 1.0\n"
+              f"element vertex {vertices.size}\n"
+              "property float x\nproperty float y\nproperty float z\n"
+              "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")
+    with open(path, "wb") as f:
+        f.write(header.encode("ascii"))
+        f.write(vertices.tobytes())
+    return int(vertices.size)
+
+
 def run_stereo(args: argparse.Namespace) -> None:
     if bool(args.mono_left) != bool(args.mono_right):
         raise ValueError("give both --mono_left and --mono_right, or neither")
@@ -159,15 +236,28 @@ def run_stereo(args: argparse.Namespace) -> None:
     mono_left = read_pfm(args.mono_left) if args.mono_left else None
     mono_right = read_pfm(args.mono_right) if args.mono_right else None
     gt = read_ground_truth(args.gt, args.gt_scale) if args.gt else None
-    outputs = list(ALL_STEREO_OUTPUTS) + (["depth"] if args.focal_baseline > 0 else [])
+    calibration = Calibration.read(args.calib) if args.calib else None
+    outputs = list(ALL_STEREO_OUTPUTS)
+    if args.focal_baseline > 0 or calibration is not None:
+        outputs.append("depth")
+    if calibration is not None:
+        outputs.append("point_cloud")
     with _client(args) as client:
         result = client.estimate_stereo(
             args.left, args.right, outputs=outputs, iterations=args.iters,
             encoding=args.encoding, mono_left=mono_left, mono_right=mono_right,
-            focal_baseline=args.focal_baseline, latency_budget_ms=args.latency_budget_ms,
-            tag="stereo")
+            calibration=calibration, focal_baseline=args.focal_baseline,
+            latency_budget_ms=args.latency_budget_ms, tag="stereo")
     write_stereo_outputs(result, args.out_dir)
+    if result.depth is not None and args.calib and calibration_in_metres(args.calib):
+        write_depth_mm(os.path.join(args.out_dir, "depth_mm.png"), result.depth)
+    points = None
+    if result.point_cloud is not None:
+        colors = left_colors(args.left, calibration, result.rectification)
+        points = write_ply(os.path.join(args.out_dir, "points.ply"), result.point_cloud, colors)
     print(stereo_summary(result))
+    if points is not None:
+        print(f"points={points}")
     if gt is not None:
         print(bad_pixels(result.disparity, result.confidence, gt))
 
