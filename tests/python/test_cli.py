@@ -79,3 +79,62 @@ def test_failures_and_usage_errors_exit_like_depthctl(tmp_path):
     assert python_cli("stereo", "--server=x:1").returncode == 2
     assert python_cli("info", "--server=x:1", "--left=a.png").returncode == 2
     assert python_cli("health", "--help").returncode == 0
+
+
+def test_bad_calib_file_is_named_like_depthctl(depthctl, aloe, tmp_path):
+    calib = tmp_path / "calib.txt"
+    calib.write_text("cam0=[20 0 24; 0 20 16; 0 0 1]\ncam1=[20 0 26; 0 20 16; 0 0 1]\n")
+    common = ["--server=127.0.0.1:1", "--retries=1", f"--left={aloe[0]}", f"--right={aloe[1]}",
+              f"--out_dir={tmp_path / 'out'}", f"--calib={calib}"]
+    cpp = run([depthctl, "stereo", *common])
+    py = python_cli("stereo", *common)
+    assert cpp.returncode == py.returncode == 1, cpp.stderr + py.stderr
+    for result in (cpp, py):
+        assert str(calib) in result.stderr and "baseline" in result.stderr, result.stderr
+
+
+def _compare_output_folders(cpp_dir, py_dir):
+    files = sorted(os.listdir(cpp_dir))
+    assert sorted(os.listdir(py_dir)) == files
+    for name in files:
+        if name.endswith((".pfm", ".ply")) or name == "depth_mm.png":
+            assert (py_dir / name).read_bytes() == (cpp_dir / name).read_bytes(), name
+    return files
+
+
+# Needs the server's calibrated path (issue 16): depth and points from a
+# rectified Middlebury calib.txt.
+def test_stereo_with_middlebury_calib_writes_depthctls_files_needs_server_calibration(
+        server, depthctl, aloe, tmp_path):
+    calib = tmp_path / "calib.txt"
+    calib.write_text("cam0=[3740 0 641; 0 3740 555; 0 0 1]\ncam1=[3740 0 651; 0 3740 555; 0 0 1]\n"
+                     "doffs=10\nbaseline=160\nwidth=1282\nheight=1110\n")
+    common = [f"--server={server.address}", f"--left={aloe[0]}", f"--right={aloe[1]}",
+              f"--calib={calib}"]
+    cpp = run([depthctl, "stereo", *common, f"--out_dir={tmp_path / 'cpp'}"])
+    py = python_cli("stereo", *common, f"--out_dir={tmp_path / 'py'}")
+    assert cpp.returncode == 0 and py.returncode == 0, cpp.stderr + py.stderr
+    files = _compare_output_folders(tmp_path / "cpp", tmp_path / "py")
+    assert {"depth.pfm", "depth_mm.png", "points.ply"} <= set(files)
+    assert py.stdout.splitlines()[-1] == cpp.stdout.splitlines()[-1]
+    assert cpp.stdout.splitlines()[-1].startswith("points=")
+
+
+# Needs the server's calibrated path (issue 16): a raw pair, rectified by the
+# server; both CLIs colour the points through the returned rectification.
+def test_stereo_with_raw_calib_colours_points_like_depthctl_needs_server_calibration(
+        server, depthctl, tmp_path):
+    data = "/usr/share/doc/opencv-doc/examples/data"
+    if not os.path.isfile(f"{data}/left01.jpg"):
+        pytest.skip("opencv-doc's chessboard pairs are not installed")
+    calib = tmp_path / "calib.yml"
+    made = run([depthctl, "calibrate", f"--left_glob={data}/left*[0-9].jpg",
+                f"--right_glob={data}/right*[0-9].jpg", f"--out={calib}"])
+    assert made.returncode == 0, made.stderr
+    common = [f"--server={server.address}", f"--left={data}/left01.jpg",
+              f"--right={data}/right01.jpg", f"--calib={calib}"]
+    cpp = run([depthctl, "stereo", *common, f"--out_dir={tmp_path / 'cpp'}"])
+    py = python_cli("stereo", *common, f"--out_dir={tmp_path / 'py'}")
+    assert cpp.returncode == 0 and py.returncode == 0, cpp.stderr + py.stderr
+    files = _compare_output_folders(tmp_path / "cpp", tmp_path / "py")
+    assert {"points.ply", "depth_mm.png"} <= set(files)
