@@ -6,7 +6,8 @@
 # --stereo_weights=... --vfm_weights=... to serve the neural engine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./scripts/setup.sh
+# The demo needs the server and the client only; test.sh builds everything.
+./scripts/setup.sh depth_server depthctl
 
 BUILD_DIR=${BUILD_DIR:-build}
 DATA=/usr/share/doc/opencv-doc/examples/data

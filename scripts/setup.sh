@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package the project needs (idempotent, fast when all are
-# present), then configures and builds into build/ (or $BUILD_DIR).
+# present), then configures and builds into build/ (or $BUILD_DIR): the given
+# CMake targets, or everything.
+#   scripts/setup.sh [TARGET...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,4 +25,6 @@ ccache --max-size=8G >/dev/null
 if [[ ! -f "$BUILD_DIR/CMakeCache.txt" ]]; then
   cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release
 fi
-cmake --build "$BUILD_DIR" -j"${BUILD_JOBS:-$(nproc)}"
+targets=()
+for t in "$@"; do targets+=(--target "$t"); done
+cmake --build "$BUILD_DIR" "${targets[@]}" -j"${BUILD_JOBS:-$(nproc)}"
