@@ -1,6 +1,9 @@
 #include "model/stereoanywhere/stereo_anywhere.h"
 
 #include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
 
 #include <torch/torch.h>
 
@@ -12,6 +15,7 @@ namespace {
 
 namespace nn = torch::nn;
 namespace F = torch::nn::functional;
+using torch::indexing::None;
 using torch::indexing::Slice;
 
 // Padded sizes are multiples of 32: the context encoder's 1/16 level and the
@@ -47,18 +51,81 @@ void CheckMap(const torch::Tensor& map, const char* name, int64_t batch,
 }
 
 void CheckInputs(const StereoInputs& inputs) {
-  if (!inputs.left.defined() || inputs.left.dim() != 4 || inputs.left.size(0) < 1 ||
-      inputs.left.size(1) != 3 || inputs.left.size(2) < 1 || inputs.left.size(3) < 1) {
+  const torch::Tensor& left = inputs.left;
+  if (!left.defined() || left.dim() != 4 || left.size(0) < 1 ||
+      (left.size(1) != 3 && left.size(1) != 1) || left.size(2) < 1 || left.size(3) < 1) {
     throw StereoAnywhereError(
-        "StereoAnywhere: left must be B x 3 x H x W with B, H, W >= 1, got " +
-        (inputs.left.defined() ? c10::str(inputs.left.sizes())
-                               : std::string("undefined")));
+        "StereoAnywhere: left must be B x 3 x H x W (or B x 1 x H x W, monochrome) "
+        "with B, H, W >= 1, got " +
+        (left.defined() ? c10::str(left.sizes()) : std::string("undefined")));
   }
-  const int64_t b = inputs.left.size(0), h = inputs.left.size(2),
-                w = inputs.left.size(3);
-  CheckMap(inputs.right, "right", b, 3, h, w);
+  const int64_t b = left.size(0), h = left.size(2), w = left.size(3);
+  CheckMap(inputs.right, "right", b, left.size(1), h, w);
   CheckMap(inputs.mono_left, "mono_left", b, 1, h, w);
   CheckMap(inputs.mono_right, "mono_right", b, 1, h, w);
+}
+
+// The hourglass halves the (downsampled) 1/4 volume three times and its
+// coarsest excitation map is 1/32 of that: at least one pixel must remain.
+void CheckVolDownsample(int vol_downsample, int64_t padded_h, int64_t padded_w) {
+  constexpr int kMaxVolDownsample = 6;
+  if (vol_downsample < 0 || vol_downsample > kMaxVolDownsample) {
+    throw StereoAnywhereError("PrepareOptions.vol_downsample: must be in [0, " +
+                              std::to_string(kMaxVolDownsample) + "], got " +
+                              std::to_string(vol_downsample));
+  }
+  const int64_t minimum = kPadMultiple << vol_downsample;
+  if (padded_h < minimum || padded_w < minimum) {
+    throw StereoAnywhereError(
+        "PrepareOptions.vol_downsample: " + std::to_string(vol_downsample) +
+        " needs padded images of at least " + std::to_string(minimum) + " x " +
+        std::to_string(minimum) + " pixels, got " + std::to_string(padded_h) + " x " +
+        std::to_string(padded_w));
+  }
+}
+
+// The pairs as the network sees them, with the mirrored pairs appended when
+// the right view is asked for: left input = right image flipped, right input
+// = left image flipped, mono maps likewise.
+StereoInputs NetworkBatch(const StereoInputs& inputs, bool right_view) {
+  if (!right_view) return inputs;
+  const auto mirror = [](const torch::Tensor& direct, const torch::Tensor& other) {
+    return torch::cat({direct, other.flip({3})}, 0);
+  };
+  return {mirror(inputs.left, inputs.right), mirror(inputs.right, inputs.left),
+          mirror(inputs.mono_left, inputs.mono_right),
+          mirror(inputs.mono_right, inputs.mono_left)};
+}
+
+// The reference's 1-channel path: each gray pair repeated to 3 channels and
+// min-max normalised over both views together, (x - min) / (max - min + 1e-4).
+std::pair<torch::Tensor, torch::Tensor> NormalizeGrayPair(const torch::Tensor& left,
+                                                          const torch::Tensor& right) {
+  constexpr double kEps = 1e-4;
+  const int64_t batch = left.size(0);
+  const torch::Tensor both = torch::cat({left.reshape({batch, -1}), right.reshape({batch, -1})}, 1);
+  const torch::Tensor low = std::get<0>(both.min(1)).view({batch, 1, 1, 1});
+  const torch::Tensor high = std::get<0>(both.max(1)).view({batch, 1, 1, 1});
+  const torch::Tensor range = high - low + kEps;
+  return {((left - low) / range).repeat({1, 3, 1, 1}),
+          ((right - low) / range).repeat({1, 3, 1, 1})};
+}
+
+// Nearest downsampling by an integer step as the reference's interpolate
+// (mode nearest, scale_factor 1 / step): source index step * i, floor(n / step)
+// samples per axis.
+torch::Tensor Subsample(const torch::Tensor& x, int64_t step) {
+  return x.index({Slice(), Slice(), Slice(0, None, step), Slice(0, None, step)})
+      .narrow(2, 0, x.size(2) / step)
+      .narrow(3, 0, x.size(3) / step);
+}
+
+torch::Tensor ResizeVolume(const torch::Tensor& volume, int64_t height, int64_t width_left,
+                           int64_t width_right) {
+  return F::interpolate(volume, F::InterpolateFuncOptions()
+                                    .size(std::vector<int64_t>{height, width_left, width_right})
+                                    .mode(torch::kTrilinear)
+                                    .align_corners(true));
 }
 
 torch::Tensor Crop(const torch::Tensor& x, const std::array<int64_t, 4>& pad,
@@ -106,10 +173,10 @@ void StereoAnywhereImpl::set_precision(Precision precision) {
 }
 
 StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
-                                     const StereoInputs& inputs,
+                                     const StereoInputs& direct_inputs,
                                      const PrepareOptions& options)
     : model_(std::move(model)) {
-  CheckInputs(inputs);
+  CheckInputs(direct_inputs);
   torch::InferenceMode inference_mode;
   const StereoAnywhereConfig& config = model_->config();
   const torch::Device device = model_->parameters().front().device();
@@ -122,23 +189,30 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
     const AutocastScope fp32(Precision::kFloat32, device);
     return RowCorrelation(a.to(torch::kFloat), b.to(torch::kFloat));
   };
+  batch_ = direct_inputs.left.size(0);
+  right_view_ = options.right_view;
+  const StereoInputs inputs = NetworkBatch(direct_inputs, right_view_);
   const int64_t batch = inputs.left.size(0);
   height_ = inputs.left.size(2);
   width_ = inputs.left.size(3);
+  // The mirrored pairs have the same size, hence the same padding.
   pad_ = PaddingFor(height_, width_);
   const auto pad = [&](const torch::Tensor& x) {
     return torch::replication_pad2d(x.to(float_options), pad_);
   };
-  const torch::Tensor left = pad(inputs.left), right = pad(inputs.right);
+  torch::Tensor left = pad(inputs.left), right = pad(inputs.right);
+  if (left.size(1) == 1) std::tie(left, right) = NormalizeGrayPair(left, right);
   const torch::Tensor mono_left = pad(inputs.mono_left);
   const torch::Tensor mono_right = pad(inputs.mono_right);
   const int64_t padded_h = left.size(2), padded_w = left.size(3);
   const int64_t low_h = padded_h >> config.n_downsample;
   const int64_t low_w = padded_w >> config.n_downsample;
   if (options.initial_disparity_low.defined()) {
-    CheckMap(options.initial_disparity_low, "initial_disparity_low", batch, 1,
+    CheckMap(options.initial_disparity_low, "initial_disparity_low", batch_, 1,
              low_h, low_w);
   }
+  const int vol_downsample = options.vol_downsample;
+  CheckVolDownsample(vol_downsample, padded_h, padded_w);
 
   // Context: hidden states and the per-gate context terms of each GRU level.
   const ContextFeatures context = model_->cnet_->forward(mono_left.repeat({1, 3, 1, 1}));
@@ -166,14 +240,32 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
   const torch::Tensor normals_left = EstimateNormals(mono_left_low, normal_gain);
   const torch::Tensor normals_right = EstimateNormals(mono_right_low, normal_gain);
   const torch::Tensor mono_volume = 1.73 * fp32_correlation(normals_left, normals_right);
+  // With vol_downsample v the hourglass works at 1 / 2^v of the low
+  // resolution: the volume trilinearly, the depth masks by nearest samples,
+  // and its excitation maps from the mono maps first brought to 1 / 2^v.
+  const int64_t vol_step = int64_t{1} << vol_downsample;
+  const auto excitation_source = [&](const torch::Tensor& mono) {
+    return vol_downsample == 0
+               ? mono
+               : Resize(mono, padded_h >> vol_downsample, padded_w >> vol_downsample);
+  };
+  const torch::Tensor excitation_source_left = excitation_source(mono_left);
+  const torch::Tensor excitation_source_right = excitation_source(mono_right);
   std::vector<torch::Tensor> excitation_left, excitation_right;
   for (int64_t level = config.n_downsample; level <= kCoarsestFeatureLevel; ++level) {
-    excitation_left.push_back(Resize(mono_left, padded_h >> level, padded_w >> level));
-    excitation_right.push_back(Resize(mono_right, padded_h >> level, padded_w >> level));
+    const int64_t h = excitation_source_left.size(2) >> level;
+    const int64_t w = excitation_source_left.size(3) >> level;
+    excitation_left.push_back(Resize(excitation_source_left, h, w));
+    excitation_right.push_back(Resize(excitation_source_right, h, w));
   }
+  const torch::Tensor vol_mono_volume =
+      vol_downsample == 0
+          ? mono_volume
+          : ResizeVolume(mono_volume, low_h / vol_step, low_w / vol_step, low_w / vol_step);
   const torch::Tensor masked_mono_volume =
-      mono_volume * DepthBins(mono_left_low, config.vol_n_masks).unsqueeze(4) *
-      DepthBins(mono_right_low, config.vol_n_masks).unsqueeze(3);
+      vol_mono_volume *
+      Subsample(DepthBins(mono_left_low, config.vol_n_masks), vol_step).unsqueeze(4) *
+      Subsample(DepthBins(mono_right_low, config.vol_n_masks), vol_step).unsqueeze(3);
   const torch::Tensor aggregated = model_->hourglass_mono_->forward(
       masked_mono_volume, excitation_left, excitation_right);
   // Both classifiers read the same volume: one convolution with two outputs.
@@ -183,8 +275,10 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
                          model_->classifier_monoconf_->weight}),
              /*stride=*/1, /*padding=*/1)
           .to(torch::kFloat);
-  const torch::Tensor mono_volume_disp = classified.narrow(1, 0, 1);
-  const torch::Tensor mono_volume_conf = classified.narrow(1, 1, 1);
+  const torch::Tensor classified_low =
+      vol_downsample == 0 ? classified : ResizeVolume(classified, low_h, low_w, low_w);
+  const torch::Tensor mono_volume_disp = classified_low.narrow(1, 0, 1);
+  const torch::Tensor mono_volume_conf = classified_low.narrow(1, 1, 1);
 
   // Coarse mono-volume disparities and their confidence.
   const torch::Tensor coarse_left = LeftDisparity(mono_volume_disp);
@@ -225,9 +319,13 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
                  .view({1, 1, 1, low_w})
                  .expand({batch, 1, low_h, low_w})
                  .contiguous();
-  coords1_ = coords0_ - (options.initial_disparity_low.defined()
-                             ? options.initial_disparity_low.to(float_options)
-                             : scaled_left_low);
+  torch::Tensor initial_disparity = scaled_left_low;
+  if (options.initial_disparity_low.defined()) {
+    const torch::Tensor given = options.initial_disparity_low.to(float_options);
+    initial_disparity = right_view_ ? torch::cat({given, scaled_left_low.narrow(0, batch_, batch_)})
+                                    : given;
+  }
+  coords1_ = coords0_ - initial_disparity;
   confidence_low_ = conf_left;
 
   if (options.keep_intermediates) {
@@ -263,7 +361,9 @@ void StereoAnywhereRun::Iterate(int n) {
   }
 }
 
-torch::Tensor StereoAnywhereRun::disparity_low() const { return coords0_ - coords1_; }
+torch::Tensor StereoAnywhereRun::disparity_low() const {
+  return (coords0_ - coords1_).narrow(0, 0, batch_);
+}
 
 StereoOutputs StereoAnywhereRun::Finish() {
   torch::InferenceMode inference_mode;
@@ -273,17 +373,25 @@ StereoOutputs StereoAnywhereRun::Finish() {
     const AutocastScope autocast(model_->precision(), coords1_.device());
     mask = model_->update_block_->UpsampleMask(net_[0]).to(torch::kFloat);
   }
-  const torch::Tensor flow_up = ConvexUpsample(coords1_ - coords0_, mask, factor);
+  const torch::Tensor disparity =
+      Crop(-ConvexUpsample(coords1_ - coords0_, mask, factor), pad_, height_, width_);
+  const auto direct = [this](const torch::Tensor& x) { return x.narrow(0, 0, batch_); };
   const torch::Tensor confidence =
-      Resize(confidence_low_, factor * confidence_low_.size(2),
+      Resize(direct(confidence_low_), factor * confidence_low_.size(2),
              factor * confidence_low_.size(3));
   StereoOutputs outputs;
-  outputs.disparity = Crop(-flow_up, pad_, height_, width_);
+  outputs.disparity = direct(disparity);
   outputs.confidence = Crop(confidence, pad_, height_, width_);
-  outputs.scaled_mono_left = Crop(scaled_mono_left_, pad_, height_, width_);
-  outputs.scaled_mono_right = Crop(scaled_mono_right_, pad_, height_, width_);
-  outputs.scale = scale_;
-  outputs.shift = shift_;
+  outputs.scaled_mono_left = Crop(direct(scaled_mono_left_), pad_, height_, width_);
+  outputs.scaled_mono_right = Crop(direct(scaled_mono_right_), pad_, height_, width_);
+  outputs.scale = direct(scale_);
+  outputs.shift = direct(shift_);
+  if (right_view_) {
+    outputs.disparity_right = disparity.narrow(0, batch_, batch_).flip({3});
+    std::tie(outputs.stereo_confidence, outputs.stereo_confidence_right) =
+        SoftLeftRightCheck(outputs.disparity, outputs.disparity_right,
+                           model_->config().lrc_th);
+  }
   outputs.iterations = iterations_;
   return outputs;
 }

@@ -9,6 +9,11 @@
 //   StereoOutputs out = run.Finish();       // upsampled, cropped outputs
 //
 // Prepare + Iterate(k) + Finish equals a one-shot k-iteration Infer exactly.
+//
+// Options of a run (PrepareOptions): the right view (the mirrored pair in the
+// same batch, so both views share the iteration count) and the reference's
+// vol_downsample memory knob. Bad inputs or options throw StereoAnywhereError
+// naming the field.
 #ifndef DEPTH_MODEL_STEREOANYWHERE_STEREO_ANYWHERE_H_
 #define DEPTH_MODEL_STEREOANYWHERE_STEREO_ANYWHERE_H_
 
@@ -40,7 +45,10 @@ class StereoAnywhereError : public std::runtime_error {
 };
 
 struct StereoInputs {
-  torch::Tensor left, right;            // B x 3 x H x W float in [0, 1]
+  // B x C x H x W float in [0, 1], C = 3 (RGB) or C = 1 for both (monochrome:
+  // the reference's 1-channel path, each pair repeated to 3 channels and
+  // min-max normalised jointly, eps 1e-4, before the network).
+  torch::Tensor left, right;
   torch::Tensor mono_left, mono_right;  // B x 1 x H x W in [0, 1], larger = nearer
 };
 
@@ -50,11 +58,17 @@ struct StereoOutputs {
   torch::Tensor confidence;  // in [0, 1]
   torch::Tensor scaled_mono_left, scaled_mono_right;  // mono maps in pixels
   torch::Tensor scale, shift;  // B: disparity / 4 = scale * mono + shift (low res)
+  // Only with PrepareOptions::right_view (undefined otherwise):
+  torch::Tensor disparity_right;  // right view, pixels, positive
+  // The network's soft left-right check (lrc_th of the config, 1) of the final
+  // disparity and disparity_right, in (0, 1]: one map per view.
+  torch::Tensor stereo_confidence, stereo_confidence_right;
   int iterations = 0;
 };
 
 // What Prepare computed, for inspection and tests; "low" is 1 / 4 of the
-// padded resolution, volumes are B x C x H x W_left x W_right.
+// padded resolution, volumes are B x C x H x W_left x W_right. With
+// right_view the batch is 2B: the direct pairs, then the mirrored ones.
 struct StereoIntermediates {
   torch::Tensor padded_left, padded_right, padded_mono_left, padded_mono_right;
   torch::Tensor fnet_left, fnet_right;
@@ -104,18 +118,29 @@ TORCH_MODULE(StereoAnywhere);
 
 struct PrepareOptions {
   // B x 1 x H/4 x W/4 disparity at the padded low resolution (e.g. the previous
-  // frame's disparity_low()) that replaces the scaled mono initialisation.
+  // frame's disparity_low()) that replaces the scaled mono initialisation of
+  // the direct pairs (the mirrored pairs of right_view keep theirs).
   torch::Tensor initial_disparity_low;
   // Keep the tensors of StereoIntermediates (memory for volumes).
   bool keep_intermediates = false;
+  // Also the right view: the mirrored pairs (both images flipped horizontally
+  // and swapped, the mono maps likewise) run in the same batch as the direct
+  // ones (B pairs become one network run of 2B), their disparity flipped back.
+  // Doubles the cost. Default: off.
+  bool right_view = false;
+  // The reference's --vol_downsample: the mono volume is aggregated at
+  // 1 / 2^vol_downsample of the low resolution and interpolated back. Needs
+  // padded sides of at least 32 * 2^vol_downsample pixels. Default: 0.
+  int vol_downsample = 0;
 };
 
 // One inference in progress. Runs under torch::InferenceMode; the model must
 // be in eval mode and outlive the run.
 class StereoAnywhereRun {
  public:
-  // Validates the inputs (any H x W, batch >= 1), pads them to multiples of 32,
-  // runs the encoders and the mono guidance, and builds the lookups.
+  // Validates the inputs (any H x W, batch >= 1) and options, pads the images
+  // to multiples of 32, runs the encoders and the mono guidance, and builds
+  // the lookups.
   StereoAnywhereRun(StereoAnywhere model, const StereoInputs& inputs,
                     const PrepareOptions& options = {});
 
@@ -127,12 +152,15 @@ class StereoAnywhereRun {
   StereoOutputs Finish();
 
   int iterations() const { return iterations_; }
-  // Current disparity at the padded low resolution (B x 1 x H/4 x W/4).
+  // Current disparity of the direct pairs at the padded low resolution
+  // (B x 1 x H/4 x W/4).
   torch::Tensor disparity_low() const;
   const StereoIntermediates& intermediates() const { return intermediates_; }
 
  private:
   StereoAnywhere model_;
+  int64_t batch_;           // direct pairs; the network batch is 2B with right_view
+  bool right_view_;
   int64_t height_, width_;  // input size
   std::array<int64_t, 4> pad_;  // left, right, top, bottom
   std::vector<torch::Tensor> net_;

@@ -272,6 +272,133 @@ TEST_F(StereoAnywhereParityTest, BatchOfPairsMatchesEachPairAlone) {
   EXPECT_GT(MaxAbsDiff(alone_a.scale, alone_b.scale), 1e-4) << "pairs should differ";
 }
 
+// A fixture file's tensors (H x W maps become 1 x 1 x H x W).
+NamedTensors ReadFixtureMaps(const std::string& path) {
+  NamedTensors tensors = ReadSafetensors(path).tensors;
+  for (auto& [name, tensor] : tensors) {
+    if (tensor.dim() == 2) tensor = tensor.unsqueeze(0).unsqueeze(0);
+  }
+  return tensors;
+}
+
+// Section 7 of REFERENCE.md: a gray pair takes the 1-channel path.
+TEST_F(StereoAnywhereParityTest, GrayPairTakesTheReferenceOneChannelPath) {
+  DEPTH_REQUIRE_FIXTURE(gray, "gray_shared.safetensors");
+  const NamedTensors expected = ReadFixtureMaps(gray);
+  const StereoInputs inputs{expected.at("left_gray_u8").to(torch::kFloat) / 255,
+                            expected.at("right_gray_u8").to(torch::kFloat) / 255,
+                            expected.at("mono_left"), expected.at("mono_right")};
+  const StereoOutputs out = Infer(fixture_->model, inputs, Iterations());
+  ExpectClose(out.disparity, expected.at("disparity"), 2e-3, "gray disparity");
+  ExpectClose(out.confidence, expected.at("confidence"), 5e-5, "gray confidence");
+  ExpectClose(out.scaled_mono_left, expected.at("scaled_mono_left"), 2e-3,
+              "gray scaled_mono_left");
+  ExpectClose(out.scaled_mono_right, expected.at("scaled_mono_right"), 2e-3,
+              "gray scaled_mono_right");
+  // Gray replicated to RGB without the joint normalisation is another result.
+  const StereoOutputs as_rgb =
+      Infer(fixture_->model,
+            {inputs.left.repeat({1, 3, 1, 1}), inputs.right.repeat({1, 3, 1, 1}),
+             inputs.mono_left, inputs.mono_right},
+            Iterations());
+  EXPECT_GT(MaxAbsDiff(as_rgb.disparity, expected.at("disparity")), 2e-2);
+}
+
+// Section 8: the mirrored pair in the same batch and the soft left-right
+// check of the final disparities.
+TEST_F(StereoAnywhereParityTest, RightViewAndStereoConfidenceMatchTheReference) {
+  DEPTH_REQUIRE_FIXTURE(lr, "lr_shared.safetensors");
+  const NamedTensors expected = ReadFixtureMaps(lr);
+  PrepareOptions options;
+  options.right_view = true;
+  StereoAnywhereRun run(fixture_->model, UnpaddedInputs(), options);
+  run.Iterate(Iterations());
+  const StereoOutputs out = run.Finish();
+  ExpectClose(out.disparity, Expected("disparity"), 2e-3, "disparity");
+  ExpectClose(out.confidence, Expected("confidence"), 5e-5, "confidence");
+  ExpectClose(out.scaled_mono_left, Expected("scaled_mono_left"), 2e-3, "scaled_mono_left");
+  ExpectClose(out.disparity_right, expected.at("disparity_right"), 2e-3, "disparity_right");
+  ExpectClose(out.stereo_confidence, expected.at("stereo_confidence"), 1e-3,
+              "stereo_confidence");
+  ExpectClose(out.stereo_confidence_right, expected.at("stereo_confidence_right"), 1e-3,
+              "stereo_confidence_right");
+  EXPECT_EQ(out.scale.sizes(), (std::vector<int64_t>{1}));
+  EXPECT_EQ(run.disparity_low().size(0), 1);
+}
+
+TEST_F(StereoAnywhereParityTest, RightViewStagedAndWarmStartedRunsShareTheIterations) {
+  const StereoInputs inputs = UnpaddedInputs();
+  PrepareOptions options;
+  options.right_view = true;
+  StereoAnywhereRun cold(fixture_->model, inputs, options);
+  // The direct view's warm start leaves the mirrored pairs' initialisation.
+  options.initial_disparity_low = cold.disparity_low();
+  StereoAnywhereRun warm(fixture_->model, inputs, options);
+  cold.Iterate(1);
+  const StereoOutputs early = cold.Finish();
+  cold.Iterate(2);
+  warm.Iterate(3);
+  const StereoOutputs cold_out = cold.Finish(), warm_out = warm.Finish();
+  EXPECT_EQ(cold_out.iterations, 3);
+  ExpectNoiseEqual(warm_out.disparity, cold_out.disparity, "disparity");
+  ExpectNoiseEqual(warm_out.disparity_right, cold_out.disparity_right, "disparity_right");
+  ExpectNoiseEqual(warm_out.stereo_confidence, cold_out.stereo_confidence,
+                   "stereo_confidence");
+  const StereoOutputs alone = Infer(fixture_->model, inputs, 3);
+  ExpectClose(cold_out.disparity, alone.disparity, 1e-5, "direct view beside its mirror");
+  EXPECT_GT(MaxAbsDiff(early.disparity_right, cold_out.disparity_right), 1e-3);
+}
+
+// Section 10: the mono volume aggregated at half the 1/4 resolution.
+TEST_F(StereoAnywhereParityTest, VolDownsampleOneMatchesTheReference) {
+  DEPTH_REQUIRE_FIXTURE(voldown, "voldown1_shared.safetensors");
+  const NamedTensors expected = ReadFixtureMaps(voldown);
+  PrepareOptions options;
+  options.vol_downsample = 1;
+  StereoAnywhereRun run(fixture_->model, UnpaddedInputs(), options);
+  run.Iterate(Iterations());
+  const StereoOutputs out = run.Finish();
+  ExpectClose(out.disparity, expected.at("disparity"), 2e-3, "voldown1 disparity");
+  ExpectClose(out.confidence, expected.at("confidence"), 5e-5, "voldown1 confidence");
+  ExpectClose(out.scaled_mono_left, expected.at("scaled_mono_left"), 2e-3,
+              "voldown1 scaled_mono_left");
+  ExpectClose(out.scaled_mono_right, expected.at("scaled_mono_right"), 2e-3,
+              "voldown1 scaled_mono_right");
+  EXPECT_GT(MaxAbsDiff(out.disparity, Expected("disparity")), 2e-2) << "v = 1 is not v = 0";
+}
+
+TEST(StereoAnywhereTest, RejectsVolDownsampleTheSizeCannotTake) {
+  StereoAnywhere model;
+  model->eval();
+  const torch::Tensor image = torch::rand({1, 3, 40, 70});  // padded 64 x 96
+  const torch::Tensor mono = torch::rand({1, 1, 40, 70});
+  PrepareOptions options;
+  options.vol_downsample = 1;
+  EXPECT_NO_THROW(StereoAnywhereRun(model, {image, image, mono, mono}, options));
+  options.vol_downsample = 2;  // needs 128 x 128
+  try {
+    StereoAnywhereRun run(model, {image, image, mono, mono}, options);
+    ADD_FAILURE() << "vol_downsample 2 accepted on a 64 x 96 padded pair";
+  } catch (const StereoAnywhereError& error) {
+    EXPECT_NE(std::string(error.what()).find("vol_downsample"), std::string::npos)
+        << error.what();
+  }
+  options.vol_downsample = -1;
+  EXPECT_THROW(StereoAnywhereRun(model, {image, image, mono, mono}, options),
+               StereoAnywhereError);
+}
+
+TEST(StereoAnywhereTest, RejectsAGrayImageBesideAColourOne) {
+  StereoAnywhere model;
+  model->eval();
+  const torch::Tensor colour = torch::rand({1, 3, 40, 50});
+  const torch::Tensor mono = torch::rand({1, 1, 40, 50});
+  EXPECT_THROW(StereoAnywhereRun(model, {colour.narrow(1, 0, 1), colour, mono, mono}),
+               StereoAnywhereError);
+  EXPECT_THROW(StereoAnywhereRun(model, {colour, colour.narrow(1, 0, 1), mono, mono}),
+               StereoAnywhereError);
+}
+
 TEST(StereoAnywhereTest, RejectsInconsistentInputs) {
   StereoAnywhere model;
   model->eval();
@@ -281,7 +408,7 @@ TEST(StereoAnywhereTest, RejectsInconsistentInputs) {
                StereoAnywhereError);
   EXPECT_THROW(StereoAnywhereRun(model, {image, image, mono.repeat({1, 3, 1, 1}), mono}),
                StereoAnywhereError);
-  EXPECT_THROW(StereoAnywhereRun(model, {image.narrow(1, 0, 1), image, mono, mono}),
+  EXPECT_THROW(StereoAnywhereRun(model, {image.narrow(1, 0, 2), image.narrow(1, 0, 2), mono, mono}),
                StereoAnywhereError);
   PrepareOptions options;
   options.initial_disparity_low = torch::zeros({1, 1, 10, 10});  // low res is 16 x 16
