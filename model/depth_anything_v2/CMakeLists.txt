@@ -5,6 +5,7 @@ add_library(depth_vfm STATIC
   dinov2_layers.cc
   dpt_head.cc
   mono_model.cc
+  opencv_cubic_resize.cc
   preprocess.cc
   row_products.cc
 )

@@ -48,13 +48,18 @@ DepthAnythingV2Impl::DepthAnythingV2Impl(const DepthAnythingV2Config& config)
       depth_head(register_module("depth_head", DPTHead(config.head))),
       config_(config) {}
 
-torch::Tensor DepthAnythingV2Impl::forward(const torch::Tensor& image) {
+torch::Tensor DepthAnythingV2Impl::forward(const torch::Tensor& image,
+                                           MonoConvention convention) {
   // The backbone validates the shape first.
   const std::vector<torch::Tensor> tokens =
       pretrained->GetIntermediateLayers(image, config_.intermediate_layers);
   const int64_t grid_h = image.size(2) / DinoVisionTransformerImpl::kPatchSize;
   const int64_t grid_w = image.size(3) / DinoVisionTransformerImpl::kPatchSize;
-  return depth_head->forward(tokens, grid_h, grid_w).relu_().squeeze(1);
+  return depth_head
+      ->forward(tokens, grid_h, grid_w,
+                /*output_align_corners=*/convention == MonoConvention::kUpstream)
+      .relu_()
+      .squeeze(1);
 }
 
 }  // namespace depth::model

@@ -16,6 +16,7 @@
 #include "model/checkpoint/checkpoint.h"
 #include "model/depth_anything_v2/dinov2.h"
 #include "model/depth_anything_v2/dpt_head.h"
+#include "model/depth_anything_v2/mono_convention.h"
 
 namespace depth::model {
 
@@ -39,8 +40,10 @@ class DepthAnythingV2Impl : public torch::nn::Module {
   explicit DepthAnythingV2Impl(const DepthAnythingV2Config& config);
 
   // B x 3 x H x W normalised image (H, W multiples of 14) -> B x H x W
-  // non-negative relative inverse depth.
-  torch::Tensor forward(const torch::Tensor& image);
+  // non-negative relative inverse depth; the convention picks the DPT head's
+  // last upsampling (mono_convention.h).
+  torch::Tensor forward(const torch::Tensor& image,
+                        MonoConvention convention = MonoConvention::kStereoAnywhere);
 
   const DepthAnythingV2Config& config() const { return config_; }
 

@@ -102,7 +102,8 @@ DPTHeadImpl::DPTHeadImpl(const DptHeadConfig& config)
 }
 
 torch::Tensor DPTHeadImpl::forward(const std::vector<torch::Tensor>& tokens,
-                                   int64_t grid_h, int64_t grid_w) {
+                                   int64_t grid_h, int64_t grid_w,
+                                   bool output_align_corners) {
   if (tokens.size() != resize_.size()) {
     throw std::invalid_argument("DPT head expects 4 token maps, got " +
                                 std::to_string(tokens.size()));
@@ -128,12 +129,9 @@ torch::Tensor DPTHeadImpl::forward(const std::vector<torch::Tensor>& tokens,
   path = scratch->refinenet1->forward(path, layer_1,
                                       {2 * layer_1.size(2), 2 * layer_1.size(3)});
 
-  // Stereo Anywhere's copy of Depth Anything v2 upsamples here with
-  // align_corners=false (the upstream repository: true); the service follows
-  // Stereo Anywhere.
   const torch::Tensor hidden =
       ResizeBilinear(scratch->output_conv1->forward(path),
-                     {kPatchSize * grid_h, kPatchSize * grid_w}, /*align_corners=*/false);
+                     {kPatchSize * grid_h, kPatchSize * grid_w}, output_align_corners);
   return scratch->output_conv2->forward(hidden);
 }
 

@@ -75,9 +75,10 @@ class DPTHeadImpl : public torch::nn::Module {
 
   // tokens: four B x (grid_h * grid_w) x in_channels maps (class token
   // removed). Returns B x 1 x (14 grid_h) x (14 grid_w), before the final ReLU
-  // of the model.
+  // of the model. The last upsampling (to 14 x the grid) is bilinear with
+  // `output_align_corners`: false in Stereo Anywhere's copy, true upstream.
   torch::Tensor forward(const std::vector<torch::Tensor>& tokens, int64_t grid_h,
-                        int64_t grid_w);
+                        int64_t grid_w, bool output_align_corners = false);
 
   torch::nn::ModuleList projects{nullptr};
   // Registered through a ModuleList for the state-dict names; called through

@@ -27,11 +27,12 @@ void CheckRgbBatch(const torch::Tensor& rgb01) {
 class DepthAnythingV2Vfm final : public MonoDepthModel {
  public:
   DepthAnythingV2Vfm(DepthAnythingV2 net, int input_size, torch::Device device,
-                     Precision precision)
+                     Precision precision, MonoConvention convention)
       : net_(std::move(net)),
         input_size_(input_size),
         device_(device),
-        precision_(precision) {}
+        precision_(precision),
+        convention_(convention) {}
 
   torch::Tensor PredictRaw(const torch::Tensor& rgb01) override {
     CheckRgbBatch(rgb01);
@@ -40,26 +41,28 @@ class DepthAnythingV2Vfm final : public MonoDepthModel {
     const ImageSize image{rgb01.size(2), rgb01.size(3)};
     const torch::Tensor input = PrepareVfmInput(
         rgb01.to(device_, torch::kFloat),
-        LowerBoundResizeShape(image, {input_size_, input_size_}));
+        LowerBoundResizeShape(image, {input_size_, input_size_}), convention_);
     namespace F = torch::nn::functional;
     // Back to float before resizing, whatever the precision of the network.
     const torch::Tensor raw = F::interpolate(
-        net_->forward(input).to(torch::kFloat).unsqueeze(1),
+        net_->forward(input, convention_).to(torch::kFloat).unsqueeze(1),
         F::InterpolateFuncOptions()
             .size(std::vector<int64_t>{image.height, image.width})
             .mode(torch::kBilinear)
-            .align_corners(false));
+            .align_corners(convention_ == MonoConvention::kUpstream));
     return raw.squeeze(1).to(rgb01.device());
   }
 
   std::string Name() const override { return "depth_anything_v2_" + Encoder(); }
   std::string Encoder() const override { return net_->config().encoder; }
+  std::string Convention() const override { return MonoConventionName(convention_); }
 
  private:
   DepthAnythingV2 net_;
   int64_t input_size_;
   torch::Device device_;
   Precision precision_;
+  MonoConvention convention_;
 };
 
 class TorchScriptVfm final : public MonoDepthModel {
@@ -89,6 +92,7 @@ class TorchScriptVfm final : public MonoDepthModel {
 
   std::string Name() const override { return name_; }
   std::string Encoder() const override { return ""; }
+  std::string Convention() const override { return ""; }
 
  private:
   torch::jit::Module module_;
@@ -116,25 +120,32 @@ void CheckVfmOptions(int input_size, const torch::Device& device, Precision prec
 
 }  // namespace
 
-std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(const std::string& path,
-                                                    int input_size,
-                                                    torch::Device device,
-                                                    Precision precision) {
-  CheckVfmOptions(input_size, device, precision);
+DepthAnythingV2 LoadDepthAnythingV2Network(const std::string& path) {
   const NamedTensors state_dict = ReadCheckpoint(path);
   DepthAnythingV2 net(DepthAnythingV2ConfigFor(InferDepthAnythingV2Encoder(state_dict)));
   LoadStateDict(*net, state_dict);
-  return WrapDepthAnythingV2(std::move(net), input_size, device, precision);
+  return net;
+}
+
+std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(const std::string& path,
+                                                    int input_size,
+                                                    torch::Device device,
+                                                    Precision precision,
+                                                    MonoConvention convention) {
+  CheckVfmOptions(input_size, device, precision);
+  return WrapDepthAnythingV2(LoadDepthAnythingV2Network(path), input_size, device,
+                             precision, convention);
 }
 
 std::unique_ptr<MonoDepthModel> WrapDepthAnythingV2(DepthAnythingV2 net, int input_size,
                                                     torch::Device device,
-                                                    Precision precision) {
+                                                    Precision precision,
+                                                    MonoConvention convention) {
   CheckVfmOptions(input_size, device, precision);
   net->eval();
   net->to(device);
   return std::make_unique<DepthAnythingV2Vfm>(std::move(net), input_size, device,
-                                              precision);
+                                              precision, convention);
 }
 
 std::unique_ptr<MonoDepthModel> LoadTorchScriptVfm(const std::string& path,

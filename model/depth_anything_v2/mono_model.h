@@ -34,23 +34,36 @@ class MonoDepthModel {
   virtual torch::Tensor PredictRaw(const torch::Tensor& rgb01) = 0;
   virtual std::string Name() const = 0;     // "depth_anything_v2_vits", "torchscript:<file>"
   virtual std::string Encoder() const = 0;  // "vits" / "vitb" / "vitl", or "" if not DAv2
+  // MonoConventionName of a Depth Anything v2 ("stereo_anywhere", "upstream"),
+  // "" for a TorchScript module (its own processing).
+  virtual std::string Convention() const = 0;
 };
 
-// Depth Anything v2 from an official state dict (.pth or .safetensors, fp32 or
-// fp16; kept in fp32), the encoder told by the tensor shapes. input_size is
-// the reference's S (518 by default; images are scaled to cover S x S).
-// `precision` other than fp32 runs the forward under autocast (maps are
-// returned in float either way). Throws CheckpointError for unreadable or
+// The network of an official Depth Anything v2 state dict (.pth or
+// .safetensors, fp32 or fp16; kept in fp32), the encoder told by the tensor
+// shapes, on the CPU. One network can back several MonoDepthModels (one per
+// convention, say) through WrapDepthAnythingV2. Throws CheckpointError.
+DepthAnythingV2 LoadDepthAnythingV2Network(const std::string& path);
+
+// Depth Anything v2 from an official state dict (LoadDepthAnythingV2Network).
+// input_size is the reference's S (518 by default; images are scaled to cover
+// S x S). `precision` other than fp32 runs the forward under autocast (maps
+// are returned in float either way). `convention`: Stereo Anywhere's copy (the
+// stereo pipeline's VFM) or upstream's infer_image (a standalone monocular
+// request), see mono_convention.h. Throws CheckpointError for unreadable or
 // mismatching files, PrecisionError for a precision the device cannot run.
 std::unique_ptr<MonoDepthModel> LoadDepthAnythingV2(
     const std::string& path, int input_size, torch::Device device,
-    Precision precision = Precision::kFloat32);
+    Precision precision = Precision::kFloat32,
+    MonoConvention convention = MonoConvention::kStereoAnywhere);
 
-// A Depth Anything v2 network built by the caller (randomly initialised for
-// timing, say), moved to `device` in eval mode, behind the same interface.
-std::unique_ptr<MonoDepthModel> WrapDepthAnythingV2(DepthAnythingV2 net, int input_size,
-                                                    torch::Device device,
-                                                    Precision precision = Precision::kFloat32);
+// A Depth Anything v2 network built or loaded by the caller (randomly
+// initialised for timing, or shared with another convention), moved to
+// `device` in eval mode, behind the same interface.
+std::unique_ptr<MonoDepthModel> WrapDepthAnythingV2(
+    DepthAnythingV2 net, int input_size, torch::Device device,
+    Precision precision = Precision::kFloat32,
+    MonoConvention convention = MonoConvention::kStereoAnywhere);
 
 // A TorchScript module: float RGB in [0,1], B x 3 x H x W, in; B x H x W or
 // B x 1 x H x W relative inverse depth out, at the input's H x W. Throws

@@ -7,6 +7,8 @@
 
 #include <torch/nn/functional/upsampling.h>
 
+#include "model/depth_anything_v2/opencv_cubic_resize.h"
+
 namespace depth::model {
 
 namespace {
@@ -42,21 +44,24 @@ ImageSize LowerBoundResizeShape(ImageSize image, ImageSize target) {
           ConstrainToMultiple(scale * image.width, target.width)};
 }
 
-torch::Tensor PrepareVfmInput(const torch::Tensor& rgb01, ImageSize size) {
+torch::Tensor PrepareVfmInput(const torch::Tensor& rgb01, ImageSize size,
+                              MonoConvention convention) {
   if (rgb01.dim() != 4 || rgb01.size(1) != 3) {
     throw std::invalid_argument("expected B x 3 x H x W RGB, got " +
                                 c10::str(rgb01.sizes()));
   }
   namespace F = torch::nn::functional;
   const torch::Tensor resized =
-      F::interpolate(rgb01, F::InterpolateFuncOptions()
-                                .size(std::vector<int64_t>{size.height, size.width})
-                                .mode(torch::kBicubic)
-                                .align_corners(false));
+      convention == MonoConvention::kUpstream
+          ? ResizeCubicLikeOpenCv(rgb01, size.height, size.width)
+          : F::interpolate(rgb01, F::InterpolateFuncOptions()
+                                      .size(std::vector<int64_t>{size.height, size.width})
+                                      .mode(torch::kBicubic)
+                                      .align_corners(false));
   const auto options = resized.options();
   const torch::Tensor mean = torch::tensor({0.485, 0.456, 0.406}, options).view({1, 3, 1, 1});
   const torch::Tensor std = torch::tensor({0.229, 0.224, 0.225}, options).view({1, 3, 1, 1});
-  return (resized - mean) / std;
+  return ((resized - mean) / std).to(rgb01.scalar_type());
 }
 
 }  // namespace depth::model

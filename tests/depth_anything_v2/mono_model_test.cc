@@ -1,5 +1,6 @@
 #include "model/depth_anything_v2/mono_model.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <thread>
@@ -116,6 +117,7 @@ TEST(DepthAnythingV2VfmTest, MatchesReferenceMonoMaps) {
   const auto vfm = LoadDepthAnythingV2(weights, input_size, torch::kCPU);
   EXPECT_EQ(vfm->Name(), "depth_anything_v2_vits");
   EXPECT_EQ(vfm->Encoder(), "vits");
+  EXPECT_EQ(vfm->Convention(), "stereo_anywhere");
 
   const torch::Tensor raw = vfm->PredictRaw(FixturePair(fixture.tensors));
   ASSERT_EQ(raw.sizes(), (std::vector<int64_t>{2, 100, 150}));
@@ -146,6 +148,43 @@ TEST(DepthAnythingV2VfmTest, BFloat16StaysCloseToFloat32) {
               error.max().item<float>(), error.mean().item<float>());
   EXPECT_LE(error.mean().item<float>(), kBf16MeanTolerance);
   EXPECT_LE(error.max().item<float>(), kBf16MaxTolerance);
+}
+
+// Section 9 of REFERENCE.md: upstream infer_image on a crop of aloeL.jpg as
+// OpenCV reads it (BGR), seeded vits weights, input size 266.
+TEST(DepthAnythingV2VfmTest, UpstreamConventionMatchesUpstreamInferImage) {
+  DEPTH_REQUIRE_FIXTURE(weights, "depth_anything_v2_vits_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(upstream, "mono_upstream_shared.safetensors");
+  at::set_num_threads(2);
+  const SafetensorsContents fixture = ReadSafetensors(upstream);
+  const int input_size = std::stoi(fixture.metadata.at("input_size"));
+  const torch::Tensor rgb01 = fixture.tensors.at("image_bgr_u8")
+                                  .flip({2})
+                                  .permute({2, 0, 1})
+                                  .unsqueeze(0)
+                                  .to(torch::kFloat) /
+                              255;
+  const auto vfm = LoadDepthAnythingV2(weights, input_size, torch::kCPU,
+                                       Precision::kFloat32, MonoConvention::kUpstream);
+  EXPECT_EQ(vfm->Convention(), "upstream");
+  const torch::Tensor raw = vfm->PredictRaw(rgb01);
+  const torch::Tensor expected_raw = fixture.tensors.at("raw_depth").unsqueeze(0);
+  ASSERT_EQ(raw.sizes(), expected_raw.sizes());
+  const float raw_diff = MaxAbsDiff(raw, expected_raw);
+  const float raw_scale = expected_raw.abs().max().item<float>();
+  const float mono_diff = MaxAbsDiff(NormalizeEach(raw), fixture.tensors.at("mono").unsqueeze(0));
+  std::printf("upstream: raw max_abs=%.3g (of %.3g), normalised max_abs=%.3g\n", raw_diff,
+              raw_scale, mono_diff);
+  EXPECT_LE(mono_diff, 1e-4);
+  EXPECT_LE(raw_diff, 1e-4 * std::max(1.0f, raw_scale));
+
+  // Stereo Anywhere's copy on the same weights is another map.
+  const auto stereo_vfm = WrapDepthAnythingV2(LoadDepthAnythingV2Network(weights), input_size,
+                                              torch::kCPU);
+  EXPECT_EQ(stereo_vfm->Convention(), "stereo_anywhere");
+  EXPECT_GT(MaxAbsDiff(NormalizeEach(stereo_vfm->PredictRaw(rgb01)),
+                       fixture.tensors.at("mono").unsqueeze(0)),
+            1e-2);
 }
 
 TEST(DepthAnythingV2VfmTest, Fp16IsRefusedOffCudaBeforeTheFileIsRead) {
