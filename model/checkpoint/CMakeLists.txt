@@ -1,6 +1,7 @@
 # Checkpoint reading: torch.save archives, safetensors, state-dict loading.
 add_library(depth_checkpoint STATIC
   checkpoint.cc
+  crc32.cc
   json.cc
   read_file.cc
   safetensors.cc

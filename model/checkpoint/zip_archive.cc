@@ -1,9 +1,11 @@
 #include "model/checkpoint/zip_archive.h"
 
 #include <cstdint>
+#include <cstdio>
 
 #include "model/checkpoint/byte_reader.h"
 #include "model/checkpoint/checkpoint_error.h"
+#include "model/checkpoint/crc32.h"
 
 namespace depth::model {
 namespace {
@@ -127,6 +129,21 @@ std::string_view EntryData(std::string_view bytes, const std::string& name,
   return local.Bytes(location.compressed_size);
 }
 
+void CheckCrc(const std::string& name, std::string_view data, std::uint32_t expected) {
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+  // The libFuzzer convention: mutated inputs would stop here, never reaching
+  // the parsers behind the archive.
+  return;
+#endif
+  const std::uint32_t actual = Crc32(data);
+  if (actual != expected) {
+    char detail[64];
+    std::snprintf(detail, sizeof(detail), "computed 0x%08x, recorded 0x%08x", actual, expected);
+    throw CheckpointError("zip entry \"" + name + "\" fails its CRC-32 check (" + detail +
+                          "): the file is corrupt");
+  }
+}
+
 }  // namespace
 
 ZipArchive::ZipArchive(std::string_view bytes) {
@@ -142,7 +159,8 @@ ZipArchive::ZipArchive(std::string_view bytes) {
     headers.Bytes(2 + 2);  // versions
     const std::uint16_t flags = headers.U16();
     const std::uint16_t method = headers.U16();
-    headers.Bytes(2 + 2 + 4);  // time, date, crc
+    headers.Bytes(2 + 2);  // time, date
+    const std::uint32_t crc = headers.U32();
     EntryLocation location;
     location.compressed_size = headers.U32();
     location.uncompressed_size = headers.U32();
@@ -162,6 +180,8 @@ ZipArchive::ZipArchive(std::string_view bytes) {
       throw CheckpointError("stored zip entry \"" + name + "\" has two different sizes");
     }
     const Entry entry{EntryData(bytes, name, location), method};
+    // Compressed entries are refused by Find before their contents matter.
+    if (method == 0) CheckCrc(name, entry.data, crc);
     if (!entries_.emplace(name, entry).second) {
       throw CheckpointError("zip archive lists \"" + name + "\" twice");
     }

@@ -1,6 +1,7 @@
 // The entries of a zip archive as torch.save writes it: listed by the central
-// directory, zip64 records honoured, contents stored uncompressed. Contents are
-// views into the caller's buffer; nothing is copied.
+// directory, zip64 records honoured, contents stored uncompressed, each stored
+// entry checked against its CRC-32. Contents are views into the caller's
+// buffer; nothing is copied.
 #ifndef DEPTH_MODEL_CHECKPOINT_ZIP_ARCHIVE_H_
 #define DEPTH_MODEL_CHECKPOINT_ZIP_ARCHIVE_H_
 
@@ -16,7 +17,9 @@ namespace depth::model {
 class ZipArchive {
  public:
   // Indexes `bytes`, which must outlive the archive. Throws CheckpointError
-  // unless the archive's structure is sound and every entry lies inside it.
+  // unless the archive's structure is sound, every entry lies inside it and
+  // every stored entry matches the CRC-32 of the central directory (a flipped
+  // bit in a tensor is refused, naming the entry; ~0.6 ms per MB).
   explicit ZipArchive(std::string_view bytes);
 
   // Entry names, sorted.

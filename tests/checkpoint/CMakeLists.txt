@@ -2,6 +2,7 @@
 depth_add_gtest(depth_checkpoint_test
   SOURCES
     corruption_test.cc
+    crc32_test.cc
     json_test.cc
     safetensors_test.cc
     state_dict_test.cc

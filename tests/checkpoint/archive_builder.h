@@ -27,7 +27,18 @@ struct ZipOptions {
   std::string comment;
 };
 
-// CRCs are left 0: the reader under test does not check them.
+// The zip CRC-32, bit by bit (independent of the reader's table-driven one).
+inline std::uint32_t BitwiseCrc32(const std::string& data) {
+  std::uint32_t crc = 0xFFFFFFFFu;
+  for (const char c : data) {
+    crc ^= static_cast<unsigned char>(c);
+    for (int bit = 0; bit < 8; ++bit) crc = (crc >> 1) ^ ((crc & 1u) ? 0xEDB88320u : 0u);
+  }
+  return ~crc;
+}
+
+// CRCs in the central directory (the one the reader checks) and in the local
+// headers, as torch.save writes them.
 inline std::string WriteZip(const std::vector<ZipEntry>& entries, const ZipOptions& options = {}) {
   const auto u16 = [](std::uint64_t v) { return LittleEndian(v, 2); };
   const auto u32 = [](std::uint64_t v) { return LittleEndian(v, 4); };
@@ -39,11 +50,12 @@ inline std::string WriteZip(const std::vector<ZipEntry>& entries, const ZipOptio
     const std::string extra = options.zip64 ? u16(1) + u16(24) + u64(entry.data.size()) +
                                                   u64(entry.data.size()) + u64(offset)
                                             : "";
-    archive += u32(0x04034b50) + u16(45) + u16(0) + u16(entry.method) + u16(0) + u16(0) + u32(0) +
+    const std::uint32_t crc = BitwiseCrc32(entry.data);
+    archive += u32(0x04034b50) + u16(45) + u16(0) + u16(entry.method) + u16(0) + u16(0) + u32(crc) +
                u32(entry.data.size()) + u32(entry.data.size()) + u16(entry.name.size()) + u16(0) +
                entry.name + entry.data;
     directory += u32(0x02014b50) + u16(45) + u16(45) + u16(0) + u16(entry.method) + u16(0) +
-                 u16(0) + u32(0) + field32(entry.data.size()) + field32(entry.data.size()) +
+                 u16(0) + u32(crc) + field32(entry.data.size()) + field32(entry.data.size()) +
                  u16(entry.name.size()) + u16(extra.size()) + u16(0) + u16(0) + u16(0) + u32(0) +
                  field32(offset) + entry.name + extra;
   }

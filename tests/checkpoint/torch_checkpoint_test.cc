@@ -4,11 +4,14 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <string>
 
 #include "model/checkpoint/checkpoint.h"
 #include "model/checkpoint/read_file.h"
+#include "model/checkpoint/zip_archive.h"
 #include "tests/checkpoint/archive_builder.h"
 #include "tests/support/fixtures.h"
 
@@ -30,6 +33,34 @@ std::string FloatRecord(int count) {
     std::memcpy(&bytes[static_cast<std::size_t>(i) * 4], &value, 4);
   }
   return bytes;
+}
+
+// Offset of an entry's contents in an archive written by torch.save.
+std::size_t EntryOffset(const std::string& archive, const std::string& name) {
+  const std::string_view contents = *ZipArchive(archive).Find(name);
+  return static_cast<std::size_t>(contents.data() - archive.data());
+}
+
+// Writes the CRC-32 of an entry's (edited) contents into its central
+// directory header (32-bit fields: the fixture's small entries).
+void RecordCrc(std::string& archive, const std::string& name) {
+  const auto field = [&archive](std::size_t at, int bytes) {
+    std::size_t value = 0;
+    for (int i = bytes - 1; i >= 0; --i) {
+      value = value << 8 | static_cast<unsigned char>(archive[at + i]);
+    }
+    return value;
+  };
+  for (std::size_t at = archive.find("PK\x01\x02"); at != std::string::npos;
+       at = archive.find("PK\x01\x02", at + 4)) {
+    if (archive.compare(at + 46, field(at + 28, 2), name) != 0) continue;
+    const std::size_t local = field(at + 42, 4);
+    const std::size_t data = local + 30 + field(local + 26, 2) + field(local + 28, 2);
+    const std::uint32_t crc = testing::BitwiseCrc32(archive.substr(data, field(at + 20, 4)));
+    archive.replace(at + 16, 4, testing::LittleEndian(crc, 4));
+    return;
+  }
+  FAIL() << name << " is not in the central directory";
 }
 
 // A torch.save-like archive "ckpt/" around `body`, with storage "0" holding
@@ -181,12 +212,34 @@ TEST(TorchCheckpointTest, RejectsTruncatedAndCorruptedFixtures) {
        {std::size_t{0}, std::size_t{100}, bytes.size() / 2, bytes.size() - 1}) {
     EXPECT_THROW(ReadTorchCheckpointFromBuffer(bytes.substr(0, size)), CheckpointError) << size;
   }
-  // The first tensor's storage is 64 floats; claim 65 in its persistent id.
+  // The first tensor's storage is 64 floats; claim 65 in its persistent id
+  // (and record the edited pickle's CRC, so that the storage check is reached).
   std::string corrupted = bytes;
   const std::size_t numel = corrupted.find("cpuq\tK@");
   ASSERT_NE(numel, std::string::npos);
   corrupted[numel + 6] = 'A';
+  RecordCrc(corrupted, "stereoanywhere_seeded/data.pkl");
   ExpectRejected(corrupted, "has 256 bytes, not 65 Float elements");
+}
+
+// A flipped bit in a stored tensor is refused, naming the file and the entry.
+TEST(TorchCheckpointTest, RefusesAFlippedBitInAStoredTensor) {
+  DEPTH_REQUIRE_FIXTURE(path, "stereoanywhere_seeded.pth");
+  std::string bytes = ReadFileBytes(path);
+  const std::string entry = "stereoanywhere_seeded/data/17";
+  const std::size_t at = EntryOffset(bytes, entry);
+  bytes[at + 5] = static_cast<char>(bytes[at + 5] ^ 0x10);
+  const std::string corrupt_path =
+      (std::filesystem::temp_directory_path() / "depth_flipped_bit_test.pth").string();
+  std::ofstream(corrupt_path, std::ios::binary) << bytes;
+  try {
+    ReadCheckpoint(corrupt_path);
+    ADD_FAILURE() << "a flipped bit was accepted";
+  } catch (const CheckpointError& error) {
+    EXPECT_THAT(error.what(), StartsWith(corrupt_path + ": "));
+    EXPECT_THAT(error.what(), HasSubstr("zip entry \"" + entry + "\" fails its CRC-32 check"));
+  }
+  std::filesystem::remove(corrupt_path);
 }
 
 }  // namespace

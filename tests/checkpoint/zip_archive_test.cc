@@ -94,6 +94,16 @@ TEST(ZipArchiveTest, RejectsDirectoriesThatPointOutside) {
   ExpectRejected(renamed, "local header names a different file");
 }
 
+TEST(ZipArchiveTest, RefusesAnEntryThatFailsItsCrc) {
+  for (const bool zip64 : {false, true}) {
+    std::string bytes = WriteZip(kEntries, {zip64, ""});
+    const std::size_t at = bytes.find(std::string("\0\1\2", 3));
+    ASSERT_NE(at, std::string::npos);
+    bytes[at + 1] = '\3';  // one bit of archive/data/0
+    ExpectRejected(bytes, "zip entry \"archive/data/0\" fails its CRC-32 check");
+  }
+}
+
 TEST(ZipArchiveTest, RejectsABrokenZip64Record) {
   std::string bytes = WriteZip(kEntries, {true, ""});
   bytes[bytes.find("PK\x06\x06")] = 'Q';
