@@ -6,8 +6,20 @@
 //                     [--vfm_input_size=S]
 //                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
 //                     [--default_allocator=1] [--precision=fp32|bf16|fp16]
+//                     [--vol_downsample=V] [--right_view=1] [--stereo=0]
+//   depth_model_bench --checkpoint_encoder=vits|vitb|vitl [--checkpoint_dir=DIR]
 //
 // Each *_ms value is the minimum over the repeats, after one warm-up run.
+// *_peak_rss_mb is the process's VmHWM (/proc/self/status) over one stage's
+// runs, reset before it (/proc/self/clear_refs), weights included;
+// *_idle_rss_mb the resident size just before, *_peak_above_idle_mb their
+// difference. --stereo=0 skips the stereo network (VFM figures alone).
+// --checkpoint_encoder writes a randomly initialised Depth Anything v2 of that
+// size as a torch.save archive (the tests' archive builder) to DIR (/tmp),
+// then times reading it: checkpoint_crc_ms (CRC-32 of every entry, the
+// integrity check alone), checkpoint_index_ms (the zip index with that
+// check), checkpoint_load_ms (ReadTorchCheckpoint from the file: read, check,
+// unpickle, tensors); the file is removed afterwards.
 // Without --stereo_weights the network keeps its random initialisation, as
 // Depth Anything v2 does with --vfm_encoder instead of --vfm_weights. With
 // --parity_fixture (and the seeded weights it was made with) the same loaded
@@ -19,6 +31,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <iostream>
 #include <limits>
@@ -32,9 +46,13 @@
 #include <torch/torch.h>
 
 #include "model/checkpoint/checkpoint.h"
+#include "model/checkpoint/crc32.h"
+#include "model/checkpoint/read_file.h"
+#include "model/checkpoint/zip_archive.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "model/host_memory.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
+#include "tests/checkpoint/archive_builder.h"
 
 namespace {
 
@@ -75,6 +93,34 @@ double TimeMs(const torch::Device& device, const std::function<void()>& fn) {
                                                    start)
       .count();
 }
+
+// A field of /proc/self/status in MB ("VmHWM", "VmRSS"), -1 when unreadable.
+double StatusMb(const std::string& field) {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);) {
+    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024;
+  }
+  return -1;
+}
+
+// Peak resident size of what runs between construction and Report: the
+// kernel's high-water mark, reset to the current size first.
+class PeakRss {
+ public:
+  PeakRss() {
+    std::ofstream("/proc/self/clear_refs") << "5";
+    idle_mb_ = StatusMb("VmRSS");
+  }
+  void Report(const std::string& prefix) const {
+    const double peak = StatusMb("VmHWM");
+    std::cout << prefix << "_idle_rss_mb=" << idle_mb_ << "\n"
+              << prefix << "_peak_rss_mb=" << peak << "\n"
+              << prefix << "_peak_above_idle_mb=" << peak - idle_mb_ << "\n";
+  }
+
+ private:
+  double idle_mb_;
+};
 
 // Smooth mono maps and noisy images: enough structure for every stage to run
 // its full cost.
@@ -185,12 +231,16 @@ void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
   const int batch = flags.Int("batch", 1);
   const depth::model::StereoInputs inputs =
       SyntheticInputs(batch, height, width, device);
+  depth::model::PrepareOptions options;
+  options.vol_downsample = flags.Int("vol_downsample", 0);
+  options.right_view = flags.Int("right_view", 0) != 0;
 
+  const PeakRss peak_rss;
   double best_total = std::numeric_limits<double>::infinity();
   double best_prepare = best_total, best_iterate = best_total, best_finish = best_total;
   for (int repeat = 0; repeat <= repeats; ++repeat) {
     std::optional<StereoAnywhereRun> run;
-    const double prepare = TimeMs(device, [&] { run.emplace(model, inputs); });
+    const double prepare = TimeMs(device, [&] { run.emplace(model, inputs, options); });
     const double iterate = TimeMs(device, [&] { run->Iterate(iters); });
     const double finish = TimeMs(device, [&] { run->Finish(); });
     if (repeat == 0) continue;  // warm-up
@@ -205,7 +255,10 @@ void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
             << "\nstereo_iterate_ms=" << best_iterate
             << "\nstereo_per_iteration_ms=" << best_iterate / std::max(iters, 1)
             << "\nstereo_finish_ms=" << best_finish
-            << "\nstereo_forward_ms=" << best_total << "\n";
+            << "\nstereo_forward_ms=" << best_total
+            << "\nstereo_vol_downsample=" << options.vol_downsample
+            << "\nstereo_right_view=" << options.right_view << "\n";
+  peak_rss.Report("stereo");
 }
 
 void BenchVfm(const Flags& flags, const torch::Device& device,
@@ -224,6 +277,7 @@ void BenchVfm(const Flags& flags, const torch::Device& device,
   // Both views of one pair, as the pipeline runs them.
   const torch::Tensor images =
       torch::rand({2, 3, height, width}, torch::TensorOptions().device(device));
+  const PeakRss peak_rss;
   double best = std::numeric_limits<double>::infinity();
   for (int repeat = 0; repeat <= repeats; ++repeat) {
     const double ms = TimeMs(device, [&] { vfm->PredictRaw(images); });
@@ -231,6 +285,77 @@ void BenchVfm(const Flags& flags, const torch::Device& device,
   }
   std::cout << "vfm_encoder=" << vfm->Encoder() << "\nvfm_input_size=" << input_size
             << "\nvfm_forward_ms=" << best << "\n";
+  peak_rss.Report("vfm");
+}
+
+// Writes a random Depth Anything v2 of `encoder` size with torch.save's
+// format and times reading it back (see the file comment).
+void BenchCheckpoint(const Flags& flags) {
+  const std::string encoder = flags.String("checkpoint_encoder", "");
+  const int repeats = flags.Int("repeats", 3);
+  const std::filesystem::path path =
+      std::filesystem::path(flags.String("checkpoint_dir", "/tmp")) /
+      ("depth_model_bench_dav2_" + encoder + ".pth");
+  {
+    // torch.save's layout (tests/checkpoint/archive_builder.h): one stored
+    // record per tensor, the pickle naming them.
+    namespace pickle = depth::model::testing::pickle;
+    std::vector<depth::model::testing::ZipEntry> records;
+    std::vector<std::pair<std::string, std::string>> items;
+    {
+      depth::model::DepthAnythingV2 net(depth::model::DepthAnythingV2ConfigFor(encoder));
+      const auto add = [&](const std::string& name, const torch::Tensor& tensor) {
+        const torch::Tensor values = tensor.contiguous();
+        pickle::TensorSpec spec;
+        spec.storage_key = std::to_string(records.size());
+        spec.storage_numel = values.numel();
+        spec.size = values.sizes().vec();
+        spec.stride = values.strides().vec();
+        items.emplace_back(name, pickle::Tensor(spec));
+        records.push_back({"archive/data/" + spec.storage_key,
+                           std::string(static_cast<const char*>(values.data_ptr()),
+                                       values.numel() * values.element_size())});
+      };
+      for (const auto& item : net->named_parameters()) add(item.key(), item.value());
+      for (const auto& item : net->named_buffers()) add(item.key(), item.value());
+    }
+    records.insert(records.begin(), {"archive/data.pkl", pickle::Program(pickle::Dict(items))});
+    records.push_back({"archive/byteorder", "little"});
+    const std::string archive = depth::model::testing::WriteZip(records);
+    records.clear();
+    std::ofstream(path, std::ios::binary).write(archive.data(),
+                                                static_cast<std::streamsize>(archive.size()));
+  }
+  const std::string bytes = depth::model::ReadFileBytes(path.string());
+  double best_crc = std::numeric_limits<double>::infinity();
+  double best_index = best_crc, best_load = best_crc;
+  size_t entries = 0, tensors = 0;
+  const torch::Device cpu(torch::kCPU);
+  for (int repeat = 0; repeat <= repeats; ++repeat) {
+    std::vector<std::string_view> contents;
+    const double index = TimeMs(cpu, [&] {
+      const depth::model::ZipArchive archive(bytes);
+      for (const std::string& name : archive.Names()) contents.push_back(*archive.Find(name));
+    });
+    const double crc = TimeMs(cpu, [&] {
+      for (const std::string_view entry : contents) depth::model::Crc32(entry);
+    });
+    const double load = TimeMs(cpu, [&] {
+      tensors = depth::model::ReadTorchCheckpoint(path.string()).size();
+    });
+    entries = contents.size();
+    if (repeat == 0) continue;  // warm-up: the file enters the page cache
+    best_crc = std::min(best_crc, crc);
+    best_index = std::min(best_index, index);
+    best_load = std::min(best_load, load);
+  }
+  std::filesystem::remove(path);
+  std::cout << "checkpoint_encoder=" << encoder << "\ncheckpoint_bytes=" << bytes.size()
+            << "\ncheckpoint_entries=" << entries << "\ncheckpoint_tensors=" << tensors
+            << "\ncheckpoint_crc_ms=" << best_crc
+            << "\ncheckpoint_crc_mb_per_s=" << bytes.size() / 1e3 / best_crc
+            << "\ncheckpoint_index_ms=" << best_index
+            << "\ncheckpoint_load_ms=" << best_load << "\n";
 }
 
 }  // namespace
@@ -250,13 +375,24 @@ int main(int argc, char** argv) {
     std::cout << "threads=" << threads << "\ndevice=" << device
               << "\nprecision=" << depth::model::PrecisionName(precision) << "\n";
     torch::NoGradGuard no_grad;
-    depth::model::StereoAnywhere stereo = LoadStereo(flags, device, precision);
-    BenchStereo(stereo, flags, device);
+    if (!flags.String("checkpoint_encoder", "").empty()) {
+      BenchCheckpoint(flags);
+      return 0;
+    }
+    depth::model::StereoAnywhere stereo{nullptr};
+    if (flags.Int("stereo", 1) != 0) {
+      stereo = LoadStereo(flags, device, precision);
+      BenchStereo(stereo, flags, device);
+    }
     const std::string vfm_weights = flags.String("vfm_weights", "");
     if (!vfm_weights.empty() || !flags.String("vfm_encoder", "").empty()) {
       BenchVfm(flags, device, precision);
     }
-    if (const std::optional<ParityFixture> fixture = LoadParityFixture(flags)) {
+    const std::optional<ParityFixture> fixture = LoadParityFixture(flags);
+    if (fixture && stereo.is_empty()) {
+      throw std::invalid_argument("--parity_fixture checks the stereo network: not with --stereo=0");
+    }
+    if (fixture) {
       // The benchmarked precision (its drift), then the gated fp32 check.
       std::vector<depth::model::Precision> checked{precision};
       if (precision != depth::model::Precision::kFloat32) {
