@@ -67,7 +67,7 @@ void CheckInputs(const StereoInputs& inputs) {
 
 // The hourglass halves the (downsampled) 1/4 volume three times and its
 // coarsest excitation map is 1/32 of that: at least one pixel must remain.
-void CheckVolDownsample(int vol_downsample, int64_t padded_h, int64_t padded_w) {
+void CheckPaddedVolDownsample(int vol_downsample, int64_t padded_h, int64_t padded_w) {
   constexpr int kMaxVolDownsample = 6;
   if (vol_downsample < 0 || vol_downsample > kMaxVolDownsample) {
     throw StereoAnywhereError("PrepareOptions.vol_downsample: must be in [0, " +
@@ -212,7 +212,7 @@ StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,
              low_h, low_w);
   }
   const int vol_downsample = options.vol_downsample;
-  CheckVolDownsample(vol_downsample, padded_h, padded_w);
+  CheckPaddedVolDownsample(vol_downsample, padded_h, padded_w);
 
   // Context: hidden states and the per-gate context terms of each GRU level.
   const ContextFeatures context = model_->cnet_->forward(mono_left.repeat({1, 3, 1, 1}));
@@ -394,6 +394,11 @@ StereoOutputs StereoAnywhereRun::Finish() {
   }
   outputs.iterations = iterations_;
   return outputs;
+}
+
+void CheckVolDownsample(int vol_downsample, int64_t height, int64_t width) {
+  const std::array<int64_t, 4> pad = PaddingFor(height, width);
+  CheckPaddedVolDownsample(vol_downsample, height + pad[2] + pad[3], width + pad[0] + pad[1]);
 }
 
 StereoOutputs Infer(const StereoAnywhere& model, const StereoInputs& inputs,

@@ -36,6 +36,12 @@ class StereoAnywhereEngine final : public StereoEngine {
       if (in->mono_left.empty() || in->mono_right.empty()) {
         return absl::InternalError("stereoanywhere needs mono maps for every pair");
       }
+      // Gray pairs take the network's 1-channel path, colour pairs the RGB one.
+      if (in->left_rgb.channels() != in->right_rgb.channels()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "left and right images must both be colour or both gray; left has ",
+            in->left_rgb.channels(), " channel(s), right ", in->right_rgb.channels()));
+      }
       left.push_back(&in->left_rgb);
       right.push_back(&in->right_rgb);
       mono_left.push_back(&in->mono_left);
@@ -46,9 +52,16 @@ class StereoAnywhereEngine final : public StereoEngine {
     inputs.right = ImagesToTensor(right, device_);
     inputs.mono_left = MapsToTensor(mono_left, device_);
     inputs.mono_right = MapsToTensor(mono_right, device_);
-    // Pairs of a batch share their iteration count and warm/cold start (the
-    // batch key says so).
+    // Pairs of a batch share their iteration count, warm/cold start, right
+    // view and vol_downsample (the batch key says so).
     model::PrepareOptions prepare;
+    prepare.right_view = batch.front()->want_right_view;
+    prepare.vol_downsample = batch.front()->vol_downsample;
+    try {
+      model::CheckVolDownsample(prepare.vol_downsample, inputs.left.size(2), inputs.left.size(3));
+    } catch (const model::StereoAnywhereError& e) {
+      return absl::InvalidArgumentError(e.what());
+    }
     if (!batch.front()->initial_disparity_low.empty()) {
       std::vector<const cv::Mat*> initial;
       for (const StereoInput* in : batch) initial.push_back(&in->initial_disparity_low);
@@ -64,7 +77,9 @@ class StereoAnywhereEngine final : public StereoEngine {
     model::StereoOutputs result;
     const BudgetedRun budgeted = RunWithinBudget(
         *costs_,
-        ResolutionKey{int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0))},
+        // The right view runs the mirrored pairs in the same network batch.
+        ResolutionKey{int(inputs.left.size(3)), int(inputs.left.size(2)),
+                      int(inputs.left.size(0)) * (prepare.right_view ? 2 : 1)},
         deadline, requested, minimum,
         {[&] {
            run.emplace(net_, inputs, prepare);
@@ -88,6 +103,10 @@ class StereoAnywhereEngine final : public StereoEngine {
       out[i].scaled_mono_left = TensorToMap(result.scaled_mono_left, b);
       out[i].scaled_mono_right = TensorToMap(result.scaled_mono_right, b);
       out[i].disparity_low = TensorToMap(disparity_low, b);
+      if (prepare.right_view) {
+        out[i].disparity_right = TensorToMap(result.disparity_right, b);
+        out[i].stereo_confidence = TensorToMap(result.stereo_confidence, b);
+      }
       out[i].iterations_run = budgeted.iterations;
       out[i].budget_cut = budgeted.cut;
     }

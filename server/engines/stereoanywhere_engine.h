@@ -1,5 +1,9 @@
 // The neural stereo engine: native Stereo Anywhere on LibTorch. One loaded
-// network is shared (read-only) by every worker instance.
+// network is shared (read-only) by every worker instance. Gray pairs (both
+// CV_8UC1 or CV_16UC1) take the network's 1-channel path; want_right_view
+// runs the mirrored pairs in the same network batch (disparity_right and
+// stereo_confidence); vol_downsample is passed through, INVALID_ARGUMENT when
+// the size cannot take it, as for a gray image beside a colour one.
 #ifndef DEPTH_SERVER_ENGINES_STEREOANYWHERE_ENGINE_H_
 #define DEPTH_SERVER_ENGINES_STEREOANYWHERE_ENGINE_H_
 

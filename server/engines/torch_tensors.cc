@@ -1,6 +1,9 @@
 #include "server/engines/torch_tensors.h"
 
+#include <algorithm>
 #include <cstring>
+#include <stdexcept>
+#include <vector>
 
 #include <ATen/Parallel.h>
 #include <c10/core/impl/VirtualGuardImpl.h>
@@ -24,17 +27,49 @@ torch::Tensor Upload(const torch::Tensor& host, const torch::Device& device) {
 }  // namespace
 
 torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device) {
-  const int h = images[0]->rows, w = images[0]->cols;
-  torch::Tensor bytes =
-      torch::empty({int64_t(images.size()), h, w, 3}, HostOptions(torch::kUInt8, device));
+  const int h = images[0]->rows, w = images[0]->cols, type = images[0]->type();
+  const bool wide = type == CV_16UC1;
+  const int channels = images[0]->channels();
+  torch::Tensor pixels =
+      torch::empty({int64_t(images.size()), h, w, channels},
+                   HostOptions(wide ? torch::kInt32 : torch::kUInt8, device));
+  const size_t row_bytes = size_t(w) * images[0]->elemSize();
   for (size_t i = 0; i < images.size(); ++i) {
     const cv::Mat& image = *images[i];
+    if (image.type() != type || image.rows != h || image.cols != w) {
+      throw std::invalid_argument("ImagesToTensor: images of one batch differ in size or type");
+    }
     for (int y = 0; y < h; ++y) {
-      std::memcpy(bytes[int64_t(i)][y].data_ptr(), image.ptr(y), size_t(w) * 3);
+      if (wide) {
+        // LibTorch 1.13 has no uint16: widen on the host.
+        const auto* row = image.ptr<uint16_t>(y);
+        auto* out = pixels[int64_t(i)][y].data_ptr<int32_t>();
+        for (int x = 0; x < w; ++x) out[x] = row[x];
+      } else {
+        std::memcpy(pixels[int64_t(i)][y].data_ptr(), image.ptr(y), row_bytes);
+      }
     }
   }
-  // Same arithmetic as the reference: float32(x) / 255.
-  return Upload(bytes, device).permute({0, 3, 1, 2}).to(torch::kFloat32).div(255.0).contiguous();
+  // Same arithmetic as the reference: float32(x) / 255 (16-bit: / 65535).
+  return Upload(pixels, device)
+      .permute({0, 3, 1, 2})
+      .to(torch::kFloat32)
+      .div(wide ? 65535.0 : 255.0)
+      .contiguous();
+}
+
+torch::Tensor RgbImagesToTensor(absl::Span<const cv::Mat* const> images,
+                                const torch::Device& device) {
+  const bool all_rgb = std::all_of(images.begin(), images.end(),
+                                   [](const cv::Mat* image) { return image->type() == CV_8UC3; });
+  if (all_rgb) return ImagesToTensor(images, device);
+  std::vector<torch::Tensor> rgb;
+  for (const cv::Mat* image : images) {
+    const cv::Mat* one[] = {image};
+    const torch::Tensor tensor = ImagesToTensor(one, device);
+    rgb.push_back(tensor.size(1) == 3 ? tensor : tensor.expand({-1, 3, -1, -1}));
+  }
+  return torch::cat(rgb).contiguous();
 }
 
 torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device) {

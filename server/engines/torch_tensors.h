@@ -18,10 +18,17 @@
 
 namespace depth::server {
 
-// CV_8UC3 RGB images of one size -> B x 3 x H x W float in [0, 1] (x / 255).
-// For a CUDA device the bytes go through pinned host memory, copied
-// asynchronously on the current stream (as the next two).
+// Images of one size and one type -> B x C x H x W float in [0, 1]: CV_8UC3
+// RGB (C = 3, x / 255), or CV_8UC1 / CV_16UC1 gray (C = 1, x / 255 or
+// x / 65535). For a CUDA device the bytes go through pinned host memory,
+// copied asynchronously on the current stream (as MapsToTensor).
 torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device);
+
+// Images of one size, each CV_8UC3 RGB or gray (CV_8UC1 / CV_16UC1, as in
+// ImagesToTensor) -> B x 3 x H x W float in [0, 1], gray replicated to the
+// three channels (what a VFM sees of a monochrome image).
+torch::Tensor RgbImagesToTensor(absl::Span<const cv::Mat* const> images,
+                                const torch::Device& device);
 
 // CV_32FC1 maps of one size -> B x 1 x H x W float.
 torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device);

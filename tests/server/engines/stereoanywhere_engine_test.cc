@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <cstring>
+#include <string>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -124,6 +125,97 @@ TEST_F(StereoAnywhereEngineTest, WarmStartFromTheColdInitialisationEqualsAColdSt
   const StereoOutput warmed = RunOne(warm);
   ExpectNoiseEqual(warmed.disparity, reference.disparity, "disparity");
   ExpectNoiseEqual(warmed.confidence, reference.confidence, "confidence");
+}
+
+// A fixture file of REFERENCE.md sections 7, 8 or 10 (H x W maps).
+model::NamedTensors ReadFixture(const std::string& name) {
+  return model::ReadSafetensors(testing::StereoAnywhereFixture(name)).tensors;
+}
+
+cv::Mat GrayOf(const torch::Tensor& hw) {
+  const torch::Tensor bytes = hw.contiguous();
+  cv::Mat out(int(bytes.size(0)), int(bytes.size(1)), CV_8UC1);
+  std::memcpy(out.data, bytes.data_ptr<uint8_t>(), out.total());
+  return out;
+}
+
+void ExpectNear(const cv::Mat& actual, const torch::Tensor& expected, double tolerance,
+                const std::string& name) {
+  ASSERT_FALSE(actual.empty()) << name;
+  const double diff = cv::norm(actual, MapOf(expected), cv::NORM_INF);
+  EXPECT_LE(diff, tolerance) << name;
+}
+
+TEST_F(StereoAnywhereEngineTest, GrayPairsTakeTheOneChannelPathAt8And16Bits) {
+  if (testing::StereoAnywhereFixture("gray_shared.safetensors").empty()) {
+    GTEST_SKIP() << "gray_shared.safetensors is absent";
+  }
+  const model::NamedTensors gray = ReadFixture("gray_shared.safetensors");
+  StereoInput input;
+  input.left_rgb = GrayOf(gray.at("left_gray_u8"));
+  input.right_rgb = GrayOf(gray.at("right_gray_u8"));
+  input.mono_left = MapOf(gray.at("mono_left"));
+  input.mono_right = MapOf(gray.at("mono_right"));
+  input.iterations = 8;
+  StereoInput wide = input;  // the same values at 16 bits: x * 257 / 65535 = x / 255
+  input.left_rgb.convertTo(wide.left_rgb, CV_16UC1, 257);
+  input.right_rgb.convertTo(wide.right_rgb, CV_16UC1, 257);
+  for (const StereoInput* pair : {&input, &wide}) {
+    const StereoOutput out = RunOne(*pair);
+    ExpectNear(out.disparity, gray.at("disparity"), 2e-3, "disparity");
+    ExpectNear(out.confidence, gray.at("confidence"), 5e-5, "confidence");
+    ExpectNear(out.scaled_mono_left, gray.at("scaled_mono_left"), 2e-3, "scaled_mono_left");
+    ExpectNear(out.scaled_mono_right, gray.at("scaled_mono_right"), 2e-3, "scaled_mono_right");
+  }
+}
+
+TEST_F(StereoAnywhereEngineTest, AGrayImageBesideAColourOneIsInvalid) {
+  StereoInput input = input_;
+  cv::cvtColor(input_.right_rgb, input.right_rgb, cv::COLOR_RGB2GRAY);
+  input.iterations = 1;
+  const StereoInput* batch[] = {&input};
+  const auto out = engine_->Run(batch);
+  EXPECT_EQ(out.status().code(), absl::StatusCode::kInvalidArgument) << out.status();
+}
+
+TEST_F(StereoAnywhereEngineTest, RightViewAndStereoConfidenceMatchTheReference) {
+  if (testing::StereoAnywhereFixture("lr_shared.safetensors").empty()) {
+    GTEST_SKIP() << "lr_shared.safetensors is absent";
+  }
+  const model::NamedTensors lr = ReadFixture("lr_shared.safetensors");
+  StereoInput input = input_;
+  input.iterations = 8;
+  input.want_right_view = true;
+  const StereoOutput out = RunOne(input);
+  ExpectNear(out.disparity_right, lr.at("disparity_right"), 2e-3, "disparity_right");
+  ExpectNear(out.stereo_confidence, lr.at("stereo_confidence"), 1e-3, "stereo_confidence");
+  EXPECT_EQ(out.iterations_run, 8);
+  // Not asked for, not computed.
+  input.want_right_view = false;
+  input.iterations = 1;
+  const StereoOutput plain = RunOne(input);
+  EXPECT_TRUE(plain.disparity_right.empty());
+  EXPECT_TRUE(plain.stereo_confidence.empty());
+}
+
+TEST_F(StereoAnywhereEngineTest, VolDownsampleMatchesTheReferenceAndIsValidated) {
+  if (testing::StereoAnywhereFixture("voldown1_shared.safetensors").empty()) {
+    GTEST_SKIP() << "voldown1_shared.safetensors is absent";
+  }
+  const model::NamedTensors voldown = ReadFixture("voldown1_shared.safetensors");
+  StereoInput input = input_;
+  input.iterations = 8;
+  input.vol_downsample = 1;
+  const StereoOutput out = RunOne(input);
+  ExpectNear(out.disparity, voldown.at("disparity"), 2e-3, "disparity");
+  ExpectNear(out.confidence, voldown.at("confidence"), 5e-5, "confidence");
+  ExpectNear(out.scaled_mono_left, voldown.at("scaled_mono_left"), 2e-3, "scaled_mono_left");
+
+  input.vol_downsample = 3;  // needs 256 x 256 padded; this pair pads to 128 x 160
+  const StereoInput* batch[] = {&input};
+  const auto refused = engine_->Run(batch);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument) << refused.status();
+  EXPECT_NE(refused.status().message().find("vol_downsample"), std::string::npos);
 }
 
 TEST_F(StereoAnywhereEngineTest, BatchedPairsEqualSinglePairs) {
