@@ -26,6 +26,9 @@ struct EngineIdentity {
   std::string device = "cpu";
   std::string dtype = "float32";
   std::string encoder;  // VFM encoder ("vits"...), "" otherwise
+  // Depth Anything v2's pre- and post-processing: "stereo_anywhere" (the
+  // stereo pipeline's VFM) or "upstream" (EstimateMono); "" otherwise.
+  std::string convention;
 };
 
 // One rectified pair. Images are CV_8UC3 RGB of the same size, or both

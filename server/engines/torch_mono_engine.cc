@@ -2,6 +2,9 @@
 
 #include <exception>
 #include <filesystem>
+#include <memory>
+#include <string>
+#include <utility>
 
 #include <torch/torch.h>
 
@@ -20,7 +23,7 @@ class TorchMonoEngine final : public MonoEngine {
   absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
     torch::InferenceMode guard;
     const OnStream on_own_stream(stream_);
-    const torch::Tensor raw = model_->PredictRaw(ImagesToTensor(images, device_));
+    const torch::Tensor raw = model_->PredictRaw(RgbImagesToTensor(images, device_));
     std::vector<cv::Mat> out;
     out.reserve(images.size());
     for (size_t i = 0; i < images.size(); ++i) out.push_back(TensorToMap(raw, int64_t(i)));
@@ -53,18 +56,26 @@ class TorchMonoFactory final : public MonoEngineFactory {
   EngineIdentity identity_;
 };
 
-}  // namespace
+// The options checked and the model loaded: the Depth Anything v2 network
+// (empty for TorchScript) or the TorchScript model, and the parsed settings.
+struct LoadedMono {
+  model::DepthAnythingV2 network{nullptr};
+  std::shared_ptr<model::MonoDepthModel> torchscript;
+  std::string path;
+  torch::Device device = torch::kCPU;
+  model::Precision precision = model::Precision::kFloat32;
+};
 
-absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
-    const TorchMonoOptions& options) {
+absl::StatusOr<LoadedMono> LoadMono(const TorchMonoOptions& options) {
   const bool native = !options.depth_anything_v2_weights.empty();
   if (native == !options.torchscript_path.empty()) {
     return absl::InvalidArgumentError("give --vfm_weights or --vfm_torchscript, exactly one");
   }
-  const std::string& path = native ? options.depth_anything_v2_weights : options.torchscript_path;
-  if (!std::filesystem::is_regular_file(path)) {
+  LoadedMono loaded;
+  loaded.path = native ? options.depth_anything_v2_weights : options.torchscript_path;
+  if (!std::filesystem::is_regular_file(loaded.path)) {
     return absl::NotFoundError(absl::StrCat(native ? "--vfm_weights" : "--vfm_torchscript",
-                                            ": no file at ", path));
+                                            ": no file at ", loaded.path));
   }
   if (native && options.input_size < 14) {
     return absl::InvalidArgumentError(
@@ -72,25 +83,64 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
   }
   absl::StatusOr<torch::Device> device = ParseDevice(options.device);
   if (!device.ok()) return device.status();
+  loaded.device = *device;
   // TorchScript modules run as they were scripted.
   absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
   if (!precision.ok()) return precision.status();
-  std::shared_ptr<model::MonoDepthModel> model;
+  loaded.precision = native ? *precision : model::Precision::kFloat32;
   try {
-    model = native ? model::LoadDepthAnythingV2(path, options.input_size, *device,
-                                                *precision)
-                   : model::LoadTorchScriptVfm(path, *device);
+    if (native) {
+      loaded.network = model::LoadDepthAnythingV2Network(loaded.path);
+    } else {
+      loaded.torchscript = model::LoadTorchScriptVfm(loaded.path, *device);
+    }
   } catch (const std::exception& e) {
-    return absl::InternalError(absl::StrCat("cannot load ", path, ": ", e.what()));
+    return absl::InternalError(absl::StrCat("cannot load ", loaded.path, ": ", e.what()));
+  }
+  return loaded;
+}
+
+// A factory over the loaded model, Depth Anything v2 in `convention`.
+absl::StatusOr<std::unique_ptr<MonoEngineFactory>> FactoryOf(const LoadedMono& loaded,
+                                                             const TorchMonoOptions& options,
+                                                             model::MonoConvention convention) {
+  std::shared_ptr<model::MonoDepthModel> model = loaded.torchscript;
+  if (!model) {
+    try {
+      model = model::WrapDepthAnythingV2(loaded.network, options.input_size, loaded.device,
+                                         loaded.precision, convention);
+    } catch (const std::exception& e) {
+      return absl::InternalError(absl::StrCat("cannot load ", loaded.path, ": ", e.what()));
+    }
   }
   EngineIdentity identity;
-  identity.engine = native ? "depth_anything_v2" : "torchscript";
-  identity.model = std::filesystem::path(path).filename().string();
-  identity.device = device->str();
-  identity.dtype = model::ComputeDtypeName(native ? *precision : model::Precision::kFloat32);
+  identity.engine = loaded.torchscript ? "torchscript" : "depth_anything_v2";
+  identity.model = std::filesystem::path(loaded.path).filename().string();
+  identity.device = loaded.device.str();
+  identity.dtype = model::ComputeDtypeName(loaded.precision);
   identity.encoder = model->Encoder();
+  identity.convention = model->Convention();
   return std::unique_ptr<MonoEngineFactory>(
-      new TorchMonoFactory(std::move(model), *device, std::move(identity)));
+      new TorchMonoFactory(std::move(model), loaded.device, std::move(identity)));
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
+    const TorchMonoOptions& options) {
+  absl::StatusOr<LoadedMono> loaded = LoadMono(options);
+  if (!loaded.ok()) return loaded.status();
+  return FactoryOf(*loaded, options, options.convention);
+}
+
+absl::StatusOr<TorchMonoEngines> CreateTorchMonoEngines(const TorchMonoOptions& options) {
+  absl::StatusOr<LoadedMono> loaded = LoadMono(options);
+  if (!loaded.ok()) return loaded.status();
+  auto stereo_vfm = FactoryOf(*loaded, options, model::MonoConvention::kStereoAnywhere);
+  if (!stereo_vfm.ok()) return stereo_vfm.status();
+  auto estimate_mono = FactoryOf(*loaded, options, model::MonoConvention::kUpstream);
+  if (!estimate_mono.ok()) return estimate_mono.status();
+  return TorchMonoEngines{std::move(*stereo_vfm), std::move(*estimate_mono)};
 }
 
 }  // namespace depth::server

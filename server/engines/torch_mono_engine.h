@@ -1,5 +1,9 @@
 // Monocular engines backed by LibTorch models (native Depth Anything v2 or any
 // TorchScript VFM). One loaded model is shared by every worker instance.
+// Images may be RGB or gray (8- or 16-bit, replicated to RGB). Depth Anything
+// v2 follows one of two conventions (model/depth_anything_v2/mono_convention.h):
+// Stereo Anywhere's copy for the stereo pipeline's mono maps, upstream's
+// infer_image for EstimateMono.
 #ifndef DEPTH_SERVER_ENGINES_TORCH_MONO_ENGINE_H_
 #define DEPTH_SERVER_ENGINES_TORCH_MONO_ENGINE_H_
 
@@ -7,6 +11,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "model/depth_anything_v2/mono_convention.h"
 #include "server/engines/engine.h"
 
 namespace depth::server {
@@ -23,12 +28,25 @@ struct TorchMonoOptions {
   // "bf16" (autocast; faster on CPUs with AVX-512 BF16, maps differ by about
   // 0.02 on average) or "fp16" (CUDA autocast).
   std::string precision = "fp32";
+  // Depth Anything v2 only (CreateTorchMonoEngine): the stereo pipeline's
+  // convention by default.
+  model::MonoConvention convention = model::MonoConvention::kStereoAnywhere;
 };
 
 // Loads the model (INVALID_ARGUMENT for bad options, NOT_FOUND / INTERNAL
 // when the file cannot be read or does not fit).
 absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
     const TorchMonoOptions& options);
+
+// One loaded model behind two factories: `stereo_vfm` for the stereo
+// pipeline's mono maps (Stereo Anywhere's convention) and `estimate_mono`
+// for standalone monocular requests (upstream's); the same TorchScript module
+// behind both. options.convention is ignored. Errors as CreateTorchMonoEngine.
+struct TorchMonoEngines {
+  std::unique_ptr<MonoEngineFactory> stereo_vfm;
+  std::unique_ptr<MonoEngineFactory> estimate_mono;
+};
+absl::StatusOr<TorchMonoEngines> CreateTorchMonoEngines(const TorchMonoOptions& options);
 
 }  // namespace depth::server
 

@@ -1,3 +1,5 @@
 depth_add_gtest(sgbm_engine_test SOURCES sgbm_engine_test.cc LIBS depth_engines opencv_imgcodecs)
 depth_add_gtest(stereoanywhere_engine_test SOURCES stereoanywhere_engine_test.cc LIBS depth_engines
   TIMEOUT 900)
+depth_add_gtest(torch_mono_engine_test SOURCES torch_mono_engine_test.cc LIBS depth_engines
+  opencv_imgproc)
