@@ -340,10 +340,11 @@ TEST_F(StereoAnywhereParityTest, RightViewStagedAndWarmStartedRunsShareTheIterat
   warm.Iterate(3);
   const StereoOutputs cold_out = cold.Finish(), warm_out = warm.Finish();
   EXPECT_EQ(cold_out.iterations, 3);
-  ExpectNoiseEqual(warm_out.disparity, cold_out.disparity, "disparity");
-  ExpectNoiseEqual(warm_out.disparity_right, cold_out.disparity_right, "disparity_right");
-  ExpectNoiseEqual(warm_out.stereo_confidence, cold_out.stereo_confidence,
-                   "stereo_confidence");
+  // Two separate runs of the doubled batch: BLAS may split the work
+  // differently, so within 1e-5 rather than bitwise-relative float noise.
+  ExpectClose(warm_out.disparity, cold_out.disparity, 1e-5, "disparity");
+  ExpectClose(warm_out.disparity_right, cold_out.disparity_right, 1e-5, "disparity_right");
+  ExpectClose(warm_out.stereo_confidence, cold_out.stereo_confidence, 1e-5, "stereo_confidence");
   const StereoOutputs alone = Infer(fixture_->model, inputs, 3);
   ExpectClose(cold_out.disparity, alone.disparity, 1e-5, "direct view beside its mirror");
   EXPECT_GT(MaxAbsDiff(early.disparity_right, cold_out.disparity_right), 1e-3);
