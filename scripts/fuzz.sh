@@ -16,7 +16,7 @@ TARGETS=("$@")
 source scripts/ccache_env.sh
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
-  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined -fno-omit-frame-pointer" \
+  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined -fno-omit-frame-pointer -DFUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION" \
   -DDEPTH_BUILD_FUZZERS=ON -DDEPTH_BUILD_TESTS=OFF >/dev/null
 cmake --build "$BUILD_DIR" --target "${TARGETS[@]}" -j"${BUILD_JOBS:-2}"
 
