@@ -30,7 +30,9 @@ absl::StatusOr<EncodedSize> PeekPngSize(absl::string_view bytes, absl::string_vi
   if (std::memcmp(p + 12, "IHDR", 4) != 0) return Invalid(field, "PNG without IHDR");
   const uint32_t w = BigEndian32(p + 16), h = BigEndian32(p + 20);
   if (w > INT32_MAX || h > INT32_MAX) return Invalid(field, "PNG dimensions out of range");
-  return EncodedSize{int(w), int(h)};
+  // IHDR: bit depth at 24, colour type at 25 (0: gray without alpha).
+  constexpr unsigned char kGrayColourType = 0;
+  return EncodedSize{int(w), int(h), bytes.size() > 25 && p[25] == kGrayColourType};
 }
 
 // FF D9, possibly followed by zero padding.
@@ -65,7 +67,9 @@ absl::StatusOr<EncodedSize> PeekJpegSize(absl::string_view bytes, absl::string_v
         // libjpeg would pad a file cut inside its scan with grey, silently.
         return Invalid(field, "truncated JPEG: no end-of-image marker");
       }
-      return EncodedSize{BigEndian16(p + i + 7), BigEndian16(p + i + 5)};
+      // Frame header: precision, height, width, then the component count.
+      const bool gray = i + 9 < bytes.size() && p[i + 9] == 1;
+      return EncodedSize{BigEndian16(p + i + 7), BigEndian16(p + i + 5), gray};
     }
     i += 2 + length;
   }
@@ -87,8 +91,10 @@ absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes, absl::strin
   return Invalid(field, "not a PNG or JPEG file");
 }
 
-absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_view field,
-                                    const ImageLimits& limits) {
+namespace {
+
+absl::StatusOr<cv::Mat> Decode(const depth::v1::Image& image, absl::string_view field,
+                               const ImageLimits& limits, bool keep_gray) {
   const std::string data_field = absl::StrCat(field, ".data");
   auto check_size = [&](uint64_t w, uint64_t h) -> absl::Status {
     if (w == 0 || h == 0) return Invalid(field, "zero width or height");
@@ -106,15 +112,23 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
       if (absl::Status s = check_size(size->width, size->height); !s.ok()) return s;
       const cv::Mat buffer(1, int(image.data().size()), CV_8UC1,
                            const_cast<char*>(image.data().data()));
+      // A gray source kept gray keeps its bit depth (8 or 16).
+      const bool gray = keep_gray && size->gray;
       cv::Mat decoded;
       try {
-        decoded = cv::imdecode(buffer, cv::IMREAD_COLOR);
+        decoded = cv::imdecode(buffer, gray ? cv::IMREAD_UNCHANGED : cv::IMREAD_COLOR);
       } catch (const cv::Exception&) {
         decoded.release();
       }
       if (decoded.empty()) return Invalid(data_field, "undecodable image");
       if (decoded.cols != size->width || decoded.rows != size->height) {
         return Invalid(data_field, "decoded size differs from its header");
+      }
+      if (gray) {
+        if (decoded.type() != CV_8UC1 && decoded.type() != CV_16UC1) {
+          return Invalid(data_field, "gray image decoded to neither 8- nor 16-bit gray");
+        }
+        return decoded;
       }
       cv::cvtColor(decoded, decoded, cv::COLOR_BGR2RGB);
       return decoded;
@@ -123,7 +137,7 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
     case depth::v1::PIXEL_FORMAT_GRAY8: {
       if (absl::Status s = check_size(image.width(), image.height()); !s.ok()) return s;
       absl::StatusOr<cv::Mat> raw = wire::DecodeRawImage(image, field);
-      if (!raw.ok() || raw->channels() == 3) return raw;
+      if (!raw.ok() || raw->channels() == 3 || keep_gray) return raw;
       cv::Mat rgb;
       cv::cvtColor(*raw, rgb, cv::COLOR_GRAY2RGB);
       return rgb;
@@ -132,6 +146,19 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
       return Invalid(absl::StrCat(field, ".format"),
                      absl::StrCat("unknown pixel format ", int(image.format())));
   }
+}
+
+}  // namespace
+
+absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_view field,
+                                    const ImageLimits& limits) {
+  return Decode(image, field, limits, /*keep_gray=*/false);
+}
+
+absl::StatusOr<cv::Mat> DecodeImageKeepingGray(const depth::v1::Image& image,
+                                               absl::string_view field,
+                                               const ImageLimits& limits) {
+  return Decode(image, field, limits, /*keep_gray=*/true);
 }
 
 }  // namespace depth::server

@@ -24,6 +24,7 @@ struct ImageLimits {
 struct EncodedSize {
   int width = 0;
   int height = 0;
+  bool gray = false;  // one channel: PNG colour type 0, JPEG with one component
 };
 absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes,
                                             absl::string_view field);
@@ -32,6 +33,13 @@ absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes,
 absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image,
                                     absl::string_view field,
                                     const ImageLimits& limits);
+
+// As DecodeImage, but a gray source stays gray (a stereo pair of monochrome
+// cameras takes the network's 1-channel path): GRAY8 and 8-bit gray PNG/JPEG
+// give CV_8UC1, 16-bit gray PNG CV_16UC1; colour sources give CV_8UC3 RGB.
+absl::StatusOr<cv::Mat> DecodeImageKeepingGray(const depth::v1::Image& image,
+                                               absl::string_view field,
+                                               const ImageLimits& limits);
 
 }  // namespace depth::server
 

@@ -70,14 +70,28 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
   PreparedStereo prepared;
   prepared.plan = *plan;
   StereoInput& input = prepared.job.input;
-  absl::StatusOr<cv::Mat> left = DecodeImage(request.left(), "left", limits.image);
+  // Gray pairs stay gray: the neural engine's 1-channel path (SGBM matches
+  // gray anyway; the VFM sees them replicated to RGB).
+  absl::StatusOr<cv::Mat> left = DecodeImageKeepingGray(request.left(), "left", limits.image);
   if (!left.ok()) return left.status();
-  absl::StatusOr<cv::Mat> right = DecodeImage(request.right(), "right", limits.image);
+  absl::StatusOr<cv::Mat> right = DecodeImageKeepingGray(request.right(), "right", limits.image);
   if (!right.ok()) return right.status();
   if (left->size() != right->size()) {
     return absl::InvalidArgumentError(absl::StrCat("right: size ", right->cols, "x", right->rows,
                                                    " differs from left ", left->cols, "x",
                                                    left->rows));
+  }
+  if (left->channels() != right->channels()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "left, right: one gray and one colour image (left ",
+        left->channels() == 1 ? "gray" : "colour", ", right ",
+        right->channels() == 1 ? "gray" : "colour", "): send both gray or both colour"));
+  }
+  // An 8-bit and a 16-bit gray image: the 8-bit one widened (x * 257 / 65535
+  // is x / 255), so that both views have one type.
+  if (left->type() != right->type()) {
+    cv::Mat& narrow = left->type() == CV_8UC1 ? *left : *right;
+    narrow.convertTo(narrow, CV_16UC1, 257);
   }
   input.left_rgb = std::move(*left);
   input.right_rgb = std::move(*right);

@@ -15,6 +15,19 @@ namespace {
 // SGBM reports disparities in 1/16 pixel.
 constexpr float kDisparityScale = 16.0f;
 
+// What SGBM matches: 8-bit gray, from RGB or from a monochrome pair's 8- or
+// 16-bit image.
+cv::Mat Gray8(const cv::Mat& image) {
+  cv::Mat gray;
+  if (image.type() == CV_8UC1) return image;
+  if (image.type() == CV_16UC1) {
+    image.convertTo(gray, CV_8UC1, 1.0 / 257);
+  } else {
+    cv::cvtColor(image, gray, cv::COLOR_RGB2GRAY);
+  }
+  return gray;
+}
+
 // What is derived from an input size: the configured matcher (OpenCV reuses its
 // internal buffers across calls of the same size) and padded-view buffers.
 struct SgbmMatchers {
@@ -77,9 +90,7 @@ class SgbmEngine final : public StereoEngine {
       return m;
     });
 
-    cv::Mat left_gray, right_gray;
-    cv::cvtColor(input.left_rgb, left_gray, cv::COLOR_RGB2GRAY);
-    cv::cvtColor(input.right_rgb, right_gray, cv::COLOR_RGB2GRAY);
+    const cv::Mat left_gray = Gray8(input.left_rgb), right_gray = Gray8(input.right_rgb);
 
     const cv::Mat left_disp = Match(matchers, left_gray, right_gray);
     // Right-view disparities: match the mirrored pair, then mirror back.

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
@@ -76,6 +78,43 @@ TEST(ImageDecodingTest, RawRgbWithStrideAndGray) {
   absl::StatusOr<cv::Mat> gray = DecodeImage(image, "left", {});
   ASSERT_TRUE(gray.ok()) << gray.status();
   EXPECT_EQ(gray->at<cv::Vec3b>(1, 2), cv::Vec3b(5, 5, 5));
+}
+
+TEST(ImageDecodingTest, KeepingGrayKeepsGraySourcesAtTheirBitDepth) {
+  cv::Mat gray8(9, 11, CV_8UC1), gray16(9, 11, CV_16UC1);
+  for (int y = 0; y < 9; ++y) {
+    for (int x = 0; x < 11; ++x) {
+      gray8.at<uchar>(y, x) = uchar(20 * y + x);
+      gray16.at<uint16_t>(y, x) = uint16_t(5000 * y + 3 * x);
+    }
+  }
+  for (const auto& [source, ext] : {std::pair<cv::Mat, std::string>{gray8, ".png"},
+                                    {gray16, ".png"}, {gray8, ".jpg"}}) {
+    const Image image = Encoded(Encode(source, ext));
+    absl::StatusOr<EncodedSize> size = PeekEncodedSize(image.data(), "left");
+    ASSERT_TRUE(size.ok());
+    EXPECT_TRUE(size->gray) << ext;
+    absl::StatusOr<cv::Mat> kept = DecodeImageKeepingGray(image, "left", {});
+    ASSERT_TRUE(kept.ok()) << kept.status();
+    EXPECT_EQ(kept->type(), source.type()) << ext;
+    if (ext == ".png") EXPECT_EQ(cv::norm(*kept, source, cv::NORM_INF), 0);
+    // DecodeImage still gives RGB.
+    EXPECT_EQ(DecodeImage(image, "left", {})->type(), CV_8UC3) << ext;
+  }
+  // Colour sources are RGB either way.
+  const Image colour = Encoded(Encode(TestPattern(8, 8), ".png"));
+  EXPECT_FALSE(PeekEncodedSize(colour.data(), "left")->gray);
+  EXPECT_EQ(DecodeImageKeepingGray(colour, "left", {})->type(), CV_8UC3);
+
+  Image raw;
+  raw.set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+  raw.set_width(3);
+  raw.set_height(2);
+  raw.set_data(std::string(6, '\x05'));
+  absl::StatusOr<cv::Mat> raw_gray = DecodeImageKeepingGray(raw, "left", {});
+  ASSERT_TRUE(raw_gray.ok()) << raw_gray.status();
+  EXPECT_EQ(raw_gray->type(), CV_8UC1);
+  EXPECT_EQ(raw_gray->at<uchar>(1, 2), 5);
 }
 
 TEST(ImageDecodingTest, RejectsBadInputNamingTheField) {

@@ -98,6 +98,30 @@ TEST(PrepareStereoTest, NamesTheBadField) {
   ExpectInvalid(PrepareStereo(one_mono, {}, limits).status(), "mono_right: missing");
 }
 
+void SetRawGray(int w, int h, depth::v1::Image* image) {
+  image->set_width(uint32_t(w));
+  image->set_height(uint32_t(h));
+  image->set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+  image->set_data(std::string(size_t(w) * size_t(h), '\x40'));
+}
+
+TEST(PrepareStereoTest, GrayPairsStayGrayAndAMixedPairIsRefused) {
+  const RequestLimits limits;
+  StereoRequest gray;
+  SetRawGray(8, 6, gray.mutable_left());
+  SetRawGray(8, 6, gray.mutable_right());
+  absl::StatusOr<PreparedStereo> prepared = PrepareStereo(gray, {}, limits);
+  ASSERT_TRUE(prepared.ok()) << prepared.status();
+  EXPECT_EQ(prepared->job.input.left_rgb.type(), CV_8UC1);
+  EXPECT_EQ(prepared->job.input.right_rgb.type(), CV_8UC1);
+
+  StereoRequest mixed = RawPair(8, 6);
+  SetRawGray(8, 6, mixed.mutable_right());
+  const absl::Status refused = PrepareStereo(mixed, {}, limits).status();
+  ExpectInvalid(refused, "left, right");
+  EXPECT_TRUE(absl::StrContains(refused.message(), "left colour, right gray")) << refused;
+}
+
 TEST(CheckResponseFitsTest, RawMapsAreCountedBeforeCompute) {
   RequestLimits limits;
   limits.max_response_bytes = 1 << 20;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include "tests/support/aloe.h"
 
 namespace depth::server {
@@ -78,6 +80,27 @@ TEST(SgbmEngineTest, BatchedResultsEqualSingleResults) {
   ASSERT_TRUE(together.ok() && single.ok());
   EXPECT_EQ(cv::norm((*together)[1].disparity, (*single)[0].disparity, cv::NORM_INF), 0.0);
   EXPECT_EQ(cv::norm((*together)[1].confidence, (*single)[0].confidence, cv::NORM_INF), 0.0);
+}
+
+TEST(SgbmEngineTest, GrayPairsMatchLikeTheirColourSource) {
+  cv::Mat texture(64, 128, CV_8UC3);
+  cv::RNG rng(11);
+  rng.fill(texture, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(texture, texture, cv::Size(3, 3), 0);
+  StereoInput colour;
+  colour.left_rgb = texture.colRange(0, 120).clone();
+  colour.right_rgb = texture.colRange(8, 128).clone();
+  StereoInput gray8, gray16;
+  cv::cvtColor(colour.left_rgb, gray8.left_rgb, cv::COLOR_RGB2GRAY);
+  cv::cvtColor(colour.right_rgb, gray8.right_rgb, cv::COLOR_RGB2GRAY);
+  gray8.left_rgb.convertTo(gray16.left_rgb, CV_16UC1, 257);
+  gray8.right_rgb.convertTo(gray16.right_rgb, CV_16UC1, 257);
+  auto engine = MakeEngine();
+  const StereoInput* batch[] = {&colour, &gray8, &gray16};
+  auto out = engine->Run(batch);
+  ASSERT_TRUE(out.ok()) << out.status();
+  EXPECT_EQ(cv::norm((*out)[1].disparity, (*out)[0].disparity, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm((*out)[2].disparity, (*out)[0].disparity, cv::NORM_INF), 0);
 }
 
 TEST(SgbmEngineTest, CreateValidatesOptions) {
