@@ -30,9 +30,7 @@ absl::StatusOr<EncodedSize> PeekPngSize(absl::string_view bytes, absl::string_vi
   if (std::memcmp(p + 12, "IHDR", 4) != 0) return Invalid(field, "PNG without IHDR");
   const uint32_t w = BigEndian32(p + 16), h = BigEndian32(p + 20);
   if (w > INT32_MAX || h > INT32_MAX) return Invalid(field, "PNG dimensions out of range");
-  // IHDR: bit depth at 24, colour type at 25 (0: gray without alpha).
-  constexpr unsigned char kGrayColourType = 0;
-  return EncodedSize{int(w), int(h), bytes.size() > 25 && p[25] == kGrayColourType};
+  return EncodedSize{int(w), int(h)};
 }
 
 // FF D9, possibly followed by zero padding.
@@ -67,9 +65,7 @@ absl::StatusOr<EncodedSize> PeekJpegSize(absl::string_view bytes, absl::string_v
         // libjpeg would pad a file cut inside its scan with grey, silently.
         return Invalid(field, "truncated JPEG: no end-of-image marker");
       }
-      // Frame header: precision, height, width, then the component count.
-      const bool gray = i + 9 < bytes.size() && p[i + 9] == 1;
-      return EncodedSize{BigEndian16(p + i + 7), BigEndian16(p + i + 5), gray};
+      return EncodedSize{BigEndian16(p + i + 7), BigEndian16(p + i + 5)};
     }
     i += 2 + length;
   }
@@ -91,10 +87,9 @@ absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes, absl::strin
   return Invalid(field, "not a PNG or JPEG file");
 }
 
-namespace {
-
-absl::StatusOr<cv::Mat> Decode(const depth::v1::Image& image, absl::string_view field,
-                               const ImageLimits& limits, bool keep_gray) {
+absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_view field,
+                                    const ImageLimits& limits, GrayHandling gray) {
+  const bool keep_gray = gray == GrayHandling::kKeepGray;
   const std::string data_field = absl::StrCat(field, ".data");
   auto check_size = [&](uint64_t w, uint64_t h) -> absl::Status {
     if (w == 0 || h == 0) return Invalid(field, "zero width or height");
@@ -112,23 +107,28 @@ absl::StatusOr<cv::Mat> Decode(const depth::v1::Image& image, absl::string_view 
       if (absl::Status s = check_size(size->width, size->height); !s.ok()) return s;
       const cv::Mat buffer(1, int(image.data().size()), CV_8UC1,
                            const_cast<char*>(image.data().data()));
-      // A gray source kept gray keeps its bit depth (8 or 16).
-      const bool gray = keep_gray && size->gray;
-      cv::Mat decoded;
-      try {
-        decoded = cv::imdecode(buffer, gray ? cv::IMREAD_UNCHANGED : cv::IMREAD_COLOR);
-      } catch (const cv::Exception&) {
-        decoded.release();
+      // ANYCOLOR | ANYDEPTH keeps a gray file's single channel and 16 bits
+      // (and drops alpha, applies EXIF orientation like IMREAD_COLOR).
+      auto decode = [&buffer](int flags) {
+        try {
+          return cv::imdecode(buffer, flags);
+        } catch (const cv::Exception&) {
+          return cv::Mat();
+        }
+      };
+      cv::Mat decoded =
+          decode(keep_gray ? cv::IMREAD_ANYCOLOR | cv::IMREAD_ANYDEPTH : cv::IMREAD_COLOR);
+      if (keep_gray && !decoded.empty() && decoded.channels() == 1) {
+        if (decoded.cols != size->width || decoded.rows != size->height) {
+          return Invalid(data_field, "decoded size differs from its header");
+        }
+        return decoded;
       }
+      // A 16-bit colour file: the colour path's exact 8-bit conversion.
+      if (keep_gray && decoded.depth() != CV_8U) decoded = decode(cv::IMREAD_COLOR);
       if (decoded.empty()) return Invalid(data_field, "undecodable image");
       if (decoded.cols != size->width || decoded.rows != size->height) {
         return Invalid(data_field, "decoded size differs from its header");
-      }
-      if (gray) {
-        if (decoded.type() != CV_8UC1 && decoded.type() != CV_16UC1) {
-          return Invalid(data_field, "gray image decoded to neither 8- nor 16-bit gray");
-        }
-        return decoded;
       }
       cv::cvtColor(decoded, decoded, cv::COLOR_BGR2RGB);
       return decoded;
@@ -146,19 +146,6 @@ absl::StatusOr<cv::Mat> Decode(const depth::v1::Image& image, absl::string_view 
       return Invalid(absl::StrCat(field, ".format"),
                      absl::StrCat("unknown pixel format ", int(image.format())));
   }
-}
-
-}  // namespace
-
-absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_view field,
-                                    const ImageLimits& limits) {
-  return Decode(image, field, limits, /*keep_gray=*/false);
-}
-
-absl::StatusOr<cv::Mat> DecodeImageKeepingGray(const depth::v1::Image& image,
-                                               absl::string_view field,
-                                               const ImageLimits& limits) {
-  return Decode(image, field, limits, /*keep_gray=*/true);
 }
 
 }  // namespace depth::server

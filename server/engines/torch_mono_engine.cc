@@ -23,7 +23,7 @@ class TorchMonoEngine final : public MonoEngine {
   absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
     torch::InferenceMode guard;
     const OnStream on_own_stream(stream_);
-    const torch::Tensor raw = model_->PredictRaw(RgbImagesToTensor(images, device_));
+    const torch::Tensor raw = model_->PredictRaw(ImagesToTensor(images, device_));
     std::vector<cv::Mat> out;
     out.reserve(images.size());
     for (size_t i = 0; i < images.size(); ++i) out.push_back(TensorToMap(raw, int64_t(i)));
@@ -81,11 +81,11 @@ absl::StatusOr<LoadedMono> LoadMono(const TorchMonoOptions& options) {
     return absl::InvalidArgumentError(
         absl::StrCat("--vfm_input_size: ", options.input_size, " is below one 14-pixel patch"));
   }
-  absl::StatusOr<torch::Device> device = ParseDevice(options.device);
+  absl::StatusOr<torch::Device> device = ParseDevice(options.compute.device);
   if (!device.ok()) return device.status();
   loaded.device = *device;
   // TorchScript modules run as they were scripted.
-  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.precision, *device);
+  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.compute.precision, *device);
   if (!precision.ok()) return precision.status();
   loaded.precision = native ? *precision : model::Precision::kFloat32;
   try {

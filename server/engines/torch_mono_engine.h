@@ -1,7 +1,6 @@
 // Monocular engines backed by LibTorch models (native Depth Anything v2 or any
 // TorchScript VFM). One loaded model is shared by every worker instance.
-// Images may be RGB or gray (8- or 16-bit, replicated to RGB). Depth Anything
-// v2 follows one of two conventions (model/depth_anything_v2/mono_convention.h):
+// Depth Anything v2 follows one of two conventions (model/depth_anything_v2/mono_convention.h):
 // Stereo Anywhere's copy for the stereo pipeline's mono maps, upstream's
 // infer_image for EstimateMono.
 #ifndef DEPTH_SERVER_ENGINES_TORCH_MONO_ENGINE_H_
@@ -22,12 +21,8 @@ struct TorchMonoOptions {
   std::string torchscript_path;
   // Depth Anything v2 input size S.
   int input_size = 518;
-  // "cpu", "cuda", "cuda:N".
-  std::string device = "cpu";
-  // Depth Anything v2 compute precision: "fp32" (exact to the reference),
-  // "bf16" (autocast; faster on CPUs with AVX-512 BF16, maps differ by about
-  // 0.02 on average) or "fp16" (CUDA autocast).
-  std::string precision = "fp32";
+  // Depth Anything v2's maps differ by about 0.02 on average in bf16.
+  ComputeOptions compute;
   // Depth Anything v2 only (CreateTorchMonoEngine): the stereo pipeline's
   // convention by default.
   model::MonoConvention convention = model::MonoConvention::kStereoAnywhere;

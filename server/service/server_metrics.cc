@@ -27,6 +27,10 @@ const prometheus::Histogram::BucketBoundaries& BatchBuckets() {
 
 std::string CodeName(absl::StatusCode code) { return absl::StatusCodeToString(code); }
 
+const char* CacheEventName(CacheEvent event) {
+  return event == CacheEvent::kHit ? "hit" : event == CacheEvent::kMiss ? "miss" : "eviction";
+}
+
 }  // namespace
 
 ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry>()) {
@@ -58,6 +62,11 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
                        .Name("depth_resolution_cache_events_total")
                        .Help("Per-resolution cache hits, misses and evictions by engine")
                        .Register(*registry_);
+  rectification_cache_events_ =
+      &prometheus::BuildCounter()
+           .Name("depth_rectification_cache_events_total")
+           .Help("Rectification remap tables per (calibration, size): hits, misses, evictions")
+           .Register(*registry_);
   model_info_ = &prometheus::BuildGauge()
                      .Name("depth_model_info")
                      .Help("Loaded models (value 1), labelled with their identity")
@@ -109,10 +118,11 @@ void ServerMetrics::RecordStage(const std::string& stage, double seconds) {
 }
 
 void ServerMetrics::RecordCacheEvent(const std::string& engine, CacheEvent event) {
-  const char* name = event == CacheEvent::kHit    ? "hit"
-                     : event == CacheEvent::kMiss ? "miss"
-                                                  : "eviction";
-  cache_events_->Add({{"engine", engine}, {"event", name}}).Increment();
+  cache_events_->Add({{"engine", engine}, {"event", CacheEventName(event)}}).Increment();
+}
+
+void ServerMetrics::RecordRectificationCacheEvent(CacheEvent event) {
+  rectification_cache_events_->Add({{"event", CacheEventName(event)}}).Increment();
 }
 
 void ServerMetrics::RecordStreamFramesDropped(uint64_t frames) {
@@ -141,6 +151,17 @@ void ServerMetrics::SetModelInfo(const std::string& role, const EngineIdentity& 
              {"device", identity.device},
              {"dtype", identity.dtype}})
       .Set(1);
+}
+
+void ServerMetrics::RecordStereoCall(const depth::v1::Timings& t, const StereoJobResult& result) {
+  RecordStage("decode", t.decode_ms() / 1e3);
+  RecordStage("queue", t.queue_ms() / 1e3);
+  if (result.vfm_ms > 0) RecordStage("vfm", t.vfm_ms() / 1e3);
+  RecordStage("stereo", t.stereo_ms() / 1e3);
+  RecordStage("encode", t.encode_ms() / 1e3);
+  if (result.output.iterations_run > 0) {
+    RecordIterations(result.output.iterations_run, result.output.budget_cut);
+  }
 }
 
 void ServerMetrics::OnBatch(const std::string& pool, size_t batch_size) {

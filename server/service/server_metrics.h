@@ -8,7 +8,9 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "depth/v1/depth_service.pb.h"
 #include "server/engines/engine.h"
+#include "server/scheduling/depth_pipeline.h"
 #include "server/service/metrics_http_server.h"
 #include "server/scheduling/resolution_cache.h"
 #include "server/scheduling/worker_pool.h"
@@ -35,9 +37,13 @@ class ServerMetrics final : public PoolObserver {
   void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds);
   void RecordStage(const std::string& stage, double seconds);
   void RecordCacheEvent(const std::string& engine, CacheEvent event);
+  // The shared rectification tables' cache (server/codec/rectifier.h).
+  void RecordRectificationCacheEvent(CacheEvent event);
   void RecordStreamFramesDropped(uint64_t frames);
   // Refinement iterations a request ran, and whether its budget cut them.
   void RecordIterations(int iterations, bool budget_cut);
+  // Stage latencies and iterations of one answered stereo request.
+  void RecordStereoCall(const depth::v1::Timings& timings, const StereoJobResult& result);
   void StreamOpened();
   void StreamClosed();
   // A unary call accepted by the service / answered.
@@ -64,6 +70,7 @@ class ServerMetrics final : public PoolObserver {
   prometheus::Family<prometheus::Gauge>* queue_depth_;
   prometheus::Family<prometheus::Counter>* dropped_;
   prometheus::Family<prometheus::Counter>* cache_events_;
+  prometheus::Family<prometheus::Counter>* rectification_cache_events_;
   prometheus::Family<prometheus::Gauge>* model_info_;
   prometheus::Histogram* iterations_run_;
   prometheus::Counter* budget_cut_;

@@ -3,8 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
-#include <string>
-#include <utility>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
@@ -49,6 +47,43 @@ TEST(ImageDecodingTest, DecodesPngToRgb) {
   EXPECT_EQ(out[2], in[0]);
 }
 
+TEST(ImageDecodingTest, KeepGrayLeavesGrayFilesSingleChannel) {
+  cv::Mat gray8(6, 9, CV_8UC1), gray16(6, 9, CV_16UC1);
+  cv::randu(gray8, 0, 255);
+  cv::randu(gray16, 0, 65535);
+  const cv::Mat colour = TestPattern(9, 6);
+  for (const char* ext : {".png", ".jpg"}) {
+    absl::StatusOr<cv::Mat> kept =
+        DecodeImage(Encoded(Encode(gray8, ext)), "left", {}, GrayHandling::kKeepGray);
+    ASSERT_TRUE(kept.ok()) << ext << " " << kept.status();
+    EXPECT_EQ(kept->type(), CV_8UC1) << ext;
+    // The default replicates gray to RGB; colour decodes the same either way.
+    EXPECT_EQ(DecodeImage(Encoded(Encode(gray8, ext)), "left", {})->type(), CV_8UC3) << ext;
+    const cv::Mat a = *DecodeImage(Encoded(Encode(colour, ext)), "left", {});
+    const cv::Mat b = *DecodeImage(Encoded(Encode(colour, ext)), "left", {}, GrayHandling::kKeepGray);
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << ext;
+  }
+  absl::StatusOr<cv::Mat> kept16 =
+      DecodeImage(Encoded(Encode(gray16, ".png")), "left", {}, GrayHandling::kKeepGray);
+  ASSERT_TRUE(kept16.ok()) << kept16.status();
+  ASSERT_EQ(kept16->type(), CV_16UC1);
+  EXPECT_EQ(cv::norm(*kept16, gray16, cv::NORM_INF), 0.0);
+  // 16-bit colour: the same 8-bit RGB as the default path.
+  cv::Mat colour16;
+  colour.convertTo(colour16, CV_16U, 257);
+  const cv::Mat c16 = *DecodeImage(Encoded(Encode(colour16, ".png")), "left", {}, GrayHandling::kKeepGray);
+  EXPECT_EQ(c16.type(), CV_8UC3);
+  EXPECT_EQ(cv::norm(c16, *DecodeImage(Encoded(Encode(colour16, ".png")), "left", {}), cv::NORM_INF), 0.0);
+  // GRAY8 raw images.
+  Image raw;
+  raw.set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+  raw.set_width(9);
+  raw.set_height(6);
+  raw.set_data(std::string(54, '\x11'));
+  EXPECT_EQ(DecodeImage(raw, "left", {}, GrayHandling::kKeepGray)->type(), CV_8UC1);
+  EXPECT_EQ(DecodeImage(raw, "left", {})->type(), CV_8UC3);
+}
+
 TEST(ImageDecodingTest, PeeksJpegAndPngSizes) {
   const cv::Mat bgr = TestPattern(40, 24);
   for (const char* ext : {".png", ".jpg"}) {
@@ -78,43 +113,6 @@ TEST(ImageDecodingTest, RawRgbWithStrideAndGray) {
   absl::StatusOr<cv::Mat> gray = DecodeImage(image, "left", {});
   ASSERT_TRUE(gray.ok()) << gray.status();
   EXPECT_EQ(gray->at<cv::Vec3b>(1, 2), cv::Vec3b(5, 5, 5));
-}
-
-TEST(ImageDecodingTest, KeepingGrayKeepsGraySourcesAtTheirBitDepth) {
-  cv::Mat gray8(9, 11, CV_8UC1), gray16(9, 11, CV_16UC1);
-  for (int y = 0; y < 9; ++y) {
-    for (int x = 0; x < 11; ++x) {
-      gray8.at<uchar>(y, x) = uchar(20 * y + x);
-      gray16.at<uint16_t>(y, x) = uint16_t(5000 * y + 3 * x);
-    }
-  }
-  for (const auto& [source, ext] : {std::pair<cv::Mat, std::string>{gray8, ".png"},
-                                    {gray16, ".png"}, {gray8, ".jpg"}}) {
-    const Image image = Encoded(Encode(source, ext));
-    absl::StatusOr<EncodedSize> size = PeekEncodedSize(image.data(), "left");
-    ASSERT_TRUE(size.ok());
-    EXPECT_TRUE(size->gray) << ext;
-    absl::StatusOr<cv::Mat> kept = DecodeImageKeepingGray(image, "left", {});
-    ASSERT_TRUE(kept.ok()) << kept.status();
-    EXPECT_EQ(kept->type(), source.type()) << ext;
-    if (ext == ".png") EXPECT_EQ(cv::norm(*kept, source, cv::NORM_INF), 0);
-    // DecodeImage still gives RGB.
-    EXPECT_EQ(DecodeImage(image, "left", {})->type(), CV_8UC3) << ext;
-  }
-  // Colour sources are RGB either way.
-  const Image colour = Encoded(Encode(TestPattern(8, 8), ".png"));
-  EXPECT_FALSE(PeekEncodedSize(colour.data(), "left")->gray);
-  EXPECT_EQ(DecodeImageKeepingGray(colour, "left", {})->type(), CV_8UC3);
-
-  Image raw;
-  raw.set_format(depth::v1::PIXEL_FORMAT_GRAY8);
-  raw.set_width(3);
-  raw.set_height(2);
-  raw.set_data(std::string(6, '\x05'));
-  absl::StatusOr<cv::Mat> raw_gray = DecodeImageKeepingGray(raw, "left", {});
-  ASSERT_TRUE(raw_gray.ok()) << raw_gray.status();
-  EXPECT_EQ(raw_gray->type(), CV_8UC1);
-  EXPECT_EQ(raw_gray->at<uchar>(1, 2), 5);
 }
 
 TEST(ImageDecodingTest, RejectsBadInputNamingTheField) {

@@ -1,5 +1,5 @@
 // The server's Depth Anything v2 engines: the stereo pipeline's convention and
-// upstream's (EstimateMono) from one loaded network, and gray images.
+// upstream's (EstimateMono) from one loaded network.
 #include "server/engines/torch_mono_engine.h"
 
 #include <cstring>
@@ -99,21 +99,6 @@ TEST_F(TorchMonoEnginesTest, TheStereoVfmKeepsStereoAnywheresCopy) {
   ASSERT_EQ(mono.size(), 2u);
   EXPECT_LE(cv::norm(mono[0], MapOf(fixture.at("mono_left")), cv::NORM_INF), 1e-4);
   EXPECT_LE(cv::norm(mono[1], MapOf(fixture.at("mono_right")), cv::NORM_INF), 1e-4);
-}
-
-TEST_F(TorchMonoEnginesTest, GrayImagesAreSeenAsGrayRgb) {
-  const std::string path = testing::StereoAnywhereFixture("gray_shared.safetensors");
-  if (path.empty()) GTEST_SKIP() << "gray_shared.safetensors is absent";
-  const cv::Mat gray = MatOf(model::ReadSafetensors(path).tensors.at("left_gray_u8"));
-  cv::Mat replicated, wide;
-  cv::cvtColor(gray, replicated, cv::COLOR_GRAY2RGB);
-  gray.convertTo(wide, CV_16UC1, 257);
-  const std::vector<cv::Mat> raw =
-      Run(*engines_.stereo_vfm, {&gray, &replicated, &wide});
-  ASSERT_EQ(raw.size(), 3u);
-  const double scale = cv::norm(raw[1], cv::NORM_INF);
-  EXPECT_LE(cv::norm(raw[0], raw[1], cv::NORM_INF), 1e-6 * scale);
-  EXPECT_LE(cv::norm(raw[2], raw[1], cv::NORM_INF), 1e-5 * scale);
 }
 
 }  // namespace
