@@ -242,7 +242,7 @@ TEST_F(BadInputTest, BadMonoMapsAndOptionsAreInvalidArgument) {
        "options.focal_baseline"},
       {"depth without focal_baseline",
        [](StereoRequest* r) { r->mutable_options()->add_outputs(depth::v1::OUTPUT_DEPTH); },
-       invalid, "OUTPUT_DEPTH needs options.focal_baseline"},
+       invalid, "OUTPUT_DEPTH needs calibration or options.focal_baseline"},
   };
   for (const BadCase& c : cases) ExpectRejected(c);
 }
