@@ -23,7 +23,7 @@ class TorchMonoEngine final : public MonoEngine {
   absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
     torch::InferenceMode guard;
     const OnStream on_own_stream(stream_);
-    const torch::Tensor raw = model_->PredictRaw(RgbImagesToTensor(images, device_));
+    const torch::Tensor raw = model_->PredictRaw(ImagesToTensor(images, device_));
     std::vector<cv::Mat> out;
     out.reserve(images.size());
     for (size_t i = 0; i < images.size(); ++i) out.push_back(TensorToMap(raw, int64_t(i)));

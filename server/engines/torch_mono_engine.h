@@ -1,7 +1,6 @@
 // Monocular engines backed by LibTorch models (native Depth Anything v2 or any
 // TorchScript VFM). One loaded model is shared by every worker instance.
-// Images may be RGB or gray (8- or 16-bit, replicated to RGB). Depth Anything
-// v2 follows one of two conventions (model/depth_anything_v2/mono_convention.h):
+// Depth Anything v2 follows one of two conventions (model/depth_anything_v2/mono_convention.h):
 // Stereo Anywhere's copy for the stereo pipeline's mono maps, upstream's
 // infer_image for EstimateMono.
 #ifndef DEPTH_SERVER_ENGINES_TORCH_MONO_ENGINE_H_

@@ -1,9 +1,7 @@
 #include "server/engines/torch_tensors.h"
 
-#include <algorithm>
 #include <cstring>
 #include <stdexcept>
-#include <vector>
 
 #include <ATen/Parallel.h>
 #include <c10/core/impl/VirtualGuardImpl.h>
@@ -56,20 +54,6 @@ torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torc
       .to(torch::kFloat32)
       .div(wide ? 65535.0 : 255.0)
       .contiguous();
-}
-
-torch::Tensor RgbImagesToTensor(absl::Span<const cv::Mat* const> images,
-                                const torch::Device& device) {
-  const bool all_rgb = std::all_of(images.begin(), images.end(),
-                                   [](const cv::Mat* image) { return image->type() == CV_8UC3; });
-  if (all_rgb) return ImagesToTensor(images, device);
-  std::vector<torch::Tensor> rgb;
-  for (const cv::Mat* image : images) {
-    const cv::Mat* one[] = {image};
-    const torch::Tensor tensor = ImagesToTensor(one, device);
-    rgb.push_back(tensor.size(1) == 3 ? tensor : tensor.expand({-1, 3, -1, -1}));
-  }
-  return torch::cat(rgb).contiguous();
 }
 
 torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device) {

@@ -24,12 +24,6 @@ namespace depth::server {
 // copied asynchronously on the current stream (as MapsToTensor).
 torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torch::Device& device);
 
-// Images of one size, each CV_8UC3 RGB or gray (CV_8UC1 / CV_16UC1, as in
-// ImagesToTensor) -> B x 3 x H x W float in [0, 1], gray replicated to the
-// three channels (what a VFM sees of a monochrome image).
-torch::Tensor RgbImagesToTensor(absl::Span<const cv::Mat* const> images,
-                                const torch::Device& device);
-
 // CV_32FC1 maps of one size -> B x 1 x H x W float.
 torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device);
 
