@@ -126,13 +126,6 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> FactoryOf(const LoadedMono& l
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
-    const TorchMonoOptions& options) {
-  absl::StatusOr<LoadedMono> loaded = LoadMono(options);
-  if (!loaded.ok()) return loaded.status();
-  return FactoryOf(*loaded, options, options.convention);
-}
-
 absl::StatusOr<TorchMonoEngines> CreateTorchMonoEngines(const TorchMonoOptions& options) {
   absl::StatusOr<LoadedMono> loaded = LoadMono(options);
   if (!loaded.ok()) return loaded.status();

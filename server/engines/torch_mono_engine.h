@@ -10,7 +10,6 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "model/depth_anything_v2/mono_convention.h"
 #include "server/engines/engine.h"
 
 namespace depth::server {
@@ -23,20 +22,13 @@ struct TorchMonoOptions {
   int input_size = 518;
   // Depth Anything v2's maps differ by about 0.02 on average in bf16.
   ComputeOptions compute;
-  // Depth Anything v2 only (CreateTorchMonoEngine): the stereo pipeline's
-  // convention by default.
-  model::MonoConvention convention = model::MonoConvention::kStereoAnywhere;
 };
-
-// Loads the model (INVALID_ARGUMENT for bad options, NOT_FOUND / INTERNAL
-// when the file cannot be read or does not fit).
-absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
-    const TorchMonoOptions& options);
 
 // One loaded model behind two factories: `stereo_vfm` for the stereo
 // pipeline's mono maps (Stereo Anywhere's convention) and `estimate_mono`
 // for standalone monocular requests (upstream's); the same TorchScript module
-// behind both. options.convention is ignored. Errors as CreateTorchMonoEngine.
+// behind both. INVALID_ARGUMENT for bad options, NOT_FOUND / INTERNAL when
+// the file cannot be read or does not fit.
 struct TorchMonoEngines {
   std::unique_ptr<MonoEngineFactory> stereo_vfm;
   std::unique_ptr<MonoEngineFactory> estimate_mono;

@@ -73,14 +73,19 @@ class DepthPipeline::StereoRunner final : public BatchRunner<StereoInput, Stereo
 
 class DepthPipeline::VfmRunner final : public BatchRunner<VfmInput, VfmOutput> {
  public:
-  explicit VfmRunner(std::unique_ptr<MonoEngine> engine) : engine_(std::move(engine)) {}
-  // All images of the batch (both views of every pair) go in one engine call.
+  // `estimate_mono` may be null: `engine` then serves SubmitMono too.
+  VfmRunner(std::unique_ptr<MonoEngine> engine, std::unique_ptr<MonoEngine> estimate_mono)
+      : engine_(std::move(engine)), estimate_mono_(std::move(estimate_mono)) {}
+  // All images of the batch (both views of every pair) go in one engine call;
+  // a batch holds SubmitMono images only or stereo pairs only (batch keys).
   absl::StatusOr<std::vector<VfmOutput>> Run(const std::vector<const VfmInput*>& batch) override {
     std::vector<const cv::Mat*> images;
     for (const VfmInput* in : batch) {
       for (const cv::Mat& image : in->images) images.push_back(&image);
     }
-    absl::StatusOr<std::vector<cv::Mat>> raw = engine_->Run(images);
+    MonoEngine& engine =
+        batch.front()->estimate_mono && estimate_mono_ ? *estimate_mono_ : *engine_;
+    absl::StatusOr<std::vector<cv::Mat>> raw = engine.Run(images);
     if (!raw.ok()) return raw.status();
     if (raw->size() != images.size()) return absl::InternalError("VFM returned a wrong map count");
     std::vector<VfmOutput> out;
@@ -96,12 +101,12 @@ class DepthPipeline::VfmRunner final : public BatchRunner<VfmInput, VfmOutput> {
 
  private:
   std::unique_ptr<MonoEngine> engine_;
+  std::unique_ptr<MonoEngine> estimate_mono_;
 };
 
-absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(const PipelineOptions& options,
-                                                                     StereoEngineFactory* stereo,
-                                                                     MonoEngineFactory* vfm,
-                                                                     PoolObserver* observer) {
+absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(
+    const PipelineOptions& options, StereoEngineFactory* stereo, MonoEngineFactory* vfm,
+    PoolObserver* observer, MonoEngineFactory* estimate_mono) {
   if (stereo == nullptr) return absl::InvalidArgumentError("a stereo engine is required");
   const Clock& clock = options.clock ? *options.clock : RealClock::Get();
   std::unique_ptr<DepthPipeline> pipeline(new DepthPipeline(clock, stereo));
@@ -114,7 +119,22 @@ absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(const Pipel
   pipeline->stereo_pool_ = std::move(*stereo_pool);
 
   if (vfm != nullptr) {
-    auto vfm_pool = CreateEnginePool<VfmPool, VfmRunner>(vfm_pool_options, vfm, observer);
+    const int threads = vfm_pool_options.threads_per_worker;
+    auto vfm_pool = VfmPool::Create(
+        vfm_pool_options,
+        [vfm, estimate_mono, threads](int) -> absl::StatusOr<std::unique_ptr<VfmPool::Runner>> {
+          vfm->InitWorkerThread(threads);
+          auto engine = vfm->CreateInstance();
+          if (!engine.ok()) return engine.status();
+          std::unique_ptr<MonoEngine> mono;
+          if (estimate_mono != nullptr) {
+            auto instance = estimate_mono->CreateInstance();
+            if (!instance.ok()) return instance.status();
+            mono = std::move(*instance);
+          }
+          return std::make_unique<VfmRunner>(std::move(*engine), std::move(mono));
+        },
+        observer);
     if (!vfm_pool.ok()) return vfm_pool.status();
     pipeline->vfm_pool_ = std::move(*vfm_pool);
   }
@@ -225,8 +245,9 @@ absl::Status DepthPipeline::SubmitMono(cv::Mat image_rgb, absl::Time deadline,
         "this server has no monocular model: start it with --vfm_weights or --vfm_torchscript");
   }
   VfmPool::Item item;
-  item.batch_key = SizeKey(image_rgb);
+  item.batch_key = absl::StrCat(SizeKey(image_rgb), "/mono");
   item.input.images = {std::move(image_rgb)};
+  item.input.estimate_mono = true;
   item.deadline = deadline;
   item.is_cancelled = std::move(is_cancelled);
   item.done = [done = std::move(done)](absl::StatusOr<VfmOutput> raw, const ItemTiming& timing) {

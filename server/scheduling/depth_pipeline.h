@@ -64,12 +64,13 @@ struct PipelineOptions {
 
 class DepthPipeline {
  public:
-  // `vfm` may be null (no monocular model loaded). Both factories must outlive
-  // the pipeline.
-  static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(const PipelineOptions& options,
-                                                               StereoEngineFactory* stereo,
-                                                               MonoEngineFactory* vfm,
-                                                               PoolObserver* observer);
+  // `vfm` may be null (no monocular model loaded). `estimate_mono`, when
+  // given, computes SubmitMono's maps instead of `vfm` (a monocular model in
+  // another convention than the stereo pipeline's, run by the same VFM
+  // workers). The factories must outlive the pipeline.
+  static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(
+      const PipelineOptions& options, StereoEngineFactory* stereo, MonoEngineFactory* vfm,
+      PoolObserver* observer, MonoEngineFactory* estimate_mono = nullptr);
   ~DepthPipeline();
 
   absl::Status SubmitStereo(StereoJob job,
@@ -86,6 +87,7 @@ class DepthPipeline {
  private:
   struct VfmInput {
     std::vector<cv::Mat> images;  // one or two (a stereo pair) of one size
+    bool estimate_mono = false;   // a SubmitMono image (its own batches)
   };
   using VfmOutput = std::vector<cv::Mat>;  // raw maps, one per image
   using StereoPool = WorkerPool<StereoInput, StereoOutput>;

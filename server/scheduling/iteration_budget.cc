@@ -10,9 +10,12 @@ IterationCostModel::IterationCostModel(const Options& options)
 
 std::optional<IterationCost> IterationCostModel::Estimate(const ResolutionKey& key) const {
   absl::MutexLock lock(&mu_);
-  const Entry& e = entries_.GetOrCreate(key, [] { return std::make_unique<Entry>(); });
-  if (!e.seen_prepare || !e.seen_iteration || !e.seen_finish) return std::nullopt;
-  return e.cost;
+  // A lookup never inserts: unseen sizes must not evict the learned ones.
+  const Entry* e = entries_.Find(key);
+  if (e == nullptr || !e->seen_prepare || !e->seen_iteration || !e->seen_finish) {
+    return std::nullopt;
+  }
+  return e->cost;
 }
 
 void IterationCostModel::Observe(const ResolutionKey& key, absl::Duration IterationCost::*field,

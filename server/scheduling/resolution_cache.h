@@ -66,6 +66,14 @@ class ResolutionCache {
     return *entries_.front().second;
   }
 
+  // The value for `key` (now the most recently used) or null; never creates.
+  Value* Find(const ResolutionKey& key) {
+    auto it = index_.find(key);
+    if (it == index_.end()) return nullptr;
+    entries_.splice(entries_.begin(), entries_, it->second);
+    return it->second->second.get();
+  }
+
   size_t size() const { return entries_.size(); }
 
  private:

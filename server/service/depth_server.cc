@@ -46,16 +46,17 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> MakeStereoEngine(
   return CreateStereoAnywhereEngine(neural);
 }
 
-absl::StatusOr<std::unique_ptr<MonoEngineFactory>> MakeMonoEngine(const DepthServerOptions& options) {
+// Both conventions over one loaded model; empty factories without a VFM.
+absl::StatusOr<TorchMonoEngines> MakeMonoEngines(const DepthServerOptions& options) {
   if (!options.vfm.depth_anything_v2_weights.empty() && !options.vfm.torchscript_path.empty()) {
     return absl::InvalidArgumentError("give --vfm_weights or --vfm_torchscript, not both");
   }
   if (options.vfm.depth_anything_v2_weights.empty() && options.vfm.torchscript_path.empty()) {
-    return std::unique_ptr<MonoEngineFactory>();
+    return TorchMonoEngines{};
   }
   TorchMonoOptions mono = options.vfm;
   mono.compute = options.compute;
-  return CreateTorchMonoEngine(mono);
+  return CreateTorchMonoEngines(mono);
 }
 
 void FillIdentity(const EngineIdentity& id, depth::v1::ModelIdentity* out) {
@@ -200,9 +201,10 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   if (options.mono_factory) {
     server->mono_factory_ = std::move(options.mono_factory);
   } else {
-    auto mono = MakeMonoEngine(options);
+    auto mono = MakeMonoEngines(options);
     if (!mono.ok()) return mono.status();
-    server->mono_factory_ = std::move(*mono);
+    server->mono_factory_ = std::move(mono->stereo_vfm);
+    server->estimate_mono_factory_ = std::move(mono->estimate_mono);
   }
   // The automatic settings, resolved here and nowhere else.
   const bool gpu = absl::StartsWith(server->stereo_factory_->Identity().device, "cuda");
@@ -214,7 +216,8 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
     }
   }
   auto pipeline = DepthPipeline::Create(options.pipeline, server->stereo_factory_.get(),
-                                        server->mono_factory_.get(), server->metrics_.get());
+                                        server->mono_factory_.get(), server->metrics_.get(),
+                                        server->estimate_mono_factory_.get());
   if (!pipeline.ok()) return pipeline.status();
   if (absl::Status s = WarmUp(**pipeline, server->stereo_factory_->NeedsMono(), options.service); !s.ok()) {
     return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
@@ -230,6 +233,11 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
     FillIdentity(vfm_id, info.mutable_vfm_model());
     info.set_vfm_encoder(vfm_id.encoder);
     server->metrics_->SetModelInfo("vfm", vfm_id);
+    // A TorchScript VFM has one convention, its own, for both uses.
+    const EngineIdentity mono_id =
+        server->estimate_mono_factory_ ? server->estimate_mono_factory_->Identity() : vfm_id;
+    info.set_stereo_vfm_convention(vfm_id.convention.empty() ? vfm_id.engine : vfm_id.convention);
+    info.set_mono_convention(mono_id.convention.empty() ? mono_id.engine : mono_id.convention);
   }
   info.set_vfm_input_size(uint32_t(options.vfm.input_size));
   info.set_default_iterations(options.service.limits.default_iterations);

@@ -100,6 +100,8 @@ class DepthServer {
   std::unique_ptr<ServerMetrics> metrics_;
   std::unique_ptr<StereoEngineFactory> stereo_factory_;
   std::unique_ptr<MonoEngineFactory> mono_factory_;
+  // EstimateMono's model (upstream Depth Anything v2); null: mono_factory_.
+  std::unique_ptr<MonoEngineFactory> estimate_mono_factory_;
   // Outlives the service, whose calls schedule their decoding on it.
   std::unique_ptr<ThreadPoolExecutor> executor_;
   std::unique_ptr<DepthServiceImpl> service_;

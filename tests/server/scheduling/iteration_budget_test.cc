@@ -53,6 +53,16 @@ TEST(IterationBudgetTest, TightBudgetRunsWhatFitsAndNeverBelowTheMinimum) {
   EXPECT_TRUE(run.cut);
 }
 
+TEST(IterationBudgetTest, LookingUpUnseenSizesKeepsTheLearnedCosts) {
+  IterationCostModel model;  // remembers 32 sizes
+  FakeEngine engine;
+  RunWithinBudget(model, kKey, engine.clock.Now() + absl::Seconds(10), 4, 1, engine.Stages(),
+                  engine.clock);
+  ASSERT_TRUE(model.Estimate(kKey).has_value());
+  for (int i = 0; i < 40; ++i) EXPECT_FALSE(model.Estimate({64 + 8 * i, 48, 1}).has_value());
+  EXPECT_TRUE(model.Estimate(kKey).has_value());
+}
+
 TEST(IterationBudgetTest, EstimateConvergesAndAdaptsToAChange) {
   IterationCostModel model;
   FakeEngine engine;

@@ -1,6 +1,8 @@
 // The neural engines through the running service, against the reference
 // fixtures in ../shared (skipped, saying so, when they are absent).
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <grpcpp/grpcpp.h>
 #include <torch/torch.h>
@@ -94,6 +96,37 @@ TEST(NeuralServiceTest, TorchScriptVfmMonoMatchesTheFixture) {
   EXPECT_LE(MaxAbs(TensorOf(stereo_response.mono_right()), joint[1]), 1e-4);
 }
 
+// EstimateMono is upstream Depth Anything v2 (infer_image) while the stereo
+// pipeline keeps Stereo Anywhere's copy; ServerInfo says which is which.
+TEST(NeuralServiceTest, EstimateMonoIsUpstreamDepthAnythingV2) {
+  DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(expected_path, "mono_upstream_shared.safetensors");
+  const model::SafetensorsContents expected = model::ReadSafetensors(expected_path);
+  DepthServerOptions options;
+  options.vfm.depth_anything_v2_weights = vfm_weights;
+  options.vfm.input_size = std::stoi(expected.metadata.at("input_size"));
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  EXPECT_EQ(server->info().stereo_vfm_convention(), "stereo_anywhere");
+  EXPECT_EQ(server->info().mono_convention(), "upstream");
+  auto stub = Connect(*server);
+
+  const torch::Tensor bgr = expected.tensors.at("image_bgr_u8").contiguous();
+  const cv::Mat bgr_mat(int(bgr.size(0)), int(bgr.size(1)), CV_8UC3, bgr.data_ptr<uint8_t>());
+  cv::Mat rgb;
+  cv::cvtColor(bgr_mat, rgb, cv::COLOR_BGR2RGB);
+  depth::v1::MonoRequest request;
+  SetRaw(rgb, request.mutable_image());
+  depth::v1::MonoResponse response;
+  grpc::ClientContext context;
+  grpc::Status status = stub->EstimateMono(&context, request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_LE(MaxAbs(TensorOf(response.mono()), expected.tensors.at("mono")), 1e-4);
+  const torch::Tensor raw = expected.tensors.at("raw_depth");
+  EXPECT_NEAR(response.raw_min(), raw.min().item<float>(), 1e-4);
+  EXPECT_NEAR(response.raw_max(), raw.max().item<float>(), 1e-4);
+}
+
 // The status a server start fails with (OK if it unexpectedly starts).
 absl::Status StartFailure(DepthServerOptions options) {
   options.host = "127.0.0.1";
@@ -125,9 +158,11 @@ TEST(NeuralServiceTest, MissingVfmFileIsAClearStartError) {
 void SetFixtureMono(const model::NamedTensors& fixture, depth::v1::StereoRequest* request) {
   for (auto [name, map] : {std::pair{"mono_left", request->mutable_mono_left()},
                            std::pair{"mono_right", request->mutable_mono_right()}}) {
-    const torch::Tensor m = fixture.at(name).reshape({100, 150}).contiguous();
-    map->set_width(150);
-    map->set_height(100);
+    const torch::Tensor& full = fixture.at(name);
+    const int64_t h = full.size(-2), w = full.size(-1);
+    const torch::Tensor m = full.reshape({h, w}).contiguous();
+    map->set_width(uint32_t(w));
+    map->set_height(uint32_t(h));
     map->set_data(m.data_ptr<float>(), size_t(m.numel()) * 4);
   }
 }
@@ -208,6 +243,89 @@ TEST(NeuralServiceTest, ABudgetBelowTheMinimumIsRefusedAtOnce) {
   EXPECT_EQ(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
   // The admission check's message: refused from the estimate, before compute.
   EXPECT_NE(status.error_message().find("latency budget"), std::string::npos) << status.error_message();
+}
+
+// Section 7: a gray pair takes the reference's 1-channel path, sent as GRAY8
+// pixels or as 1-channel PNG files.
+TEST(NeuralServiceTest, GrayPairsMatchTheReferenceAsGray8AndAsGrayPng) {
+  DEPTH_REQUIRE_FIXTURE(stereo_weights, "stereoanywhere_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(gray_path, "gray_shared.safetensors");
+  const model::SafetensorsContents fixture = model::ReadSafetensors(gray_path);
+  const model::NamedTensors& expected = fixture.tensors;
+  DepthServerOptions options;
+  options.stereo_weights = stereo_weights;
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(*server);
+  auto gray = [&](const char* name) {
+    const torch::Tensor t = expected.at(name).contiguous();
+    return cv::Mat(int(t.size(0)), int(t.size(1)), CV_8UC1, t.data_ptr<uint8_t>()).clone();
+  };
+  const cv::Mat left = gray("left_gray_u8"), right = gray("right_gray_u8");
+  for (const bool png : {false, true}) {
+    depth::v1::StereoRequest request;
+    for (auto [mat, image] : {std::pair{&left, request.mutable_left()},
+                              std::pair{&right, request.mutable_right()}}) {
+      if (png) {
+        std::vector<unsigned char> bytes;
+        ASSERT_TRUE(cv::imencode(".png", *mat, bytes));
+        image->set_format(depth::v1::PIXEL_FORMAT_ENCODED);
+        image->set_data(bytes.data(), bytes.size());
+      } else {
+        image->set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+        image->set_width(uint32_t(mat->cols));
+        image->set_height(uint32_t(mat->rows));
+        image->set_data(reinterpret_cast<const char*>(mat->data), mat->total());
+      }
+    }
+    SetFixtureMono(expected, &request);
+    auto* opts = request.mutable_options();
+    opts->set_iterations(uint32_t(std::stoi(fixture.metadata.at("iters"))));
+    for (auto o : {depth::v1::OUTPUT_DISPARITY, depth::v1::OUTPUT_CONFIDENCE,
+                   depth::v1::OUTPUT_SCALED_MONO_LEFT, depth::v1::OUTPUT_SCALED_MONO_RIGHT}) {
+      opts->add_outputs(o);
+    }
+    depth::v1::StereoResponse response;
+    grpc::ClientContext context;
+    grpc::Status status = stub->EstimateStereo(&context, request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    SCOPED_TRACE(png ? "gray PNG files" : "GRAY8 pixels");
+    EXPECT_LE(MaxAbs(TensorOf(response.disparity()), expected.at("disparity")), 2e-3);
+    EXPECT_LE(MaxAbs(TensorOf(response.scaled_mono_left()), expected.at("scaled_mono_left")), 2e-3);
+    EXPECT_LE(MaxAbs(TensorOf(response.scaled_mono_right()), expected.at("scaled_mono_right")),
+              2e-3);
+    EXPECT_LE(MaxAbs(TensorOf(response.confidence()), expected.at("confidence")), 5e-5);
+  }
+}
+
+// Section 8: the right view's disparity and the stereo confidence.
+TEST(NeuralServiceTest, RightViewAndStereoConfidenceMatchTheReference) {
+  DEPTH_REQUIRE_FIXTURE(stereo_weights, "stereoanywhere_seeded.pth");
+  DEPTH_REQUIRE_FIXTURE(pipeline_path, "pipeline_shared.safetensors");
+  DEPTH_REQUIRE_FIXTURE(lr_path, "lr_shared.safetensors");
+  const model::SafetensorsContents fixture = model::ReadSafetensors(pipeline_path);
+  const model::NamedTensors lr = model::ReadSafetensors(lr_path).tensors;
+  DepthServerOptions options;
+  options.stereo_weights = stereo_weights;
+  std::unique_ptr<DepthServer> server = StartServer(std::move(options));
+  ASSERT_NE(server, nullptr);
+  auto stub = Connect(*server);
+  depth::v1::StereoRequest request;
+  SetRaw(ImageFromFixture(fixture.tensors.at("left_u8")), request.mutable_left());
+  SetRaw(ImageFromFixture(fixture.tensors.at("right_u8")), request.mutable_right());
+  SetFixtureMono(fixture.tensors, &request);
+  auto* opts = request.mutable_options();
+  opts->set_iterations(uint32_t(std::stoi(fixture.metadata.at("iters"))));
+  opts->add_outputs(depth::v1::OUTPUT_DISPARITY);
+  opts->add_outputs(depth::v1::OUTPUT_DISPARITY_RIGHT);
+  opts->add_outputs(depth::v1::OUTPUT_STEREO_CONFIDENCE);
+  depth::v1::StereoResponse response;
+  grpc::ClientContext context;
+  grpc::Status status = stub->EstimateStereo(&context, request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_LE(MaxAbs(TensorOf(response.disparity()), fixture.tensors.at("disparity")), 2e-3);
+  EXPECT_LE(MaxAbs(TensorOf(response.disparity_right()), lr.at("disparity_right")), 2e-3);
+  EXPECT_LE(MaxAbs(TensorOf(response.stereo_confidence()), lr.at("stereo_confidence")), 1e-3);
 }
 
 // Full neural pipeline: images in, VFM pool -> stereo pool, every map out;
