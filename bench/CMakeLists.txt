@@ -10,3 +10,9 @@ if(DEPTH_BUILD_SERVICE)
   add_executable(depth_serving_bench serving_bench.cc)
   target_link_libraries(depth_serving_bench PRIVATE depth_service absl::flags absl::flags_parse)
 endif()
+
+if(DEPTH_BUILD_SERVICE)
+  # Peak RSS of the real networks beside the scheduling layer's memory model.
+  add_executable(depth_memory_bench memory_bench.cc)
+  target_link_libraries(depth_memory_bench PRIVATE depth_engines depth_scheduling depth_model)
+endif()

@@ -109,7 +109,28 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
       int(options.iterations() == 0 ? limits.default_iterations : options.iterations());
   input.min_iterations = int(limits.min_iterations);
   prepared.job.want_mono = plan->mono_left || plan->mono_right;
+  if (absl::Status s = ApplyMemoryOptions(options, limits, &prepared.job); !s.ok()) return s;
   return prepared;
+}
+
+absl::Status ApplyMemoryOptions(const depth::v1::StereoOptions& options,
+                                const RequestLimits& limits, StereoJob* job) {
+  const uint32_t vol_downsample =
+      options.has_vol_downsample() ? options.vol_downsample() : limits.default_vol_downsample;
+  if (vol_downsample > limits.max_vol_downsample) {
+    return absl::InvalidArgumentError(absl::StrCat("options.vol_downsample: ", vol_downsample,
+                                                   " exceeds the maximum ",
+                                                   limits.max_vol_downsample));
+  }
+  job->input.vol_downsample = int(vol_downsample);
+  const float scale = options.inference_scale();
+  if (!std::isfinite(scale) || (scale != 0 && scale < 1)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "options.inference_scale: must be finite and >= 1 (0 = full size), got ", scale));
+  }
+  job->inference_scale = scale;
+  job->allow_downscale = options.allow_downscale();
+  return absl::OkStatus();
 }
 
 absl::Status CheckResponseFits(int maps, depth::v1::MapEncoding encoding, int width, int height,
@@ -155,6 +176,7 @@ absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePla
   }
   response->set_iterations_run(uint32_t(out.iterations_run));
   response->set_budget_cut(out.budget_cut);
+  response->set_inference_scale(result.inference_scale);
   return absl::OkStatus();
 }
 

@@ -27,6 +27,10 @@ struct RequestLimits {
   // request whose raw-encoded maps cannot fit is refused before any compute.
   // 0: no limit.
   int64_t max_response_bytes = 0;
+  // Used when a request leaves options.vol_downsample unset (--vol_downsample).
+  uint32_t default_vol_downsample = 0;
+  // Largest vol_downsample the network supports.
+  uint32_t max_vol_downsample = 6;
 };
 
 // Which maps to return and how.
@@ -54,6 +58,13 @@ absl::StatusOr<ResponsePlan> PlanResponse(const depth::v1::StereoOptions& option
 absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& request,
                                              const depth::v1::StereoOptions& options,
                                              const RequestLimits& limits);
+
+// The memory knobs of `options` into `job` (part of PrepareStereo):
+// vol_downsample (unset: limits.default_vol_downsample; at most
+// limits.max_vol_downsample), inference_scale (0 or finite >= 1) and
+// allow_downscale. INVALID_ARGUMENT naming the field.
+absl::Status ApplyMemoryOptions(const depth::v1::StereoOptions& options,
+                                const RequestLimits& limits, StereoJob* job);
 
 // Fills the maps of `response` per `plan`; timings and identities are the
 // caller's. Returns INTERNAL when encoding fails.

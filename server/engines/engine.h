@@ -6,6 +6,7 @@
 #ifndef DEPTH_SERVER_ENGINES_ENGINE_H_
 #define DEPTH_SERVER_ENGINES_ENGINE_H_
 
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -99,6 +100,15 @@ class StereoEngineFactory {
                                                         int iterations) const {
     return std::nullopt;
   }
+  // Peak bytes one batch of `batch` pairs of width x height (the size the
+  // engine runs at) needs above the idle process, with the options of
+  // `options` (vol_downsample, want_right_view, max_disparity); linear in
+  // batch. Empty when unknown: admission then reserves nothing for it. The
+  // formulas live in server/scheduling/memory_model.h.
+  virtual std::optional<int64_t> EstimatePeakBytes(int width, int height, int batch,
+                                                   const StereoInput& options) const {
+    return std::nullopt;
+  }
 };
 
 // A monocular model: CV_8UC3 RGB images of one size in, raw relative inverse
@@ -116,6 +126,11 @@ class MonoEngineFactory {
   virtual absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() = 0;
   virtual EngineIdentity Identity() const = 0;
   virtual void InitWorkerThread(int threads_per_worker) const {}
+  // Peak bytes of one call on `images` images of width x height above the
+  // idle process (linear in images); empty when unknown.
+  virtual std::optional<int64_t> EstimatePeakBytes(int width, int height, int images) const {
+    return std::nullopt;
+  }
 };
 
 }  // namespace depth::server

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "server/scheduling/memory_model.h"
 
 namespace depth::server {
 namespace {
@@ -143,6 +144,13 @@ absl::StatusOr<std::unique_ptr<SgbmEngineFactory>> SgbmEngineFactory::Create(
 
 absl::StatusOr<std::unique_ptr<StereoEngine>> SgbmEngineFactory::CreateInstance() {
   return std::make_unique<SgbmEngine>(options_);
+}
+
+std::optional<int64_t> SgbmEngineFactory::EstimatePeakBytes(int width, int height, int batch,
+                                                            const StereoInput& options) const {
+  const int range = options.max_disparity > 0 ? (options.max_disparity + 15) / 16 * 16
+                                              : NumDisparities(width, options_.max_disparity_fraction);
+  return int64_t(batch) * SgbmPeakBytes(width, height, range, cv::getNumThreads());
 }
 
 EngineIdentity SgbmEngineFactory::Identity() const {

@@ -33,6 +33,9 @@ class SgbmEngineFactory final : public StereoEngineFactory {
   absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override;
   EngineIdentity Identity() const override;
   bool NeedsMono() const override { return false; }
+  // SgbmPeakBytes (memory_model.h) at the search range the pair would get.
+  std::optional<int64_t> EstimatePeakBytes(int width, int height, int batch,
+                                           const StereoInput& options) const override;
 
  private:
   explicit SgbmEngineFactory(const SgbmOptions& options) : options_(options) {}

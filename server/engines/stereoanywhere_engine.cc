@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 #include "server/scheduling/iteration_budget.h"
+#include "server/scheduling/memory_model.h"
 #include "server/engines/torch_tensors.h"
 
 namespace depth::server {
@@ -114,6 +115,17 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
     const std::optional<IterationCost> cost = costs_->Estimate({width, height, batch_size});
     if (!cost) return std::nullopt;
     return cost->For(iterations);
+  }
+  std::optional<int64_t> EstimatePeakBytes(int width, int height, int batch,
+                                           const StereoInput& options) const override {
+    StereoAnywhereMemoryQuery query;
+    query.width = width;
+    query.height = height;
+    query.batch = batch;
+    query.compute_bytes = net_->precision() == model::Precision::kFloat32 ? 4 : 2;
+    query.vol_downsample = options.vol_downsample;
+    query.right_view = options.want_right_view;
+    return StereoAnywherePeakBytes(query);
   }
   EngineIdentity Identity() const override { return identity_; }
   bool NeedsMono() const override { return true; }

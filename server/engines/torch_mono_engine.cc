@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "server/engines/torch_tensors.h"
+#include "server/scheduling/memory_model.h"
 
 namespace depth::server {
 namespace {
@@ -35,9 +36,15 @@ class TorchMonoEngine final : public MonoEngine {
 
 class TorchMonoFactory final : public MonoEngineFactory {
  public:
+  // native_input_size: the DAv2 input size S, 0 for a TorchScript VFM (its
+  // memory is unknown).
   TorchMonoFactory(std::shared_ptr<model::MonoDepthModel> model, torch::Device device,
-                   EngineIdentity identity)
-      : model_(std::move(model)), device_(device), identity_(std::move(identity)) {}
+                   EngineIdentity identity, int native_input_size, int compute_bytes)
+      : model_(std::move(model)),
+        device_(device),
+        identity_(std::move(identity)),
+        native_input_size_(native_input_size),
+        compute_bytes_(compute_bytes) {}
 
   absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() override {
     return std::make_unique<TorchMonoEngine>(model_, device_);
@@ -46,11 +53,18 @@ class TorchMonoFactory final : public MonoEngineFactory {
   void InitWorkerThread(int threads_per_worker) const override {
     SetTorchThreads(threads_per_worker);
   }
+  std::optional<int64_t> EstimatePeakBytes(int width, int height, int images) const override {
+    if (native_input_size_ == 0) return std::nullopt;
+    return DepthAnythingV2PeakBytes(identity_.encoder, native_input_size_, width, height, images,
+                                    compute_bytes_);
+  }
 
  private:
   std::shared_ptr<model::MonoDepthModel> model_;
   torch::Device device_;
   EngineIdentity identity_;
+  int native_input_size_;
+  int compute_bytes_;
 };
 
 }  // namespace
@@ -90,7 +104,9 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
   identity.dtype = model::ComputeDtypeName(native ? *precision : model::Precision::kFloat32);
   identity.encoder = model->Encoder();
   return std::unique_ptr<MonoEngineFactory>(
-      new TorchMonoFactory(std::move(model), *device, std::move(identity)));
+      new TorchMonoFactory(std::move(model), *device, std::move(identity),
+                           native ? options.input_size : 0,
+                           native && *precision != model::Precision::kFloat32 ? 2 : 4));
 }
 
 }  // namespace depth::server

@@ -6,13 +6,18 @@
 // A batch is ready at time `now` when some key has max_batch_size tasks
 // queued, or when the oldest task of a key has waited max_queue_delay_us; the
 // key whose oldest task is oldest goes first, and within a key tasks keep
-// their arrival order.
+// their arrival order. With a cost per task and a cost cap (the memory budget:
+// each task's estimated bytes) a batch also stops before the task that would
+// take its total over the cap, and a key whose queued tasks already exceed
+// the cap counts as full; a batch always holds at least one task.
 #ifndef DEPTH_SERVER_SCHEDULING_BATCH_QUEUE_H_
 #define DEPTH_SERVER_SCHEDULING_BATCH_QUEUE_H_
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <list>
 #include <optional>
 #include <string>
@@ -39,7 +44,12 @@ absl::Status ValidateBatchingOptions(const BatchingOptions& options);
 template <typename Task>
 class BatchQueue {
  public:
-  explicit BatchQueue(const BatchingOptions& options) : options_(options) {}
+  using CostFn = std::function<int64_t(const Task&)>;
+
+  // max_batch_cost <= 0 or an empty `cost`: batches are cut by count alone.
+  explicit BatchQueue(const BatchingOptions& options, CostFn cost = nullptr,
+                      int64_t max_batch_cost = 0)
+      : options_(options), cost_(std::move(cost)), max_batch_cost_(max_batch_cost) {}
 
   // UNAVAILABLE when the queue already holds max_queue tasks.
   absl::Status Push(Task task, std::string batch_key, absl::Time now) {
@@ -108,8 +118,23 @@ class BatchQueue {
 
   absl::Duration Delay() const { return absl::Microseconds(options_.max_queue_delay_us); }
 
+  // How many of the group's first tasks one batch takes.
+  size_t BatchCount(const Group& group) const {
+    const size_t by_count = std::min(group.entries.size(), options_.max_batch_size);
+    if (!cost_ || max_batch_cost_ <= 0) return by_count;
+    int64_t total = 0;
+    size_t n = 0;
+    while (n < by_count) {
+      total += cost_(group.entries[n].task);
+      if (n > 0 && total > max_batch_cost_) break;
+      ++n;
+    }
+    return n;
+  }
+
   bool IsReady(const Group& group, absl::Time now) const {
-    return group.entries.size() >= options_.max_batch_size ||
+    const size_t count = BatchCount(group);
+    return count >= options_.max_batch_size || count < group.entries.size() ||
            now >= group.entries.front().enqueued + Delay();
   }
 
@@ -122,7 +147,8 @@ class BatchQueue {
 
   std::vector<Task> TakeBatch(typename std::list<Group>::iterator group) {
     std::vector<Task> batch;
-    while (!group->entries.empty() && batch.size() < options_.max_batch_size) {
+    const size_t count = BatchCount(*group);
+    while (batch.size() < count) {
       batch.push_back(std::move(group->entries.front().task));
       group->entries.pop_front();
     }
@@ -132,6 +158,8 @@ class BatchQueue {
   }
 
   BatchingOptions options_;
+  CostFn cost_;
+  int64_t max_batch_cost_;
   std::list<Group> groups_;  // few keys at a time: a list scan is cheapest
   size_t size_ = 0;
 };

@@ -1,12 +1,15 @@
 #include "server/scheduling/depth_pipeline.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <utility>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 
 namespace depth::server {
 namespace {
@@ -30,7 +33,29 @@ absl::StatusOr<std::unique_ptr<Pool>> CreateEnginePool(const WorkerPoolOptions& 
       observer);
 }
 
+// Scales tried by allow_downscale are multiples of this.
+constexpr double kScaleStep = 0.01;
+
 }  // namespace
+
+cv::Size ScaledSize(cv::Size full, double scale) {
+  if (!(scale > 1)) return full;
+  // nearbyint rounds halves to even in the default rounding mode.
+  return cv::Size(std::max(1, int(std::nearbyint(full.width / scale))),
+                  std::max(1, int(std::nearbyint(full.height / scale))));
+}
+
+cv::Mat ResizeMap(const cv::Mat& map, cv::Size size, double factor) {
+  if (map.empty()) return map;
+  cv::Mat out;
+  if (map.size() == size) {
+    out = map.clone();
+  } else {
+    cv::resize(map, out, size, 0, 0, cv::INTER_LINEAR);
+  }
+  if (factor != 1) out *= factor;
+  return out;
+}
 
 std::vector<cv::Mat> NormalizeJointly(const std::vector<cv::Mat>& maps, float* min_out,
                                       float* max_out) {
@@ -104,10 +129,14 @@ absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(const Pipel
                                                                      PoolObserver* observer) {
   if (stereo == nullptr) return absl::InvalidArgumentError("a stereo engine is required");
   const Clock& clock = options.clock ? *options.clock : RealClock::Get();
-  std::unique_ptr<DepthPipeline> pipeline(new DepthPipeline(clock, stereo));
+  std::unique_ptr<DepthPipeline> pipeline(
+      new DepthPipeline(clock, stereo, vfm, options.memory_budget_bytes));
   WorkerPoolOptions stereo_pool_options = options.stereo_pool;
   WorkerPoolOptions vfm_pool_options = options.vfm_pool;
   stereo_pool_options.clock = vfm_pool_options.clock = &clock;
+  if (pipeline->memory_.limited()) {
+    stereo_pool_options.memory = vfm_pool_options.memory = &pipeline->memory_;
+  }
   auto stereo_pool =
       CreateEnginePool<StereoPool, StereoRunner>(stereo_pool_options, stereo, observer);
   if (!stereo_pool.ok()) return stereo_pool.status();
@@ -128,45 +157,145 @@ void DepthPipeline::Shutdown() {
   if (stereo_pool_) stereo_pool_->Shutdown();
 }
 
+int64_t DepthPipeline::StereoBytes(int width, int height, const StereoInput& options) const {
+  return stereo_factory_->EstimatePeakBytes(width, height, 1, options).value_or(0);
+}
+
+int64_t DepthPipeline::VfmBytes(int width, int height, int images) const {
+  if (vfm_factory_ == nullptr) return 0;
+  return vfm_factory_->EstimatePeakBytes(width, height, images).value_or(0);
+}
+
+bool DepthPipeline::StagesFit(int width, int height, const StereoInput& options,
+                              bool runs_vfm) const {
+  return memory_.Fits(StereoBytes(width, height, options)) &&
+         (!runs_vfm || memory_.Fits(VfmBytes(width, height, 2)));
+}
+
+LargestFit DepthPipeline::LargestFullScale(int aspect_width, int aspect_height,
+                                           const StereoInput& options) const {
+  if (!memory_.limited()) return {};
+  const bool runs_vfm = stereo_factory_->NeedsMono() && has_vfm();
+  return LargestSizeWithin(memory_.capacity(), aspect_width, aspect_height,
+                           [&](int width, int height) -> int64_t {
+                             return StagesFit(width, height, options, runs_vfm)
+                                        ? 0
+                                        : std::numeric_limits<int64_t>::max();
+                           });
+}
+
+absl::StatusOr<double> DepthPipeline::ChooseScale(const StereoJob& job, bool runs_vfm) const {
+  const cv::Size full = job.input.left_rgb.size();
+  const double requested = std::max(1.0, double(job.inference_scale));
+  const auto fits = [&](double scale) {
+    const cv::Size size = ScaledSize(full, scale);
+    return StagesFit(size.width, size.height, job.input, runs_vfm);
+  };
+  if (fits(requested)) return requested;
+  // The smallest fitting scale on the kScaleStep grid: estimates only shrink
+  // with the scale, so double, then bisect, up to the scale that leaves one
+  // pixel on the longer side.
+  const double largest = std::max(requested, double(std::max(full.width, full.height)));
+  const auto scale_of = [&](int64_t steps) {
+    return std::min(largest, requested + double(steps) * kScaleStep);
+  };
+  std::optional<double> smallest_fitting;
+  int64_t lo = 0, hi = 1;
+  while (scale_of(lo) < largest && !fits(scale_of(hi))) {
+    lo = hi;
+    hi *= 2;
+  }
+  if (fits(scale_of(hi))) {
+    while (hi - lo > 1) {
+      const int64_t mid = lo + (hi - lo) / 2;
+      (fits(scale_of(mid)) ? hi : lo) = mid;
+    }
+    smallest_fitting = scale_of(hi);
+  }
+  if (job.allow_downscale && smallest_fitting) return *smallest_fitting;
+  const cv::Size size = ScaledSize(full, requested);
+  const int64_t stereo_bytes = StereoBytes(size.width, size.height, job.input);
+  const int64_t vfm_bytes = runs_vfm ? VfmBytes(size.width, size.height, 2) : 0;
+  const LargestFit largest_fit = LargestFullScale(full.width, full.height, job.input);
+  std::string message = absl::StrCat(
+      size.width, "x", size.height, " needs an estimated ", FormatBytes(stereo_bytes), " (",
+      stereo_bytes, " bytes) for ", stereo_factory_->Identity().engine);
+  if (runs_vfm) {
+    absl::StrAppend(&message, " and ", FormatBytes(vfm_bytes), " (", vfm_bytes,
+                    " bytes) for the VFM");
+  }
+  absl::StrAppend(&message, ", more than the server's memory budget of ",
+                  FormatBytes(memory_.capacity()), " (", memory_.capacity(), " bytes); ");
+  if (largest_fit.pixels() > 0) {
+    absl::StrAppend(&message, "the largest pair of this aspect that fits at full scale is ",
+                    largest_fit.width, "x", largest_fit.height, " (", largest_fit.pixels(),
+                    " pixels)");
+  } else {
+    absl::StrAppend(&message, "no pair of this aspect fits at full scale");
+  }
+  if (smallest_fitting) {
+    absl::StrAppend(&message, "; send a smaller pair, set options.allow_downscale, or ask for "
+                              "options.inference_scale >= ",
+                    absl::StrFormat("%.2f", *smallest_fitting));
+  }
+  return absl::ResourceExhaustedError(message);
+}
+
 absl::Status DepthPipeline::SubmitStereo(StereoJob job,
                                          std::function<void(absl::StatusOr<StereoJobResult>)> done) {
   const bool has_client_mono = !job.input.mono_left.empty();
   const bool needs_vfm =
       !has_client_mono && (stereo_factory_->NeedsMono() || (job.want_mono && has_vfm()));
-  if (!needs_vfm) {
-    StereoJobResult partial;
-    partial.mono_left = job.input.mono_left;
-    partial.mono_right = job.input.mono_right;
-    return SubmitStereoStage(std::move(job), std::move(partial), std::move(done));
-  }
-  if (!has_vfm()) {
+  if (needs_vfm && !has_vfm()) {
     return absl::FailedPreconditionError(
         "this server has no monocular model (start it with --vfm_weights or --vfm_torchscript): "
         "send mono_left and mono_right with the request");
   }
+  absl::StatusOr<double> scale = ChooseScale(job, needs_vfm);
+  if (!scale.ok()) return scale.status();
+  const cv::Size full_size = job.input.left_rgb.size();
+  StereoJobResult partial;
+  partial.inference_scale = float(*scale);
+  // The response's mono maps are the client's own, at full size.
+  partial.mono_left = job.input.mono_left;
+  partial.mono_right = job.input.mono_right;
+  const cv::Size size = ScaledSize(full_size, *scale);
+  if (size != full_size) {
+    for (cv::Mat* image : {&job.input.left_rgb, &job.input.right_rgb}) {
+      cv::Mat resized;
+      cv::resize(*image, resized, size, 0, 0, cv::INTER_LINEAR);
+      *image = std::move(resized);
+    }
+    job.input.mono_left = ResizeMap(job.input.mono_left, size);
+    job.input.mono_right = ResizeMap(job.input.mono_right, size);
+  }
+  if (!needs_vfm) {
+    return SubmitStereoStage(std::move(job), std::move(partial), full_size, std::move(done));
+  }
   VfmPool::Item item;
   item.input.images = {job.input.left_rgb, job.input.right_rgb};
   item.batch_key = SizeKey(job.input.left_rgb);
+  item.memory_bytes = VfmBytes(size.width, size.height, 2);
   item.deadline = job.deadline;
   item.is_cancelled = job.is_cancelled;
-  item.done = [this, job = std::move(job), done = std::move(done)](
-                  absl::StatusOr<VfmOutput> raw, const ItemTiming& timing) mutable {
+  item.done = [this, job = std::move(job), partial = std::move(partial), full_size,
+               done = std::move(done)](absl::StatusOr<VfmOutput> raw,
+                                       const ItemTiming& timing) mutable {
     if (!raw.ok()) {
       done(raw.status());
       return;
     }
     std::vector<cv::Mat> mono = NormalizeJointly(*raw);
-    StereoJobResult partial;
     partial.queue_ms = timing.queue_ms;
     partial.vfm_ms = timing.compute_ms;
-    partial.mono_left = mono[0];
-    partial.mono_right = mono[1];
+    partial.mono_left = ResizeMap(mono[0], full_size);
+    partial.mono_right = ResizeMap(mono[1], full_size);
     if (stereo_factory_->NeedsMono()) {
       job.input.mono_left = mono[0];
       job.input.mono_right = mono[1];
     }
     auto shared_done = std::make_shared<decltype(done)>(std::move(done));
-    absl::Status s = SubmitStereoStage(std::move(job), std::move(partial),
+    absl::Status s = SubmitStereoStage(std::move(job), std::move(partial), full_size,
                                        [shared_done](absl::StatusOr<StereoJobResult> r) {
                                          (*shared_done)(std::move(r));
                                        });
@@ -176,9 +305,10 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
 }
 
 absl::Status DepthPipeline::SubmitStereoStage(
-    StereoJob job, StereoJobResult partial,
+    StereoJob job, StereoJobResult partial, cv::Size full_size,
     std::function<void(absl::StatusOr<StereoJobResult>)> done) {
   StereoPool::Item item;
+  item.memory_bytes = StereoBytes(job.input.left_rgb.cols, job.input.left_rgb.rows, job.input);
   if (job.input.deadline != absl::InfiniteFuture()) {
     // Refuse at once what the estimate says cannot finish in time.
     const int minimum = std::min(job.input.iterations, job.input.min_iterations);
@@ -202,13 +332,24 @@ absl::Status DepthPipeline::SubmitStereoStage(
   item.input = std::move(job.input);
   item.deadline = job.deadline;
   item.is_cancelled = std::move(job.is_cancelled);
-  item.done = [partial = std::move(partial), done = std::move(done)](
+  item.done = [partial = std::move(partial), full_size, done = std::move(done)](
                   absl::StatusOr<StereoOutput> out, const ItemTiming& timing) mutable {
     if (!out.ok()) {
       done(out.status());
       return;
     }
     partial.output = std::move(*out);
+    if (partial.output.disparity.size() != full_size) {
+      // Back to the request's size: maps in pixels scale with the image.
+      StereoOutput& o = partial.output;
+      const double s = partial.inference_scale;
+      o.disparity = ResizeMap(o.disparity, full_size, s);
+      o.disparity_right = ResizeMap(o.disparity_right, full_size, s);
+      o.scaled_mono_left = ResizeMap(o.scaled_mono_left, full_size, s);
+      o.scaled_mono_right = ResizeMap(o.scaled_mono_right, full_size, s);
+      o.confidence = ResizeMap(o.confidence, full_size);
+      o.stereo_confidence = ResizeMap(o.stereo_confidence, full_size);
+    }
     partial.queue_ms += timing.queue_ms;
     partial.stereo_ms = timing.compute_ms;
     done(std::move(partial));
@@ -223,8 +364,16 @@ absl::Status DepthPipeline::SubmitMono(cv::Mat image_rgb, absl::Time deadline,
     return absl::FailedPreconditionError(
         "this server has no monocular model: start it with --vfm_weights or --vfm_torchscript");
   }
+  const int64_t bytes = VfmBytes(image_rgb.cols, image_rgb.rows, 1);
+  if (!memory_.Fits(bytes)) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        image_rgb.cols, "x", image_rgb.rows, " needs an estimated ", FormatBytes(bytes), " (",
+        bytes, " bytes) for the VFM, more than the server's memory budget of ",
+        FormatBytes(memory_.capacity()), " (", memory_.capacity(), " bytes)"));
+  }
   VfmPool::Item item;
   item.batch_key = SizeKey(image_rgb);
+  item.memory_bytes = bytes;
   item.input.images = {std::move(image_rgb)};
   item.deadline = deadline;
   item.is_cancelled = std::move(is_cancelled);

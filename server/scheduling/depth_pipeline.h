@@ -4,7 +4,21 @@
 // one batch the VFM workers compute the next. Mono jobs use the VFM pool alone.
 //
 // Submit* never block: they return UNAVAILABLE when a queue is full (retry),
-// FAILED_PRECONDITION when the job needs a model this server has not loaded.
+// FAILED_PRECONDITION when the job needs a model this server has not loaded,
+// RESOURCE_EXHAUSTED when a stage's estimated memory (the engines'
+// EstimatePeakBytes) exceeds the memory budget at every allowed scale.
+//
+// Memory admission: each stage of a job reserves its estimate in one budget
+// shared by both pools while it computes (worker_pool.h: waits in arrival
+// order, batches cut to the budget). A stereo job runs at its
+// inference_scale s (>= 1): the pair is resized to round(W/s) x round(H/s)
+// with bilinear interpolation (cv::resize INTER_LINEAR, as the reference's
+// demo), before the VFM (the reference's test script runs its VFM on the
+// resized images), client mono maps likewise (bilinear, align_corners=false:
+// what INTER_LINEAR computes on floats); the outputs come back to W x H with
+// INTER_LINEAR, disparities and scaled mono maps times s. With
+// allow_downscale a job too large for the budget runs at the smallest scale
+// (steps of 0.01) at which both its stages fit.
 // When they return OK, `done` is called exactly once, on a worker thread.
 #ifndef DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_
 #define DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_
@@ -19,6 +33,8 @@
 #include "absl/time/time.h"
 #include "server/engines/engine.h"
 #include "server/scheduling/clock.h"
+#include "server/scheduling/memory_budget.h"
+#include "server/scheduling/memory_model.h"
 #include "server/scheduling/worker_pool.h"
 
 namespace depth::server {
@@ -31,6 +47,11 @@ struct StereoJob {
   bool want_mono = false;
   absl::Time deadline = absl::InfiniteFuture();
   std::function<bool()> is_cancelled;
+  // The network runs on the pair shrunk by this factor; 0 or 1 = full size.
+  float inference_scale = 0;
+  // Too large for the memory budget: run at the smallest scale that fits
+  // instead of RESOURCE_EXHAUSTED.
+  bool allow_downscale = false;
 };
 
 struct StereoJobResult {
@@ -41,6 +62,8 @@ struct StereoJobResult {
   double queue_ms = 0;  // both stages
   double vfm_ms = 0;
   double stereo_ms = 0;
+  // The inference scale that ran (1 = full size).
+  float inference_scale = 1;
 };
 
 struct MonoJobResult {
@@ -56,6 +79,9 @@ struct PipelineOptions {
   WorkerPoolOptions vfm_pool{"vfm"};
   // Admission reads it, and both pools get it; null = RealClock::Get().
   const Clock* clock = nullptr;
+  // Bytes the batches computing at once may take together (memory
+  // admission, see above); <= 0: no memory admission.
+  int64_t memory_budget_bytes = 0;
 };
 
 class DepthPipeline {
@@ -78,6 +104,14 @@ class DepthPipeline {
   void Shutdown();
 
   bool has_vfm() const { return vfm_pool_ != nullptr; }
+  // The budget (<= 0: none) and its current state, for server info and tests.
+  int64_t memory_budget_bytes() const { return memory_.capacity(); }
+  const MemoryBudget& memory() const { return memory_; }
+  // The largest full-scale pair of this aspect (16:9 for server info) whose
+  // stages fit the budget with `options`' vol_downsample and right view;
+  // 0 x 0 without a budget.
+  LargestFit LargestFullScale(int aspect_width, int aspect_height,
+                              const StereoInput& options) const;
 
  private:
   struct VfmInput {
@@ -89,14 +123,25 @@ class DepthPipeline {
   class StereoRunner;
   class VfmRunner;
 
-  DepthPipeline(const Clock& clock, StereoEngineFactory* stereo)
-      : clock_(clock), stereo_factory_(stereo) {}
+  DepthPipeline(const Clock& clock, StereoEngineFactory* stereo, MonoEngineFactory* vfm,
+                int64_t memory_budget_bytes)
+      : clock_(clock), stereo_factory_(stereo), vfm_factory_(vfm), memory_(memory_budget_bytes) {}
 
-  absl::Status SubmitStereoStage(StereoJob job, StereoJobResult partial,
+  // Estimated bytes of each stage of a pair run at width x height.
+  int64_t StereoBytes(int width, int height, const StereoInput& options) const;
+  int64_t VfmBytes(int width, int height, int images) const;
+  bool StagesFit(int width, int height, const StereoInput& options, bool runs_vfm) const;
+  // The scale the job runs at, or RESOURCE_EXHAUSTED.
+  absl::StatusOr<double> ChooseScale(const StereoJob& job, bool runs_vfm) const;
+
+  absl::Status SubmitStereoStage(StereoJob job, StereoJobResult partial, cv::Size full_size,
                                  std::function<void(absl::StatusOr<StereoJobResult>)> done);
 
   const Clock& clock_;
   StereoEngineFactory* stereo_factory_;
+  MonoEngineFactory* vfm_factory_;
+  // Declared before the pools, which hold it, so that it outlives them.
+  MemoryBudget memory_;
   std::unique_ptr<StereoPool> stereo_pool_;
   // Declared last so it is drained first: its callbacks feed the stereo pool.
   std::unique_ptr<VfmPool> vfm_pool_;
@@ -106,6 +151,13 @@ class DepthPipeline {
 // pair is normalised jointly). A constant input maps to zeros.
 std::vector<cv::Mat> NormalizeJointly(const std::vector<cv::Mat>& maps, float* min_out = nullptr,
                                       float* max_out = nullptr);
+
+// The size a W x H input runs at under inference scale s: round(W/s) x
+// round(H/s), halves to even (Python's round, as the reference), at least 1.
+cv::Size ScaledSize(cv::Size full, double scale);
+
+// `map` (CV_32FC1) resized bilinearly to `size`, times `factor`.
+cv::Mat ResizeMap(const cv::Mat& map, cv::Size size, double factor = 1);
 
 }  // namespace depth::server
 

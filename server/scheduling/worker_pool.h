@@ -8,6 +8,11 @@
 // DEADLINE_EXCEEDED / CANCELLED when the item expired or was cancelled while
 // queued (it is then never computed), or with the batch's error (a runner
 // that throws fails only its batch, with INTERNAL).
+//
+// With a memory budget, a batch is cut so that its items' memory_bytes sum to
+// at most the budget's capacity, and the worker reserves that sum before it
+// computes (waiting, in arrival order, while other batches hold the room; the
+// items behind it wait in the queue) and releases it before the callbacks.
 #ifndef DEPTH_SERVER_SCHEDULING_WORKER_POOL_H_
 #define DEPTH_SERVER_SCHEDULING_WORKER_POOL_H_
 
@@ -27,6 +32,7 @@
 #include "absl/time/time.h"
 #include "server/scheduling/batch_queue.h"
 #include "server/scheduling/clock.h"
+#include "server/scheduling/memory_budget.h"
 
 namespace depth::server {
 
@@ -45,6 +51,9 @@ struct WorkItem {
   // Least compute time the item needs: it is dropped when its batch would
   // start later than deadline - min_compute.
   absl::Duration min_compute = absl::ZeroDuration();
+  // Estimated peak bytes of computing this item (memory_model.h); a batch
+  // reserves the sum of its items'.
+  int64_t memory_bytes = 0;
   // Polled before compute; may be empty.
   std::function<bool()> is_cancelled;
   std::function<void(absl::StatusOr<Out>, const ItemTiming&)> done;
@@ -77,6 +86,9 @@ struct WorkerPoolOptions {
   BatchingOptions batching;
   // Queue delays and deadlines are read from it; null = RealClock::Get().
   const Clock* clock = nullptr;
+  // Batches reserve their items' memory_bytes here; null = no budget. May be
+  // shared by several pools; must outlive the pool.
+  MemoryBudget* memory = nullptr;
 };
 
 template <typename In, typename Out>
@@ -145,7 +157,9 @@ class WorkerPool {
       : options_(options),
         clock_(options.clock ? *options.clock : RealClock::Get()),
         observer_(observer),
-        queue_(options.batching) {}
+        queue_(options.batching,
+               [](const Queued& q) { return q.item.memory_bytes; },
+               options.memory ? options.memory->capacity() : 0) {}
 
   absl::Status Start(RunnerFactory factory) {
     std::vector<absl::Status> init(options_.workers);
@@ -202,6 +216,8 @@ class WorkerPool {
   }
 
   void RunBatch(Runner& runner, std::vector<Queued>& batch) {
+    MemoryReservation reservation;
+    if (options_.memory != nullptr) reservation = options_.memory->Reserve(MemoryOf(batch));
     const absl::Time start = clock_.Now();
     std::vector<Queued*> live;
     for (Queued& q : batch) {
@@ -219,6 +235,11 @@ class WorkerPool {
       }
     }
     if (live.empty()) return;
+    if (live.size() < batch.size()) {
+      int64_t live_bytes = 0;
+      for (const Queued* q : live) live_bytes += q->item.memory_bytes;
+      reservation.ShrinkTo(live_bytes);
+    }
     std::vector<const In*> inputs;
     inputs.reserve(live.size());
     for (Queued* q : live) inputs.push_back(&q->item.input);
@@ -234,6 +255,8 @@ class WorkerPool {
       outputs = absl::InternalError(options_.name + " runner returned a wrong number of results");
     }
     const absl::Time end = clock_.Now();
+    // Before the callbacks: they may feed another pool that reserves its own.
+    reservation.Release();
     for (size_t i = 0; i < live.size(); ++i) {
       ItemTiming timing{absl::ToDoubleMilliseconds(start - live[i]->enqueued),
                         absl::ToDoubleMilliseconds(end - start)};
@@ -243,6 +266,12 @@ class WorkerPool {
         live[i]->item.done(outputs.status(), timing);
       }
     }
+  }
+
+  static int64_t MemoryOf(const std::vector<Queued>& batch) {
+    int64_t bytes = 0;
+    for (const Queued& q : batch) bytes += q.item.memory_bytes;
+    return bytes;
   }
 
   void Drop(Queued& q, absl::Status status, const ItemTiming& timing) {

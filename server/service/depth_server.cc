@@ -180,6 +180,17 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   info.set_max_pixels(options.service.limits.image.max_pixels);
   info.set_max_message_bytes(uint64_t(options.max_message_bytes));
   info.set_stream_window(options.service.stream_window);
+  // Admission: the budget and the largest full-scale 16:9 pair at the
+  // server's default vol_downsample.
+  if ((*pipeline)->memory_budget_bytes() > 0) {
+    info.set_memory_budget_bytes(uint64_t((*pipeline)->memory_budget_bytes()));
+    StereoInput defaults;
+    defaults.vol_downsample = int(options.service.limits.default_vol_downsample);
+    const LargestFit largest = (*pipeline)->LargestFullScale(16, 9, defaults);
+    info.set_max_full_scale_pixels(uint64_t(largest.pixels()));
+    info.set_max_full_scale_width(uint32_t(largest.width));
+    info.set_max_full_scale_height(uint32_t(largest.height));
+  }
   FillPoolInfo(options.pipeline.stereo_pool, info.add_pools());
   if (server->mono_factory_) FillPoolInfo(options.pipeline.vfm_pool, info.add_pools());
 

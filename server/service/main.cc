@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "model/host_memory.h"
+#include "server/scheduling/memory_limit.h"
 #include "server/service/depth_server.h"
 
 ABSL_FLAG(std::string, host, "0.0.0.0", "Address to listen on");
@@ -38,6 +39,14 @@ ABSL_FLAG(int, stereo_threads, 0, "Intra-op threads per stereo worker (0: cores 
 ABSL_FLAG(int, vfm_threads, 0, "Intra-op threads per VFM worker (0: cores / workers)");
 ABSL_FLAG(int64_t, max_pixels, 4096ll * 4096ll, "Largest width x height accepted");
 ABSL_FLAG(int64_t, max_message_bytes, 64ll << 20, "Largest gRPC message");
+ABSL_FLAG(int64_t, max_memory_mb, -1,
+          "Memory budget in MiB for the batches computing at once: a request reserves its "
+          "estimated peak while it computes, waits while others hold the room and is refused "
+          "(RESOURCE_EXHAUSTED) when it can never fit; -1: 80% of the memory this process may "
+          "use (cgroup limit, else MemTotal); 0: no memory admission");
+ABSL_FLAG(int, vol_downsample, 0,
+          "Default vol_downsample of the neural engine (the mono volume aggregated at 1/2^v of "
+          "the 1/4 resolution: less memory); requests may set their own");
 ABSL_FLAG(int, stream_window, 4, "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(std::string, device, "cpu", "cpu, cuda or cuda:N");
 ABSL_FLAG(std::string, precision, "fp32",
@@ -69,6 +78,21 @@ depth::server::WorkerPoolOptions PoolOptions(const std::string& name, int worker
   pool.batching.max_queue_delay_us = absl::GetFlag(FLAGS_max_queue_delay_us);
   pool.batching.max_queue = size_t(std::max(1, absl::GetFlag(FLAGS_max_queue)));
   return pool;
+}
+
+// --max_memory_mb in bytes; the default is this share of the process's limit.
+constexpr double kDefaultMemoryShare = 0.8;
+
+int64_t MemoryBudgetBytes() {
+  const int64_t flag = absl::GetFlag(FLAGS_max_memory_mb);
+  if (flag >= 0) return flag << 20;
+  const absl::StatusOr<int64_t> limit = depth::server::ProcessMemoryLimitBytes();
+  if (!limit.ok()) {
+    std::fprintf(stderr, "depth_server: %s; no memory admission (set --max_memory_mb)\n",
+                 limit.status().ToString().c_str());
+    return 0;
+  }
+  return int64_t(double(*limit) * kDefaultMemoryShare);
 }
 
 }  // namespace
@@ -112,15 +136,19 @@ int main(int argc, char** argv) {
   options.service.limits.max_iterations = uint32_t(std::max(1, absl::GetFlag(FLAGS_max_iters)));
   options.service.limits.image.max_pixels = uint64_t(std::max<int64_t>(1, absl::GetFlag(FLAGS_max_pixels)));
   options.service.stream_window = uint32_t(std::max(1, absl::GetFlag(FLAGS_stream_window)));
+  options.service.limits.default_vol_downsample =
+      uint32_t(std::max(0, absl::GetFlag(FLAGS_vol_downsample)));
+  options.pipeline.memory_budget_bytes = MemoryBudgetBytes();
 
   auto server = depth::server::DepthServer::Start(std::move(options));
   if (!server.ok()) {
     std::fprintf(stderr, "depth_server: %s\n", server.status().ToString().c_str());
     return 1;
   }
-  std::printf("depth_server listening on port %d (metrics port %d), engine %s\n",
+  std::printf("depth_server listening on port %d (metrics port %d), engine %s, memory budget %lld MiB\n",
               (*server)->port(), (*server)->metrics_port(),
-              (*server)->info().stereo_model().engine().c_str());
+              (*server)->info().stereo_model().engine().c_str(),
+              static_cast<long long>((*server)->info().memory_budget_bytes() >> 20));
   std::fflush(stdout);
 
   int signal_number = 0;

@@ -48,6 +48,7 @@ class Subprocess {
   }
 
   bool started() const { return pid_ > 0; }
+  pid_t pid() const { return pid_; }
 
   // Reads output until `pattern` matches a line; returns its first group (or
   // the whole match), or nullopt on timeout or end of output.

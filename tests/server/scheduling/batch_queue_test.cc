@@ -87,4 +87,22 @@ TEST(BatchingOptionsTest, RejectsNonsense) {
 }
 
 }  // namespace
+TEST(BatchQueueTest, ACostCapCutsBatchesAndMakesThemReadyAtOnce) {
+  // Each task costs its value; at most 100 per batch.
+  BatchQueue<int> q(Options(8, 1'000'000), [](const int& x) { return int64_t(x); }, 100);
+  for (int x : {40, 50, 30, 90}) ASSERT_TRUE(q.Push(x, "k", kT0).ok());
+  // Long before the delay: the cap already filled a batch.
+  auto first = q.PopReady(kT0);
+  ASSERT_TRUE(first.has_value());
+  EXPECT_EQ(*first, (std::vector<int>{40, 50}));
+  auto second = q.PopReady(kT0);
+  ASSERT_TRUE(second.has_value());
+  EXPECT_EQ(*second, (std::vector<int>{30}));
+  // The last one fits alone: it waits for companions as usual.
+  EXPECT_FALSE(q.PopReady(kT0).has_value());
+  auto last = q.PopReady(kT0 + absl::Seconds(1));
+  ASSERT_TRUE(last.has_value());
+  EXPECT_EQ(*last, (std::vector<int>{90}));
+}
+
 }  // namespace depth::server

@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <future>
+
+#include <opencv2/imgproc.hpp>
 
 #include "absl/synchronization/notification.h"
 #include "tests/server/fake_engines.h"
@@ -107,4 +111,217 @@ TEST(DepthPipelineTest, AJobWhoseTimeRanOutWhileQueuedIsDroppedUncomputed) {
 }
 
 }  // namespace
+// The fake engine (disparity = gray / 8, confidence 0.75, scaled mono = 4 x
+// mono) with a memory estimate of bytes_per_pixel per pixel of each pair.
+class MemoryFactory final : public StereoEngineFactory {
+ public:
+  MemoryFactory(FakeEngineLog* log, int64_t bytes_per_pixel, bool needs_mono = false)
+      : log_(log), bytes_per_pixel_(bytes_per_pixel), needs_mono_(needs_mono) {}
+  absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
+    return std::make_unique<FakeStereoEngine>(log_);
+  }
+  EngineIdentity Identity() const override { return {"fake_stereo", "test"}; }
+  bool NeedsMono() const override { return needs_mono_; }
+  std::optional<int64_t> EstimatePeakBytes(int width, int height, int batch,
+                                           const StereoInput&) const override {
+    return bytes_per_pixel_ * width * height * batch;
+  }
+
+ private:
+  FakeEngineLog* log_;
+  int64_t bytes_per_pixel_;
+  bool needs_mono_;
+};
+
+// Smooth, non-constant content so that resizing changes it.
+StereoJob PatternJob(int width, int height) {
+  StereoJob job;
+  job.input.left_rgb = cv::Mat(height, width, CV_8UC3);
+  job.input.mono_left = cv::Mat(height, width, CV_32F);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const auto v = uchar((x * 7 + y * 13) % 256);
+      job.input.left_rgb.at<cv::Vec3b>(y, x) = cv::Vec3b(v, v, v);
+      job.input.mono_left.at<float>(y, x) = float((x * 3 + y) % 17) / 16.0f;
+    }
+  }
+  job.input.right_rgb = job.input.left_rgb.clone();
+  job.input.mono_right = job.input.mono_left.clone();
+  job.input.iterations = 8;
+  return job;
+}
+
+std::unique_ptr<DepthPipeline> MakeBudgetedPipeline(StereoEngineFactory* factory,
+                                                    int64_t budget_bytes, int workers = 1) {
+  PipelineOptions options;
+  options.memory_budget_bytes = budget_bytes;
+  options.stereo_pool.workers = workers;
+  options.stereo_pool.batching.max_batch_size = 1;
+  auto pipeline = DepthPipeline::Create(options, factory, nullptr, nullptr);
+  EXPECT_TRUE(pipeline.ok()) << pipeline.status();
+  return std::move(*pipeline);
+}
+
+absl::StatusOr<StereoJobResult> RunJob(DepthPipeline& pipeline, StereoJob job) {
+  std::promise<absl::StatusOr<StereoJobResult>> promise;
+  auto future = promise.get_future();
+  absl::Status s = pipeline.SubmitStereo(std::move(job), [&promise](absl::StatusOr<StereoJobResult> r) {
+    promise.set_value(std::move(r));
+  });
+  if (!s.ok()) return s;
+  return future.get();
+}
+
+double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) {
+  return cv::norm(a, b, cv::NORM_INF);
+}
+
+TEST(DepthPipelineMemoryTest, APairThatCanNeverFitIsRefusedAtOnceNamingEstimateBudgetAndLargest) {
+  FakeEngineLog log;
+  MemoryFactory factory(&log, 10);
+  auto pipeline = MakeBudgetedPipeline(&factory, 10 * 100 * 50);  // 100 x 50 fits exactly
+  absl::StatusOr<StereoJobResult> r = RunJob(*pipeline, PatternJob(200, 100));
+  ASSERT_EQ(r.status().code(), absl::StatusCode::kResourceExhausted) << r.status();
+  const std::string message(r.status().message());
+  EXPECT_NE(message.find("200x100 needs an estimated"), std::string::npos) << message;
+  EXPECT_NE(message.find("(200000 bytes)"), std::string::npos) << message;
+  EXPECT_NE(message.find("memory budget of"), std::string::npos) << message;
+  EXPECT_NE(message.find("(50000 bytes)"), std::string::npos) << message;
+  EXPECT_NE(message.find("100x50 (5000 pixels)"), std::string::npos) << message;
+  EXPECT_NE(message.find("options.inference_scale >= 2.00"), std::string::npos) << message;
+  EXPECT_EQ(log.items.load(), 0);
+  // What fits still runs.
+  EXPECT_TRUE(RunJob(*pipeline, PatternJob(100, 50)).ok());
+}
+
+TEST(DepthPipelineMemoryTest, AllowDownscalePicksTheSmallestFittingScaleAndAnswersAtFullSize) {
+  FakeEngineLog log;
+  MemoryFactory factory(&log, 10);
+  const int64_t budget = 10 * 64 * 32;
+  auto pipeline = MakeBudgetedPipeline(&factory, budget);
+  StereoJob job = PatternJob(200, 100);
+  job.allow_downscale = true;
+  absl::StatusOr<StereoJobResult> r = RunJob(*pipeline, std::move(job));
+  ASSERT_TRUE(r.ok()) << r.status();
+  const double s = r->inference_scale;
+  const cv::Size ran = ScaledSize({200, 100}, s);
+  EXPECT_LE(10 * ran.area(), budget);
+  const cv::Size finer = ScaledSize({200, 100}, s - 0.01);
+  EXPECT_GT(10 * finer.area(), budget) << "scale " << s << " is not the smallest";
+  EXPECT_EQ(r->output.disparity.size(), cv::Size(200, 100));
+  EXPECT_EQ(r->output.confidence.size(), cv::Size(200, 100));
+  EXPECT_EQ(r->mono_left.size(), cv::Size(200, 100));
+}
+
+// inference_scale by its definition (REFERENCE.md section 10): the engine
+// sees the pair resized with INTER_LINEAR to round(W/s) x round(H/s); its
+// disparity and scaled mono come back resized with INTER_LINEAR times s, its
+// confidence resized.
+TEST(DepthPipelineMemoryTest, InferenceScaleRunsTheEngineOnTheResizedPairAndScalesBack) {
+  FakeEngineLog log;
+  MemoryFactory factory(&log, 1, /*needs_mono=*/true);
+  auto pipeline = MakeBudgetedPipeline(&factory, 0);
+  const StereoJob job = PatternJob(75, 41);
+  StereoJob scaled = PatternJob(75, 41);
+  scaled.inference_scale = 2.5f;
+  absl::StatusOr<StereoJobResult> r = RunJob(*pipeline, std::move(scaled));
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_FLOAT_EQ(r->inference_scale, 2.5f);
+  // round(75 / 2.5) = 30, round(41 / 2.5) = round(16.4) = 16.
+  const cv::Size small(30, 16);
+  cv::Mat left_small, gray, disparity_small, mono_small;
+  cv::resize(job.input.left_rgb, left_small, small, 0, 0, cv::INTER_LINEAR);
+  cv::cvtColor(left_small, gray, cv::COLOR_RGB2GRAY);
+  gray.convertTo(disparity_small, CV_32F, 1.0 / 8);
+  cv::Mat expected_disparity, expected_scaled_mono;
+  cv::resize(disparity_small, expected_disparity, job.input.left_rgb.size(), 0, 0, cv::INTER_LINEAR);
+  expected_disparity *= 2.5;
+  cv::resize(job.input.mono_left, mono_small, small, 0, 0, cv::INTER_LINEAR);
+  cv::resize(mono_small * 4, expected_scaled_mono, job.input.left_rgb.size(), 0, 0, cv::INTER_LINEAR);
+  expected_scaled_mono *= 2.5;
+  EXPECT_LT(MaxAbsDiff(r->output.disparity, expected_disparity), 1e-4);
+  EXPECT_LT(MaxAbsDiff(r->output.scaled_mono_left, expected_scaled_mono), 1e-4);
+  EXPECT_LT(MaxAbsDiff(r->output.confidence, cv::Mat(41, 75, CV_32F, cv::Scalar(0.75))), 1e-6);
+  // The response's mono maps are the client's own, untouched.
+  EXPECT_EQ(MaxAbsDiff(r->mono_left, job.input.mono_left), 0);
+  // Scale 1 (and 0) run at full size.
+  StereoJob full = PatternJob(75, 41);
+  full.inference_scale = 1;
+  absl::StatusOr<StereoJobResult> f = RunJob(*pipeline, std::move(full));
+  ASSERT_TRUE(f.ok());
+  EXPECT_FLOAT_EQ(f->inference_scale, 1);
+  cv::Mat full_gray, full_disparity;
+  cv::cvtColor(job.input.left_rgb, full_gray, cv::COLOR_RGB2GRAY);
+  full_gray.convertTo(full_disparity, CV_32F, 1.0 / 8);
+  EXPECT_EQ(MaxAbsDiff(f->output.disparity, full_disparity), 0);
+}
+
+// The mono maps' resize follows PyTorch's bilinear interpolation with
+// align_corners=false (no antialiasing): source coordinate (x + 0.5) * in /
+// out - 0.5, clamped at 0, neighbours clamped at the border. cv::resize with
+// INTER_LINEAR on floats computes the same.
+TEST(DepthPipelineMemoryTest, ResizeMapIsBilinearWithoutAlignedCorners) {
+  cv::Mat map(13, 29, CV_32F);
+  cv::randu(map, 0.0f, 1.0f);
+  for (const cv::Size out : {cv::Size(11, 5), cv::Size(12, 7), cv::Size(47, 31)}) {
+    const cv::Mat resized = ResizeMap(map, out);
+    double worst = 0;
+    for (int y = 0; y < out.height; ++y) {
+      for (int x = 0; x < out.width; ++x) {
+        const auto source = [](int i, int in, int out_size) {
+          return std::max(0.0, (i + 0.5) * in / out_size - 0.5);
+        };
+        const double sy = source(y, map.rows, out.height), sx = source(x, map.cols, out.width);
+        const int y0 = int(sy), x0 = int(sx);
+        const int y1 = std::min(y0 + 1, map.rows - 1), x1 = std::min(x0 + 1, map.cols - 1);
+        const double fy = sy - y0, fx = sx - x0;
+        const double expected =
+            (1 - fy) * ((1 - fx) * map.at<float>(y0, x0) + fx * map.at<float>(y0, x1)) +
+            fy * ((1 - fx) * map.at<float>(y1, x0) + fx * map.at<float>(y1, x1));
+        worst = std::max(worst, std::abs(expected - resized.at<float>(y, x)));
+      }
+    }
+    EXPECT_LT(worst, 1e-5) << out;
+  }
+}
+
+TEST(DepthPipelineMemoryTest, ScaledSizeRoundsHalvesToEvenLikeTheReference) {
+  EXPECT_EQ(ScaledSize({75, 41}, 2.5), cv::Size(30, 16));
+  // 5 / 2 = 2.5 -> 2, 7 / 2 = 3.5 -> 4.
+  EXPECT_EQ(ScaledSize({5, 7}, 2), cv::Size(2, 4));
+  EXPECT_EQ(ScaledSize({5, 7}, 1), cv::Size(5, 7));
+  EXPECT_EQ(ScaledSize({5, 7}, 0), cv::Size(5, 7));
+}
+
+// Two workers, each pair needing 60% of the budget: the second waits until
+// the first has finished, so the reservations never exceed the budget.
+TEST(DepthPipelineMemoryTest, PairsThatFitOnlyOneAtATimeWaitForEachOther) {
+  FakeEngineLog log;
+  MemoryFactory factory(&log, 10);
+  const int64_t budget = 10 * 100 * 50 * 10 / 6;
+  auto pipeline = MakeBudgetedPipeline(&factory, budget, /*workers=*/2);
+  log.delay_ms = 20;
+  std::vector<std::promise<absl::StatusOr<StereoJobResult>>> promises(4);
+  for (auto& promise : promises) {
+    ASSERT_TRUE(pipeline
+                    ->SubmitStereo(PatternJob(100, 50),
+                                   [&promise](absl::StatusOr<StereoJobResult> r) {
+                                     promise.set_value(std::move(r));
+                                   })
+                    .ok());
+  }
+  for (auto& promise : promises) EXPECT_TRUE(promise.get_future().get().ok());
+  EXPECT_EQ(pipeline->memory().peak_in_use(), 10 * 100 * 50);
+  EXPECT_EQ(pipeline->memory().in_use(), 0);
+}
+
+TEST(DepthPipelineMemoryTest, LargestFullScaleIsTheBiggestSizeOfTheAspectThatFits) {
+  FakeEngineLog log;
+  MemoryFactory factory(&log, 10);
+  auto pipeline = MakeBudgetedPipeline(&factory, 10 * 1600 * 900);
+  const LargestFit fit = pipeline->LargestFullScale(16, 9, StereoInput{});
+  EXPECT_EQ(fit.width, 1600);
+  EXPECT_EQ(fit.height, 900);
+}
+
 }  // namespace depth::server

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <future>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "absl/synchronization/notification.h"
@@ -187,4 +188,64 @@ TEST(WorkerPoolTest, RejectsInvalidOptions) {
 }
 
 }  // namespace
+TEST(WorkerPoolTest, BatchesAreCutToTheMemoryBudgetAndReserveItWhileComputing) {
+  SquareRunner::Shared shared;
+  absl::Notification gate;
+  shared.gate = &gate;
+  FakeClock clock;
+  MemoryBudget memory(100);
+  WorkerPoolOptions options = Options(1, 8, 10'000'000, 64, &clock);
+  options.memory = &memory;
+  auto pool = MakePool(options, &shared);
+  std::vector<Result> results(5);
+  for (int i = 0; i < 5; ++i) {
+    Pool::Item item = MakeItem(i, &results[i]);
+    item.memory_bytes = 40;
+    ASSERT_TRUE(pool->Submit(std::move(item)).ok());
+  }
+  // Two items of 40 fill the budget: that batch runs without the delay and
+  // holds its 80 bytes while it computes.
+  while (memory.in_use() != 80) std::this_thread::yield();
+  gate.Notify();
+  clock.Advance(absl::Seconds(10));  // the last, partial batch
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(*results[i].future.get(), i * i);
+  EXPECT_EQ(memory.peak_in_use(), 80);
+  pool->Shutdown();
+  EXPECT_EQ(memory.in_use(), 0);
+  absl::MutexLock lock(&shared.mu);
+  EXPECT_EQ(shared.batch_sizes, (std::vector<size_t>{2, 2, 1}));
+}
+
+TEST(WorkerPoolTest, ABatchWaitsForMemoryHeldElsewhereAndDroppedItemsGiveTheirsBack) {
+  SquareRunner::Shared shared;
+  FakeClock clock;
+  MemoryBudget memory(100);
+  WorkerPoolOptions options = Options(1, 1, 0, 64, &clock);
+  options.memory = &memory;
+  auto pool = MakePool(options, &shared);
+  // Another stage holds most of the room.
+  MemoryReservation held = memory.Reserve(70);
+  Result waiting, expired;
+  Pool::Item item = MakeItem(3, &waiting);
+  item.memory_bytes = 60;
+  ASSERT_TRUE(pool->Submit(std::move(item)).ok());
+  while (memory.waiting() != 1) std::this_thread::yield();
+  EXPECT_EQ(shared.computed.load(), 0);
+  held.Release();
+  EXPECT_EQ(*waiting.future.get(), 9);
+  // An item whose deadline passes while it waits for memory is not computed.
+  held = memory.Reserve(70);
+  Pool::Item late = MakeItem(4, &expired);
+  late.memory_bytes = 60;
+  late.deadline = clock.Now() + absl::Seconds(1);
+  ASSERT_TRUE(pool->Submit(std::move(late)).ok());
+  while (memory.waiting() != 1) std::this_thread::yield();
+  clock.Advance(absl::Seconds(2));
+  held.Release();
+  EXPECT_EQ(expired.future.get().status().code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_EQ(shared.computed.load(), 1);
+  pool->Shutdown();
+  EXPECT_EQ(memory.in_use(), 0);
+}
+
 }  // namespace depth::server

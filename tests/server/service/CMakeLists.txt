@@ -4,3 +4,6 @@ depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_se
 depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc LIBS depth_service)
 add_dependencies(depth_server_process_test depth_server)
 depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc LIBS depth_service)
+depth_add_gtest(memory_admission_process_test SOURCES memory_admission_process_test.cc
+  LIBS depth_service TIMEOUT 600)
+add_dependencies(memory_admission_process_test depth_server)

@@ -1,0 +1,76 @@
+// Estimates of the peak memory one batch needs while it computes, above the
+// process's idle size (weights, libraries and allocator state are not part of
+// a request). Pure functions of the shapes: admission (memory_budget.h)
+// reserves them, engines expose them through StereoEngineFactory /
+// MonoEngineFactory::EstimatePeakBytes, bench/memory_bench prints them beside
+// measured peaks (VmHWM) so the coefficients below stay checked.
+//
+// Every estimate is linear in the batch: a batch of n items needs n times one
+// item's estimate, which is what lets the batcher cut batches by summing.
+#ifndef DEPTH_SERVER_SCHEDULING_MEMORY_MODEL_H_
+#define DEPTH_SERVER_SCHEDULING_MEMORY_MODEL_H_
+
+#include <cstdint>
+#include <functional>
+#include <string>
+
+namespace depth::server {
+
+struct StereoAnywhereMemoryQuery {
+  // The size the network runs at (after any inference scale), unpadded.
+  int width = 0;
+  int height = 0;
+  int batch = 1;
+  // Bytes per element of the autocast compute dtype: 4 (fp32) or 2 (bf16,
+  // fp16). The correlation volumes stay fp32 whatever the precision.
+  int compute_bytes = 4;
+  // The mono volume's hourglass at 1 / 2^vol_downsample of the 1/4 size.
+  int vol_downsample = 0;
+  // The right view runs the mirrored pair in the same batch: twice the work.
+  bool right_view = false;
+};
+
+// Stereo Anywhere (model/stereoanywhere), sizes padded to multiples of 32,
+// V = batch x H/4 x W/4 x W/4 (one 1/4-resolution correlation volume):
+//   fp32 volumes outside the hourglass (stereo volume, its truncation, the
+//   mono volume, the classified disparity / confidence volumes, both
+//   correlation pyramids and the softmax temporaries)
+//   + the 8-channel hourglass volumes at 1/4 (the masked mono volume, its
+//   permuted copy, the upsampled 16-channel 1/8 volume and the convolution
+//   temporaries), divided by 8^vol_downsample, in the compute dtype
+//   + the encoders' full- and half-resolution feature maps per padded pixel.
+int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& query);
+
+// Depth Anything v2 on `images` images of width x height, resized to cover
+// input_size x input_size (multiples of 14, REFERENCE.md section 2): the
+// token activations (N patch tokens x embedding width; the attention runs in
+// row blocks, so nothing grows with N^2) and the DPT head's maps up to the
+// resized image size, which dominate; plus the raw map at the input size.
+// `encoder` is "vits", "vitb" or "vitl" (anything else is costed as vitl).
+int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int width,
+                                 int height, int images, int compute_bytes = 4);
+
+// OpenCV's 3-way SGBM from both views (sgbm_engine.cc), per pair: each
+// matcher's per-thread cost rows (num_disparities x width x 2 bytes for the
+// cost and the aggregated cost of a few rows) and its full-size disparity,
+// plus the engine's grey, disparity and confidence maps.
+int64_t SgbmPeakBytes(int width, int height, int num_disparities, int threads);
+
+// The largest size that fits `budget_bytes` under `estimate` (bytes of one
+// item of width x height), keeping the aspect ratio of aspect_width x
+// aspect_height (16:9 for ServerInfo, the request's own in refusals).
+// Width and height 0 when not even 32 x 32-ish sizes fit.
+struct LargestFit {
+  int width = 0;
+  int height = 0;
+  int64_t pixels() const { return int64_t(width) * height; }
+};
+LargestFit LargestSizeWithin(int64_t budget_bytes, int aspect_width, int aspect_height,
+                             const std::function<int64_t(int width, int height)>& estimate);
+
+// "1.23 GB" style, for messages.
+std::string FormatBytes(int64_t bytes);
+
+}  // namespace depth::server
+
+#endif  // DEPTH_SERVER_SCHEDULING_MEMORY_MODEL_H_

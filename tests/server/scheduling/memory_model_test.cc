@@ -1,0 +1,149 @@
+#include "server/scheduling/memory_model.h"
+
+#include <gtest/gtest.h>
+
+#include <tuple>
+
+namespace depth::server {
+namespace {
+
+int64_t Stereo(int width, int height, int batch = 1, int compute_bytes = 4, int vol_downsample = 0,
+               bool right_view = false) {
+  StereoAnywhereMemoryQuery q;
+  q.width = width;
+  q.height = height;
+  q.batch = batch;
+  q.compute_bytes = compute_bytes;
+  q.vol_downsample = vol_downsample;
+  q.right_view = right_view;
+  return StereoAnywherePeakBytes(q);
+}
+
+constexpr double kGB = 1e9;
+
+// bench/memory_bench on the 24 GB development machine (seeded weights, one
+// pair, 32 iterations, 2 threads): VmHWM above the idle process, MiB.
+struct StereoMeasured {
+  int width, height;
+  int compute_bytes;
+  double request_peak_mib;
+};
+constexpr StereoMeasured kStereoMeasured[] = {
+    {512, 256, 4, 503.3},
+    {768, 384, 4, 1843.7},
+};
+struct VfmMeasured {
+  const char* encoder;
+  int width, height;
+  double request_peak_mib;  // both views of a pair, input size 518
+};
+constexpr VfmMeasured kVfmMeasured[] = {
+    {"vits", 512, 256, 753.5},
+    {"vits", 512, 512, 385.4},
+    {"vits", 1920, 1080, 713.8},
+};
+
+TEST(MemoryModelTest, StereoAnywhereGrowsWithSizeAndBatchAndShrinksWithTheKnobs) {
+  int64_t previous = 0;
+  for (int width = 64; width <= 2048; width += 64) {
+    const int64_t bytes = Stereo(width, width / 2);
+    EXPECT_GT(bytes, previous) << width;
+    previous = bytes;
+  }
+  EXPECT_GT(Stereo(512, 512), Stereo(512, 256));
+  EXPECT_GT(Stereo(1024, 256), Stereo(512, 512)) << "the volumes grow with W^2";
+  EXPECT_EQ(Stereo(512, 256, 3), 3 * Stereo(512, 256));
+  EXPECT_EQ(Stereo(512, 256, 1, 4, 0, /*right_view=*/true), 2 * Stereo(512, 256));
+  EXPECT_LT(Stereo(512, 256, 1, 2), Stereo(512, 256, 1, 4));
+  EXPECT_LT(Stereo(1024, 512, 1, 4, 1), Stereo(1024, 512, 1, 4, 0));
+  EXPECT_LT(Stereo(1024, 512, 1, 4, 2), Stereo(1024, 512, 1, 4, 1));
+  // Padding to multiples of 32: sizes in one step cost the same.
+  EXPECT_EQ(Stereo(481, 250), Stereo(512, 256));
+}
+
+// The estimate must cover each measured peak and stay within 35% of it.
+TEST(MemoryModelTest, StereoAnywhereCoversItsMeasuredPeaks) {
+  for (const StereoMeasured& m : kStereoMeasured) {
+    const double estimate_mib = double(Stereo(m.width, m.height, 1, m.compute_bytes)) / (1 << 20);
+    EXPECT_GE(estimate_mib, m.request_peak_mib) << m.width << "x" << m.height;
+    EXPECT_LE(estimate_mib, 1.35 * m.request_peak_mib) << m.width << "x" << m.height;
+  }
+}
+
+// Issue 19's table (depth_model_bench, fp32, 32 iterations: whole-process
+// peaks, the idle process of about 0.3 GB included). Its 256 x 512 row (1.37
+// GB) is left out: memory_bench measures 0.80 GB for the whole process there.
+TEST(MemoryModelTest, StereoAnywhereAgreesWithTheIssueTable) {
+  struct Row {
+    int width, height;
+    double process_peak_gb;
+  };
+  for (const Row& row : {Row{768, 384, 2.40}, Row{1024, 512, 5.05}, Row{1280, 720, 10.3}}) {
+    const double estimate_gb = double(Stereo(row.width, row.height)) / kGB;
+    EXPECT_GE(estimate_gb, row.process_peak_gb - 0.6) << row.width << "x" << row.height;
+    EXPECT_LE(estimate_gb, row.process_peak_gb * 1.3) << row.width << "x" << row.height;
+  }
+  // The issue's 1080 x 1920 figure: about 35 GB.
+  const double full_hd = double(Stereo(1920, 1080)) / kGB;
+  EXPECT_GT(full_hd, 25);
+  EXPECT_LT(full_hd, 50);
+}
+
+TEST(MemoryModelTest, DepthAnythingV2GrowsWithTheEncoderAndTheResizedSize) {
+  EXPECT_LT(DepthAnythingV2PeakBytes("vits", 518, 512, 256, 2),
+            DepthAnythingV2PeakBytes("vitb", 518, 512, 256, 2));
+  EXPECT_LT(DepthAnythingV2PeakBytes("vitb", 518, 512, 256, 2),
+            DepthAnythingV2PeakBytes("vitl", 518, 512, 256, 2));
+  EXPECT_LT(DepthAnythingV2PeakBytes("vits", 518, 512, 512, 2),
+            DepthAnythingV2PeakBytes("vits", 518, 1024, 512, 2));
+  EXPECT_LT(DepthAnythingV2PeakBytes("vits", 266, 512, 256, 2),
+            DepthAnythingV2PeakBytes("vits", 518, 512, 256, 2));
+  EXPECT_EQ(DepthAnythingV2PeakBytes("vits", 518, 512, 256, 2),
+            2 * DepthAnythingV2PeakBytes("vits", 518, 512, 256, 1));
+  // Portrait and landscape resize to the same token grid.
+  EXPECT_EQ(DepthAnythingV2PeakBytes("vits", 518, 256, 512, 1),
+            DepthAnythingV2PeakBytes("vits", 518, 512, 256, 1));
+}
+
+TEST(MemoryModelTest, DepthAnythingV2CoversItsMeasuredPeaks) {
+  for (const VfmMeasured& m : kVfmMeasured) {
+    const double estimate_mib =
+        double(DepthAnythingV2PeakBytes(m.encoder, 518, m.width, m.height, 2)) / (1 << 20);
+    EXPECT_GE(estimate_mib, m.request_peak_mib) << m.encoder << " " << m.width << "x" << m.height;
+    EXPECT_LE(estimate_mib, 1.35 * m.request_peak_mib)
+        << m.encoder << " " << m.width << "x" << m.height;
+  }
+}
+
+TEST(MemoryModelTest, SgbmGrowsWithRangeAndSizeAndCoversItsMeasuredPeaks) {
+  EXPECT_LT(SgbmPeakBytes(640, 480, 64, 2), SgbmPeakBytes(640, 480, 128, 2));
+  EXPECT_LT(SgbmPeakBytes(640, 480, 64, 2), SgbmPeakBytes(1280, 480, 64, 2));
+  EXPECT_LT(SgbmPeakBytes(640, 480, 64, 1), SgbmPeakBytes(640, 480, 64, 4));
+  // bench/memory_bench --network=sgbm, two threads, the default range (w/4).
+  for (const auto& [width, height, mib] : {std::tuple{1280, 720, 41.7}, std::tuple{1920, 1080, 91.8}}) {
+    const double estimate_mib = double(SgbmPeakBytes(width, height, width / 4, 2)) / (1 << 20);
+    EXPECT_GE(estimate_mib, mib) << width;
+    EXPECT_LE(estimate_mib, 1.35 * mib) << width;
+  }
+}
+
+TEST(MemoryModelTest, LargestSizeWithinIsTheLastSizeThatFits) {
+  const auto area = [](int w, int h) { return int64_t(w) * h; };
+  const LargestFit fit = LargestSizeWithin(1600 * 900, 16, 9, area);
+  EXPECT_EQ(fit.width, 1600);
+  EXPECT_EQ(fit.height, 900);
+  const LargestFit stereo = LargestSizeWithin(int64_t(3) << 30, 16, 9, [](int w, int h) {
+    return Stereo(w, h);
+  });
+  EXPECT_LE(Stereo(stereo.width, stereo.height), int64_t(3) << 30);
+  EXPECT_GT(Stereo(stereo.width + 32, stereo.height + 18), int64_t(3) << 30);
+  EXPECT_EQ(LargestSizeWithin(1, 16, 9, area).pixels(), 0);
+}
+
+TEST(MemoryModelTest, FormatBytes) {
+  EXPECT_EQ(FormatBytes(int64_t{3} << 30), "3.00 GiB");
+  EXPECT_EQ(FormatBytes(int64_t{300} << 20), "300 MiB");
+}
+
+}  // namespace
+}  // namespace depth::server
