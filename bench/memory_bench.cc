@@ -134,8 +134,7 @@ void BenchVfm(const Flags& flags, int height, int width) {
   std::cout << "network=vfm\nvfm_encoder=" << vfm->Encoder() << "\nvfm_input_size=" << input_size
             << "\nprecision=" << depth::model::PrecisionName(precision) << "\n";
   Measure([&] { vfm->PredictRaw(images); },
-          depth::server::DepthAnythingV2PeakBytes(vfm->Encoder(), input_size, width, height, 2,
-                                                  ComputeBytes(precision)));
+          depth::server::DepthAnythingV2PeakBytes(vfm->Encoder(), input_size, width, height, 2));
 }
 
 void BenchSgbm(int height, int width) {

@@ -39,12 +39,11 @@ class TorchMonoFactory final : public MonoEngineFactory {
   // native_input_size: the DAv2 input size S, 0 for a TorchScript VFM (its
   // memory is unknown).
   TorchMonoFactory(std::shared_ptr<model::MonoDepthModel> model, torch::Device device,
-                   EngineIdentity identity, int native_input_size, int compute_bytes)
+                   EngineIdentity identity, int native_input_size)
       : model_(std::move(model)),
         device_(device),
         identity_(std::move(identity)),
-        native_input_size_(native_input_size),
-        compute_bytes_(compute_bytes) {}
+        native_input_size_(native_input_size) {}
 
   absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() override {
     return std::make_unique<TorchMonoEngine>(model_, device_);
@@ -55,8 +54,7 @@ class TorchMonoFactory final : public MonoEngineFactory {
   }
   std::optional<int64_t> EstimatePeakBytes(int width, int height, int images) const override {
     if (native_input_size_ == 0) return std::nullopt;
-    return DepthAnythingV2PeakBytes(identity_.encoder, native_input_size_, width, height, images,
-                                    compute_bytes_);
+    return DepthAnythingV2PeakBytes(identity_.encoder, native_input_size_, width, height, images);
   }
 
  private:
@@ -64,7 +62,6 @@ class TorchMonoFactory final : public MonoEngineFactory {
   torch::Device device_;
   EngineIdentity identity_;
   int native_input_size_;
-  int compute_bytes_;
 };
 
 }  // namespace
@@ -105,8 +102,7 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> CreateTorchMonoEngine(
   identity.encoder = model->Encoder();
   return std::unique_ptr<MonoEngineFactory>(
       new TorchMonoFactory(std::move(model), *device, std::move(identity),
-                           native ? options.input_size : 0,
-                           native && *precision != model::Precision::kFloat32 ? 2 : 4));
+                           native ? options.input_size : 0));
 }
 
 }  // namespace depth::server

@@ -12,36 +12,34 @@ int64_t RoundUp(int64_t x, int64_t multiple) { return (x + multiple - 1) / multi
 
 // Live one-channel fp32 volumes (units of V x 4 bytes) at the peak, which is
 // the hourglass's last aggregation at 1/4: the stereo volume, the mono volume
-// and the classifier / softmax / pyramid temporaries around them.
+// and the classifier / softmax / pyramid temporaries around them (with
+// vol_downsample, the classified volumes interpolated back to 1/4).
 constexpr double kFp32VolumesOutsideHourglass = 14;
 // Live 8-channel hourglass volumes at that point (units of 8 V elements):
 // the masked mono volume, its permuted copy, the 16-channel 1/8 volume
 // upsampled to 1/4 (two units), the two halves of the 1x1x1 convolution and
 // the normalisation / activation / 3x3x3 convolution outputs; the rest of the
-// measured peak is the allocator's fragmentation of these blocks.
-constexpr double kHourglassVolumes = 17;
+// measured peak (bench/memory_bench: 126-156 units of V in all from 256 x
+// 512 to 720 x 1280) is the allocator's fragmentation of these blocks. The
+// 3D convolutions run in fp32 under bf16 autocast too (measured: the bf16
+// peak equals the fp32 one), so this term keeps 4 bytes per element.
+constexpr double kHourglassVolumes = 18;
 // Bytes per padded input pixel (fp32) of the encoders at 1/2 and 1/4 (both
 // views' feature encoder, the context encoder, the GRU states and the
 // full-resolution outputs); scales with the compute dtype.
 constexpr double kEncoderBytesPerPixel = 200;
 
-// Depth Anything v2 encoders: embedding width and DPT head features.
-struct VitShape {
-  int64_t dim;
-  int64_t head_features;
-};
-VitShape VitFor(const std::string& encoder) {
-  if (encoder == "vits") return {384, 64};
-  if (encoder == "vitb") return {768, 128};
-  return {1024, 256};
+// Depth Anything v2 encoders' embedding width.
+int64_t VitDim(const std::string& encoder) {
+  if (encoder == "vits") return 384;
+  if (encoder == "vitb") return 768;
+  return 1024;
 }
-// Token activations: the residual stream, the 4x MLP hidden layer and the
-// four intermediate layers kept for the head.
-constexpr double kTokenVectorsPerDim = 12;
-// The DPT head's fused maps (features channels at 1/14 .. 1/2 of the resized
-// image) and its last convolutions at the resized size, per resized pixel and
-// feature channel.
-constexpr double kHeadBytesPerPixelFeature = 2.8;
+// Peak bytes per patch token and embedding channel of one image: measured
+// (bench/memory_bench, input size 518, fp32) 370-390 for vits at 1370-2739
+// tokens and vitl at 2739, with a margin. The attention runs in row blocks
+// (model/depth_anything_v2/row_products), so nothing grows with tokens^2.
+constexpr double kVfmBytesPerTokenChannel = 420;
 
 // SGBM 3-way keeps, per worker thread, cost and aggregated-cost rows of
 // width x num_disparities 16-bit values for a few rows at a time; the full
@@ -58,36 +56,27 @@ int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& q) {
   const int64_t batch = int64_t(std::max(q.batch, 1)) * (q.right_view ? 2 : 1);
   const int64_t low_w = padded_w / 4, low_h = padded_h / 4;
   const double volume = double(batch) * double(low_h) * double(low_w) * double(low_w);
-  const double hourglass_scale = std::pow(8.0, -std::clamp(q.vol_downsample, 0, 4));
+  const double hourglass_scale = std::pow(8.0, -std::clamp(q.vol_downsample, 0, 6));
   const double compute_bytes = std::clamp(q.compute_bytes, 1, 4);
   const double bytes =
       kFp32VolumesOutsideHourglass * volume * 4 +
-      kHourglassVolumes * 8 * volume * hourglass_scale * compute_bytes +
+      kHourglassVolumes * 8 * volume * hourglass_scale * 4 +
       kEncoderBytesPerPixel * double(batch * padded_h * padded_w) * compute_bytes / 4;
   return int64_t(std::ceil(bytes));
 }
 
 int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int width,
-                                 int height, int images, int compute_bytes) {
-  const VitShape vit = VitFor(encoder);
+                                 int height, int images) {
   // The lower-bound resize to multiples of 14 (REFERENCE.md section 2.2).
   const double s = std::max(double(input_size) / std::max(height, 1),
                             double(input_size) / std::max(width, 1));
   const auto side = [&](int x) {
     return std::max<int64_t>(RoundUp(int64_t(std::ceil(s * x)), 14), RoundUp(input_size, 14));
   };
-  const int64_t resized_w = width >= height ? side(width) : side(height);
-  const int64_t resized_h = width >= height ? side(height) : side(width);
-  const double tokens = double(resized_w / 14) * double(resized_h / 14) + 1;
-  const double bytes_per = std::clamp(compute_bytes, 1, 4);
-  // The attention runs in row blocks (model/depth_anything_v2/row_products):
-  // measured peaks grow with the tokens, not their square.
-  const double per_image =
-      kTokenVectorsPerDim * double(vit.dim) * tokens * bytes_per +
-      kHeadBytesPerPixelFeature * double(vit.head_features) * double(resized_w * resized_h) *
-          bytes_per +
-      // The raw map back at the input size, in fp32.
-      double(width) * double(height) * 4;
+  const double tokens = double(side(width) / 14) * double(side(height) / 14) + 1;
+  const double per_image = kVfmBytesPerTokenChannel * double(VitDim(encoder)) * tokens +
+                           // The raw map back at the input size, in fp32.
+                           double(width) * double(height) * 4;
   return int64_t(std::ceil(per_image)) * std::max(images, 1);
 }
 

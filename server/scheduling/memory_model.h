@@ -22,7 +22,8 @@ struct StereoAnywhereMemoryQuery {
   int height = 0;
   int batch = 1;
   // Bytes per element of the autocast compute dtype: 4 (fp32) or 2 (bf16,
-  // fp16). The correlation volumes stay fp32 whatever the precision.
+  // fp16). Only the encoders' term follows it: the correlation volumes stay
+  // fp32 by design and the hourglass's 3D convolutions do under autocast.
   int compute_bytes = 4;
   // The mono volume's hourglass at 1 / 2^vol_downsample of the 1/4 size.
   int vol_downsample = 0;
@@ -37,18 +38,19 @@ struct StereoAnywhereMemoryQuery {
 //   correlation pyramids and the softmax temporaries)
 //   + the 8-channel hourglass volumes at 1/4 (the masked mono volume, its
 //   permuted copy, the upsampled 16-channel 1/8 volume and the convolution
-//   temporaries), divided by 8^vol_downsample, in the compute dtype
+//   temporaries), divided by 8^vol_downsample, in fp32
 //   + the encoders' full- and half-resolution feature maps per padded pixel.
 int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& query);
 
 // Depth Anything v2 on `images` images of width x height, resized to cover
-// input_size x input_size (multiples of 14, REFERENCE.md section 2): the
-// token activations (N patch tokens x embedding width; the attention runs in
-// row blocks, so nothing grows with N^2) and the DPT head's maps up to the
-// resized image size, which dominate; plus the raw map at the input size.
+// input_size x input_size (multiples of 14, REFERENCE.md section 2): patch
+// tokens x embedding width x a measured constant (the ViT's activations and
+// the DPT head built from its four intermediate layers; the attention runs in
+// row blocks, so nothing grows with tokens^2), plus the raw map at the input
+// size. Measured in fp32; reduced precisions are costed the same.
 // `encoder` is "vits", "vitb" or "vitl" (anything else is costed as vitl).
 int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int width,
-                                 int height, int images, int compute_bytes = 4);
+                                 int height, int images);
 
 // OpenCV's 3-way SGBM from both views (sgbm_engine.cc), per pair: each
 // matcher's per-thread cost rows (num_disparities x width x 2 bytes for the

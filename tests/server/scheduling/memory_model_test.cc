@@ -22,7 +22,8 @@ int64_t Stereo(int width, int height, int batch = 1, int compute_bytes = 4, int 
 constexpr double kGB = 1e9;
 
 // bench/memory_bench on the 24 GB development machine (seeded weights, one
-// pair, 32 iterations, 2 threads): VmHWM above the idle process, MiB.
+// pair, 2 threads; the peak comes before the iterations): VmHWM above the
+// idle process, MiB. compute_bytes 2 is bf16.
 struct StereoMeasured {
   int width, height;
   int compute_bytes;
@@ -31,6 +32,9 @@ struct StereoMeasured {
 constexpr StereoMeasured kStereoMeasured[] = {
     {512, 256, 4, 503.3},
     {768, 384, 4, 1843.7},
+    {1024, 512, 4, 4978.2},
+    {1280, 720, 4, 9386.0},
+    {512, 256, 2, 507.0},
 };
 struct VfmMeasured {
   const char* encoder;
@@ -41,6 +45,7 @@ constexpr VfmMeasured kVfmMeasured[] = {
     {"vits", 512, 256, 753.5},
     {"vits", 512, 512, 385.4},
     {"vits", 1920, 1080, 713.8},
+    {"vitl", 512, 256, 1983.5},  // randomly initialised: the same shapes
 };
 
 TEST(MemoryModelTest, StereoAnywhereGrowsWithSizeAndBatchAndShrinksWithTheKnobs) {
