@@ -90,10 +90,6 @@ void Measure(const std::function<void()>& forward, int64_t estimate_bytes) {
             << "\n";
 }
 
-int ComputeBytes(depth::model::Precision precision) {
-  return precision == depth::model::Precision::kFloat32 ? 4 : 2;
-}
-
 void BenchStereo(const Flags& flags, int height, int width) {
   const depth::model::Precision precision =
       depth::model::ParsePrecision(flags.String("precision", "fp32"));
@@ -110,7 +106,7 @@ void BenchStereo(const Flags& flags, int height, int width) {
   query.width = width;
   query.height = height;
   query.batch = batch;
-  query.compute_bytes = ComputeBytes(precision);
+  query.vol_downsample = 0;
   std::cout << "network=stereoanywhere\nprecision=" << depth::model::PrecisionName(precision)
             << "\niters=" << iters << "\nbatch=" << batch << "\nvol_downsample=0\n";
   Measure([&] { depth::model::Infer(net, inputs, iters); },

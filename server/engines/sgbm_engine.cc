@@ -148,8 +148,9 @@ absl::StatusOr<std::unique_ptr<StereoEngine>> SgbmEngineFactory::CreateInstance(
 
 std::optional<int64_t> SgbmEngineFactory::EstimatePeakBytes(int width, int height, int batch,
                                                             const StereoInput& options) const {
-  const int range = options.max_disparity > 0 ? (options.max_disparity + 15) / 16 * 16
-                                              : NumDisparities(width, options_.max_disparity_fraction);
+  const int range = options.max_disparity > 0
+                        ? (options.max_disparity + 15) / 16 * 16
+                        : NumDisparities(width, options_.max_disparity_fraction);
   return int64_t(batch) * SgbmPeakBytes(width, height, range, cv::getNumThreads());
 }
 

@@ -122,7 +122,6 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
     query.width = width;
     query.height = height;
     query.batch = batch;
-    query.compute_bytes = net_->precision() == model::Precision::kFloat32 ? 4 : 2;
     query.vol_downsample = options.vol_downsample;
     query.right_view = options.want_right_view;
     return StereoAnywherePeakBytes(query);

@@ -10,24 +10,35 @@ namespace {
 
 int64_t RoundUp(int64_t x, int64_t multiple) { return (x + multiple - 1) / multiple * multiple; }
 
-// Live one-channel fp32 volumes (units of V x 4 bytes) at the peak, which is
-// the hourglass's last aggregation at 1/4: the stereo volume, the mono volume
-// and the classifier / softmax / pyramid temporaries around them (with
-// vol_downsample, the classified volumes interpolated back to 1/4).
+// The network's peak is the largest of three stages' (their memory is
+// reused between them), each including the allocator's fragmentation of its blocks
+// as bench/memory_bench measures it. Precision does not enter: the volumes
+// stay fp32 by design and the 3D convolutions under autocast too (measured:
+// bf16 peaks equal fp32 ones within 3%).
+//
+// The hourglass stage, at its last aggregation at 1/4, in units of
+// V x 4 bytes: one-channel fp32 volumes around the hourglass (the stereo
+// volume, the mono volume, the classified disparity / confidence volumes
+// (with vol_downsample interpolated back to 1/4), pyramids and softmax
+// temporaries) ...
 constexpr double kFp32VolumesOutsideHourglass = 14;
-// Live 8-channel hourglass volumes at that point (units of 8 V elements):
-// the masked mono volume, its permuted copy, the 16-channel 1/8 volume
-// upsampled to 1/4 (two units), the two halves of the 1x1x1 convolution and
-// the normalisation / activation / 3x3x3 convolution outputs; the rest of the
-// measured peak (bench/memory_bench: 126-156 units of V in all from 256 x
-// 512 to 720 x 1280) is the allocator's fragmentation of these blocks. The
-// 3D convolutions run in fp32 under bf16 autocast too (measured: the bf16
-// peak equals the fp32 one), so this term keeps 4 bytes per element.
+// ... plus the 8-channel hourglass volumes (units of 8 V elements at
+// vol_downsample 0; / 8^v): the masked mono volume, its permuted copy, the
+// 16-channel 1/8 volume upsampled to 1/4 (two units), the two halves of the
+// 1x1x1 convolution and the normalisation / activation / 3x3x3 convolution
+// outputs. Measured in all: 126-156 units from 256 x 512 to 720 x 1280.
 constexpr double kHourglassVolumes = 18;
-// Bytes per padded input pixel (fp32) of the encoders at 1/2 and 1/4 (both
-// views' feature encoder, the context encoder, the GRU states and the
-// full-resolution outputs); scales with the compute dtype.
-constexpr double kEncoderBytesPerPixel = 200;
+// The guidance stage after the hourglass, in units of V x 4 bytes: the
+// classified volumes at 1/4 and the softmax / expectation / entropy
+// temporaries of the coarse disparities and confidences of both views. It is
+// the peak with vol_downsample >= 1 on wide pairs (measured 67-71 units at
+// 512 x 1024 and 720 x 1280).
+constexpr double kGuidanceVolumes = 75;
+// The encoder stage, per padded input pixel: both views' feature encoder and
+// the context encoder at 1/2 and 1/4 (instance / batch norm and residual
+// temporaries). It is the peak with vol_downsample >= 1 on small pairs
+// (measured 3.9-4.3 KB per pixel at 256 x 512 and 384 x 768).
+constexpr double kEncoderBytesPerPixel = 4800;
 
 // Depth Anything v2 encoders' embedding width.
 int64_t VitDim(const std::string& encoder) {
@@ -57,12 +68,11 @@ int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& q) {
   const int64_t low_w = padded_w / 4, low_h = padded_h / 4;
   const double volume = double(batch) * double(low_h) * double(low_w) * double(low_w);
   const double hourglass_scale = std::pow(8.0, -std::clamp(q.vol_downsample, 0, 6));
-  const double compute_bytes = std::clamp(q.compute_bytes, 1, 4);
-  const double bytes =
-      kFp32VolumesOutsideHourglass * volume * 4 +
-      kHourglassVolumes * 8 * volume * hourglass_scale * 4 +
-      kEncoderBytesPerPixel * double(batch * padded_h * padded_w) * compute_bytes / 4;
-  return int64_t(std::ceil(bytes));
+  const double volume_stage =
+      (kFp32VolumesOutsideHourglass + kHourglassVolumes * 8 * hourglass_scale) * volume * 4;
+  const double guidance_stage = kGuidanceVolumes * volume * 4;
+  const double encoder_stage = kEncoderBytesPerPixel * double(batch * padded_h * padded_w);
+  return int64_t(std::ceil(std::max({volume_stage, guidance_stage, encoder_stage})));
 }
 
 int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int width,

@@ -21,10 +21,6 @@ struct StereoAnywhereMemoryQuery {
   int width = 0;
   int height = 0;
   int batch = 1;
-  // Bytes per element of the autocast compute dtype: 4 (fp32) or 2 (bf16,
-  // fp16). Only the encoders' term follows it: the correlation volumes stay
-  // fp32 by design and the hourglass's 3D convolutions do under autocast.
-  int compute_bytes = 4;
   // The mono volume's hourglass at 1 / 2^vol_downsample of the 1/4 size.
   int vol_downsample = 0;
   // The right view runs the mirrored pair in the same batch: twice the work.
@@ -32,14 +28,16 @@ struct StereoAnywhereMemoryQuery {
 };
 
 // Stereo Anywhere (model/stereoanywhere), sizes padded to multiples of 32,
-// V = batch x H/4 x W/4 x W/4 (one 1/4-resolution correlation volume):
-//   fp32 volumes outside the hourglass (stereo volume, its truncation, the
-//   mono volume, the classified disparity / confidence volumes, both
-//   correlation pyramids and the softmax temporaries)
-//   + the 8-channel hourglass volumes at 1/4 (the masked mono volume, its
-//   permuted copy, the upsampled 16-channel 1/8 volume and the convolution
-//   temporaries), divided by 8^vol_downsample, in fp32
-//   + the encoders' full- and half-resolution feature maps per padded pixel.
+// V = batch x H/4 x W/4 x W/4 (one 1/4-resolution correlation volume): the
+// largest of
+//   the hourglass stage: fp32 volumes around the hourglass (stereo volume,
+//   the mono volume, pyramids) + the 8-channel hourglass volumes at 1/4
+//   (masked mono volume, its permuted copy, the upsampled 16-channel 1/8
+//   volume, convolution temporaries) divided by 8^vol_downsample;
+//   the guidance stage: the classified volumes at 1/4 and the softmax /
+//   entropy temporaries of the coarse disparities and confidences;
+//   the encoder stage: the feature and context encoders per padded pixel.
+// The same at every precision (see memory_model.cc).
 int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& query);
 
 // Depth Anything v2 on `images` images of width x height, resized to cover

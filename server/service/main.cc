@@ -145,7 +145,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "depth_server: %s\n", server.status().ToString().c_str());
     return 1;
   }
-  std::printf("depth_server listening on port %d (metrics port %d), engine %s, memory budget %lld MiB\n",
+  std::printf("depth_server listening on port %d (metrics port %d), engine %s, "
+              "memory budget %lld MiB\n",
               (*server)->port(), (*server)->metrics_port(),
               (*server)->info().stereo_model().engine().c_str(),
               static_cast<long long>((*server)->info().memory_budget_bytes() >> 20));

@@ -165,9 +165,10 @@ std::unique_ptr<DepthPipeline> MakeBudgetedPipeline(StereoEngineFactory* factory
 absl::StatusOr<StereoJobResult> RunJob(DepthPipeline& pipeline, StereoJob job) {
   std::promise<absl::StatusOr<StereoJobResult>> promise;
   auto future = promise.get_future();
-  absl::Status s = pipeline.SubmitStereo(std::move(job), [&promise](absl::StatusOr<StereoJobResult> r) {
-    promise.set_value(std::move(r));
-  });
+  absl::Status s =
+      pipeline.SubmitStereo(std::move(job), [&promise](absl::StatusOr<StereoJobResult> r) {
+        promise.set_value(std::move(r));
+      });
   if (!s.ok()) return s;
   return future.get();
 }
@@ -234,10 +235,11 @@ TEST(DepthPipelineMemoryTest, InferenceScaleRunsTheEngineOnTheResizedPairAndScal
   cv::cvtColor(left_small, gray, cv::COLOR_RGB2GRAY);
   gray.convertTo(disparity_small, CV_32F, 1.0 / 8);
   cv::Mat expected_disparity, expected_scaled_mono;
-  cv::resize(disparity_small, expected_disparity, job.input.left_rgb.size(), 0, 0, cv::INTER_LINEAR);
+  const cv::Size full_size = job.input.left_rgb.size();
+  cv::resize(disparity_small, expected_disparity, full_size, 0, 0, cv::INTER_LINEAR);
   expected_disparity *= 2.5;
   cv::resize(job.input.mono_left, mono_small, small, 0, 0, cv::INTER_LINEAR);
-  cv::resize(mono_small * 4, expected_scaled_mono, job.input.left_rgb.size(), 0, 0, cv::INTER_LINEAR);
+  cv::resize(mono_small * 4, expected_scaled_mono, full_size, 0, 0, cv::INTER_LINEAR);
   expected_scaled_mono *= 2.5;
   EXPECT_LT(MaxAbsDiff(r->output.disparity, expected_disparity), 1e-4);
   EXPECT_LT(MaxAbsDiff(r->output.scaled_mono_left, expected_scaled_mono), 1e-4);

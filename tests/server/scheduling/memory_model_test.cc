@@ -7,13 +7,12 @@
 namespace depth::server {
 namespace {
 
-int64_t Stereo(int width, int height, int batch = 1, int compute_bytes = 4, int vol_downsample = 0,
+int64_t Stereo(int width, int height, int batch = 1, int vol_downsample = 0,
                bool right_view = false) {
   StereoAnywhereMemoryQuery q;
   q.width = width;
   q.height = height;
   q.batch = batch;
-  q.compute_bytes = compute_bytes;
   q.vol_downsample = vol_downsample;
   q.right_view = right_view;
   return StereoAnywherePeakBytes(q);
@@ -23,18 +22,22 @@ constexpr double kGB = 1e9;
 
 // bench/memory_bench on the 24 GB development machine (seeded weights, one
 // pair, 2 threads; the peak comes before the iterations): VmHWM above the
-// idle process, MiB. compute_bytes 2 is bf16.
+// idle process, MiB. vol_downsample >= 1 measured with the model-fidelity
+// branch's depth_model_bench (stereo_peak_above_idle_mb, the same reading).
 struct StereoMeasured {
   int width, height;
-  int compute_bytes;
+  const char* precision;
+  int vol_downsample;
   double request_peak_mib;
 };
 constexpr StereoMeasured kStereoMeasured[] = {
-    {512, 256, 4, 503.3},
-    {768, 384, 4, 1843.7},
-    {1024, 512, 4, 4978.2},
-    {1280, 720, 4, 9386.0},
-    {512, 256, 2, 507.0},
+    {512, 256, "fp32", 0, 503.3},  {768, 384, "fp32", 0, 1843.7},
+    {1024, 512, "fp32", 0, 4978.2}, {1280, 720, "fp32", 0, 9386.0},
+    {512, 256, "bf16", 0, 507.0},  {768, 384, "bf16", 0, 1582.5},
+    {1024, 512, "bf16", 0, 4544.3}, {1280, 720, "bf16", 0, 9518.0},
+    {512, 256, "fp32", 1, 504.9},  {768, 384, "fp32", 1, 1281.3},
+    {1024, 512, "fp32", 1, 2270.3}, {1280, 720, "fp32", 1, 4842.1},
+    {512, 256, "fp32", 2, 475.7},  {768, 384, "fp32", 2, 993.3},
 };
 struct VfmMeasured {
   const char* encoder;
@@ -58,20 +61,25 @@ TEST(MemoryModelTest, StereoAnywhereGrowsWithSizeAndBatchAndShrinksWithTheKnobs)
   EXPECT_GT(Stereo(512, 512), Stereo(512, 256));
   EXPECT_GT(Stereo(1024, 256), Stereo(512, 512)) << "the volumes grow with W^2";
   EXPECT_EQ(Stereo(512, 256, 3), 3 * Stereo(512, 256));
-  EXPECT_EQ(Stereo(512, 256, 1, 4, 0, /*right_view=*/true), 2 * Stereo(512, 256));
-  EXPECT_LT(Stereo(512, 256, 1, 2), Stereo(512, 256, 1, 4));
-  EXPECT_LT(Stereo(1024, 512, 1, 4, 1), Stereo(1024, 512, 1, 4, 0));
-  EXPECT_LT(Stereo(1024, 512, 1, 4, 2), Stereo(1024, 512, 1, 4, 1));
+  EXPECT_EQ(Stereo(512, 256, 1, 0, /*right_view=*/true), 2 * Stereo(512, 256));
+  EXPECT_LT(Stereo(1024, 512, 1, 1), Stereo(1024, 512, 1, 0));
+  EXPECT_LE(Stereo(1024, 512, 1, 2), Stereo(1024, 512, 1, 1));
+  // The guidance stage stays at 1/4: about half the peak remains.
+  EXPECT_LT(Stereo(1920, 1080, 1, 1), Stereo(1920, 1080, 1, 0) / 2);
   // Padding to multiples of 32: sizes in one step cost the same.
   EXPECT_EQ(Stereo(481, 250), Stereo(512, 256));
 }
 
-// The estimate must cover each measured peak and stay within 35% of it.
+// The estimate must cover each measured peak and stay within 40% of it (the
+// allocator's fragmentation makes the measured ratio to V vary by that much).
 TEST(MemoryModelTest, StereoAnywhereCoversItsMeasuredPeaks) {
   for (const StereoMeasured& m : kStereoMeasured) {
-    const double estimate_mib = double(Stereo(m.width, m.height, 1, m.compute_bytes)) / (1 << 20);
-    EXPECT_GE(estimate_mib, m.request_peak_mib) << m.width << "x" << m.height;
-    EXPECT_LE(estimate_mib, 1.35 * m.request_peak_mib) << m.width << "x" << m.height;
+    const double estimate_mib =
+        double(Stereo(m.width, m.height, 1, m.vol_downsample)) / (1 << 20);
+    EXPECT_GE(estimate_mib, m.request_peak_mib)
+        << m.width << "x" << m.height << " " << m.precision << " v" << m.vol_downsample;
+    EXPECT_LE(estimate_mib, 1.4 * m.request_peak_mib)
+        << m.width << "x" << m.height << " " << m.precision << " v" << m.vol_downsample;
   }
 }
 
@@ -125,7 +133,8 @@ TEST(MemoryModelTest, SgbmGrowsWithRangeAndSizeAndCoversItsMeasuredPeaks) {
   EXPECT_LT(SgbmPeakBytes(640, 480, 64, 2), SgbmPeakBytes(1280, 480, 64, 2));
   EXPECT_LT(SgbmPeakBytes(640, 480, 64, 1), SgbmPeakBytes(640, 480, 64, 4));
   // bench/memory_bench --network=sgbm, two threads, the default range (w/4).
-  for (const auto& [width, height, mib] : {std::tuple{1280, 720, 41.7}, std::tuple{1920, 1080, 91.8}}) {
+  for (const auto& [width, height, mib] :
+       {std::tuple{1280, 720, 41.7}, std::tuple{1920, 1080, 91.8}}) {
     const double estimate_mib = double(SgbmPeakBytes(width, height, width / 4, 2)) / (1 << 20);
     EXPECT_GE(estimate_mib, mib) << width;
     EXPECT_LE(estimate_mib, 1.35 * mib) << width;
