@@ -39,6 +39,10 @@ constexpr double kGuidanceVolumes = 75;
 // temporaries). It is the peak with vol_downsample >= 1 on small pairs
 // (measured 3.9-4.3 KB per pixel at 256 x 512 and 384 x 768).
 constexpr double kEncoderBytesPerPixel = 4800;
+// Per pair, whatever the size: the intra-op threads' workspaces and the
+// allocator arenas' slack. The same 256 x 512 pair measured 475-647 MiB
+// across runs (32 iterations on a quieter machine gave the most).
+constexpr double kPerPairBytes = 128.0 * (1 << 20);
 
 // Depth Anything v2 encoders' embedding width.
 int64_t VitDim(const std::string& encoder) {
@@ -72,7 +76,8 @@ int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& q) {
       (kFp32VolumesOutsideHourglass + kHourglassVolumes * 8 * hourglass_scale) * volume * 4;
   const double guidance_stage = kGuidanceVolumes * volume * 4;
   const double encoder_stage = kEncoderBytesPerPixel * double(batch * padded_h * padded_w);
-  return int64_t(std::ceil(std::max({volume_stage, guidance_stage, encoder_stage})));
+  return int64_t(std::ceil(std::max({volume_stage, guidance_stage, encoder_stage}) +
+                           kPerPairBytes * double(batch)));
 }
 
 int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int width,
