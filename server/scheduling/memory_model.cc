@@ -26,8 +26,9 @@ constexpr double kFp32VolumesOutsideHourglass = 14;
 // vol_downsample 0; / 8^v): the masked mono volume, its permuted copy, the
 // 16-channel 1/8 volume upsampled to 1/4 (two units), the two halves of the
 // 1x1x1 convolution and the normalisation / activation / 3x3x3 convolution
-// outputs. Measured in all: 126-156 units from 256 x 512 to 720 x 1280.
-constexpr double kHourglassVolumes = 18;
+// outputs. Measured in all: 126-169 units from 256 x 512 to 720 x 1280
+// (one size varies by up to 25% between runs).
+constexpr double kHourglassVolumes = 20;
 // The guidance stage after the hourglass, in units of V x 4 bytes: the
 // classified volumes at 1/4 and the softmax / expectation / entropy
 // temporaries of the coarse disparities and confidences of both views. It is

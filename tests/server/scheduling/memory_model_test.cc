@@ -33,10 +33,12 @@ struct StereoMeasured {
 constexpr StereoMeasured kStereoMeasured[] = {
     {512, 256, "fp32", 0, 503.3},  {512, 256, "fp32", 0, 647.3},
     {768, 384, "fp32", 0, 1843.7}, {768, 384, "fp32", 0, 1717.7},
-    {1024, 512, "fp32", 0, 4978.2}, {1280, 720, "fp32", 0, 9386.0},
+    {1024, 512, "fp32", 0, 4978.2}, {1024, 512, "fp32", 0, 4370.2},
+    {1280, 720, "fp32", 0, 9386.0},
     {512, 256, "bf16", 0, 507.0},  {512, 256, "bf16", 0, 571.1},
     {768, 384, "bf16", 0, 1582.5}, {768, 384, "bf16", 0, 1833.4},
-    {1024, 512, "bf16", 0, 4544.3}, {1280, 720, "bf16", 0, 9518.0},
+    {1024, 512, "bf16", 0, 4544.3}, {1024, 512, "bf16", 0, 5392.3},
+    {1280, 720, "bf16", 0, 9518.0},
     {512, 256, "fp32", 1, 504.9},  {768, 384, "fp32", 1, 1281.3},
     {1024, 512, "fp32", 1, 2270.3}, {1280, 720, "fp32", 1, 4842.1},
     {512, 256, "fp32", 2, 475.7},  {768, 384, "fp32", 2, 993.3},
@@ -73,16 +75,16 @@ TEST(MemoryModelTest, StereoAnywhereGrowsWithSizeAndBatchAndShrinksWithTheKnobs)
   EXPECT_EQ(Stereo(481, 250), Stereo(512, 256));
 }
 
-// The estimate must cover each measured peak and stay within 70% of it: the
+// The estimate must cover each measured peak and stay within 80% of it: the
 // allocator's fragmentation makes repeated runs of one size differ by up to
-// 35% (the 256 x 512 pair: 475-647 MiB), most on small pairs.
+// 35% (the 256 x 512 pair: 475-647 MiB; 512 x 1024 bf16: 4544-5392 MiB).
 TEST(MemoryModelTest, StereoAnywhereCoversItsMeasuredPeaks) {
   for (const StereoMeasured& m : kStereoMeasured) {
     const double estimate_mib =
         double(Stereo(m.width, m.height, 1, m.vol_downsample)) / (1 << 20);
     EXPECT_GE(estimate_mib, m.request_peak_mib)
         << m.width << "x" << m.height << " " << m.precision << " v" << m.vol_downsample;
-    EXPECT_LE(estimate_mib, 1.7 * m.request_peak_mib)
+    EXPECT_LE(estimate_mib, 1.8 * m.request_peak_mib)
         << m.width << "x" << m.height << " " << m.precision << " v" << m.vol_downsample;
   }
 }
