@@ -15,8 +15,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       depth::server::PrepareStereo(request, request.options(), limits);
   if (!prepared.ok()) return 0;
   const depth::server::StereoInput& input = prepared->job.input;
+  // RGB pairs, or gray pairs (8 or 16 bits) with RGB copies for the VFM.
+  const int type = input.left_rgb.type();
+  const bool gray = type == CV_8UC1 || type == CV_16UC1;
   const bool consistent =
-      input.left_rgb.type() == CV_8UC3 && input.left_rgb.size() == input.right_rgb.size() &&
+      (type == CV_8UC3 || gray) && input.right_rgb.type() == type &&
+      (!gray || prepared->job.vfm_left_rgb.type() == CV_8UC3) &&
+      input.left_rgb.size() == input.right_rgb.size() &&
       uint64_t(input.left_rgb.total()) <= limits.image.max_pixels &&
       (input.mono_left.empty() || input.mono_left.size() == input.left_rgb.size()) &&
       input.iterations >= 0 && uint32_t(input.iterations) <= limits.max_iterations;

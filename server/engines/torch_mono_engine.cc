@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "server/engines/torch_tensors.h"
+#include "server/scheduling/memory_model.h"
 
 namespace depth::server {
 namespace {
@@ -38,9 +39,14 @@ class TorchMonoEngine final : public MonoEngine {
 
 class TorchMonoFactory final : public MonoEngineFactory {
  public:
+  // native_input_size: the DAv2 input size S, 0 for a TorchScript VFM (its
+  // memory is unknown).
   TorchMonoFactory(std::shared_ptr<model::MonoDepthModel> model, torch::Device device,
-                   EngineIdentity identity)
-      : model_(std::move(model)), device_(device), identity_(std::move(identity)) {}
+                   EngineIdentity identity, int native_input_size)
+      : model_(std::move(model)),
+        device_(device),
+        identity_(std::move(identity)),
+        native_input_size_(native_input_size) {}
 
   absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() override {
     return std::make_unique<TorchMonoEngine>(model_, device_);
@@ -49,11 +55,16 @@ class TorchMonoFactory final : public MonoEngineFactory {
   void InitWorkerThread(int threads_per_worker) const override {
     SetTorchThreads(threads_per_worker);
   }
+  std::optional<int64_t> EstimatePeakBytes(int width, int height, int images) const override {
+    if (native_input_size_ == 0) return std::nullopt;
+    return DepthAnythingV2PeakBytes(identity_.encoder, native_input_size_, width, height, images);
+  }
 
  private:
   std::shared_ptr<model::MonoDepthModel> model_;
   torch::Device device_;
   EngineIdentity identity_;
+  int native_input_size_;
 };
 
 // The options checked and the model loaded: the Depth Anything v2 network
@@ -121,7 +132,8 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> FactoryOf(const LoadedMono& l
   identity.encoder = model->Encoder();
   identity.convention = model->Convention();
   return std::unique_ptr<MonoEngineFactory>(
-      new TorchMonoFactory(std::move(model), loaded.device, std::move(identity)));
+      new TorchMonoFactory(std::move(model), loaded.device, std::move(identity),
+                           loaded.torchscript ? 0 : options.input_size));
 }
 
 }  // namespace

@@ -16,12 +16,15 @@
 #include "server/engines/sgbm_engine.h"
 #include "server/engines/stereoanywhere_engine.h"
 #include "server/engines/torch_mono_engine.h"
+#include "server/scheduling/memory_limit.h"
 #include "server/codec/rectifier.h"
 
 namespace depth::server {
 namespace {
 
 constexpr char kServiceName[] = "depth.v1.DepthService";
+// The automatic memory budget's share of the process's limit.
+constexpr double kAutoMemoryShare = 0.8;
 
 absl::StatusOr<std::unique_ptr<StereoEngineFactory>> MakeStereoEngine(
     const DepthServerOptions& options, ServerMetrics* metrics) {
@@ -136,6 +139,9 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
     return absl::InvalidArgumentError("--iters must be between 1 and --max_iters");
   }
   if (limits.image.max_pixels < 1) return absl::InvalidArgumentError("--max_pixels must be >= 1");
+  if (options.max_memory_mb < 0 && options.max_memory_mb != kAutoMemoryBudget) {
+    return absl::InvalidArgumentError("--max_memory_mb must be >= 0 (or -1: automatic)");
+  }
   if (options.service.stream_window < 1) {
     return absl::InvalidArgumentError("--stream_window must be >= 1");
   }
@@ -207,6 +213,17 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
     server->estimate_mono_factory_ = std::move(mono->estimate_mono);
   }
   // The automatic settings, resolved here and nowhere else.
+  if (options.max_memory_mb == kAutoMemoryBudget) {
+    absl::StatusOr<int64_t> limit = ProcessMemoryLimitBytes();
+    if (!limit.ok()) {
+      return absl::Status(limit.status().code(),
+                          absl::StrCat("--max_memory_mb: cannot find this process's memory limit (",
+                                       limit.status().message(), "); set it"));
+    }
+    options.pipeline.memory_budget_bytes = int64_t(double(*limit) * kAutoMemoryShare);
+  } else {
+    options.pipeline.memory_budget_bytes = options.max_memory_mb << 20;
+  }
   const bool gpu = absl::StartsWith(server->stereo_factory_->Identity().device, "cuda");
   const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
   for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
@@ -246,6 +263,17 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   info.set_max_pixels(options.service.limits.image.max_pixels);
   info.set_max_message_bytes(uint64_t(options.max_message_bytes));
   info.set_stream_window(options.service.stream_window);
+  // Admission: the budget and the largest full-scale 16:9 pair at the
+  // server's default vol_downsample.
+  if ((*pipeline)->memory_budget_bytes() > 0) {
+    info.set_memory_budget_bytes(uint64_t((*pipeline)->memory_budget_bytes()));
+    StereoInput defaults;
+    defaults.vol_downsample = int(options.service.limits.default_vol_downsample);
+    const LargestFit largest = (*pipeline)->LargestFullScale(16, 9, defaults);
+    info.set_max_full_scale_pixels(uint64_t(largest.pixels()));
+    info.set_max_full_scale_width(uint32_t(largest.width));
+    info.set_max_full_scale_height(uint32_t(largest.height));
+  }
   FillPoolInfo(options.pipeline.stereo_pool, info.add_pools());
   if (server->mono_factory_) FillPoolInfo(options.pipeline.vfm_pool, info.add_pools());
 

@@ -41,6 +41,9 @@ std::string StereoEngineKindName(StereoEngineKind kind);
 // engine's device and the machine's cores (DepthServer::Start).
 inline constexpr size_t kAutoBatchSize = 0;
 inline constexpr int kAutoThreads = 0;
+// max_memory_mb at this is 80% of the memory the process may use (its
+// cgroup limit, else MemTotal).
+inline constexpr int64_t kAutoMemoryBudget = -1;
 
 // The whole server configuration; each default is written here or in the
 // Options struct it comes from, and depth_server's flags only map onto it.
@@ -72,6 +75,9 @@ struct DepthServerOptions {
   ServiceOptions service;
   // Threads decoding requests (and encoding nothing else) off gRPC's threads.
   int decode_threads = 2;
+  // Memory admission's budget in MiB for the batches computing at once;
+  // 0 disables admission. Resolved into pipeline.memory_budget_bytes.
+  int64_t max_memory_mb = kAutoMemoryBudget;
   // Tests inject engines; when set they replace the configured ones.
   std::unique_ptr<StereoEngineFactory> stereo_factory;
   std::unique_ptr<MonoEngineFactory> mono_factory;

@@ -60,6 +60,14 @@ ABSL_FLAG(uint64_t, max_pixels, Defaults().service.limits.image.max_pixels,
 ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes, "Largest gRPC message");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
+ABSL_FLAG(int64_t, max_memory_mb, Defaults().max_memory_mb,
+          "Memory budget in MiB for the batches computing at once: a request reserves its "
+          "estimated peak while it computes, waits while others hold the room and is refused "
+          "(RESOURCE_EXHAUSTED) when it can never fit; -1: 80% of the memory this process may "
+          "use (cgroup limit, else MemTotal); 0: no memory admission");
+ABSL_FLAG(uint32_t, vol_downsample, Defaults().service.limits.default_vol_downsample,
+          "Default vol_downsample of the neural engine (the mono volume aggregated at 1/2^v of "
+          "the 1/4 resolution: less memory); requests may set their own");
 ABSL_FLAG(std::string, device, Defaults().compute.device, "cpu, cuda or cuda:N");
 ABSL_FLAG(std::string, precision, Defaults().compute.precision,
           "Native networks' precision: fp32 (exact), bf16 (autocast; faster on AVX-512 BF16 "
@@ -131,15 +139,19 @@ int main(int argc, char** argv) {
   options.service.limits.max_iterations = absl::GetFlag(FLAGS_max_iters);
   options.service.limits.image.max_pixels = absl::GetFlag(FLAGS_max_pixels);
   options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
+  options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
+  options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
 
   auto server = depth::server::DepthServer::Start(std::move(options));
   if (!server.ok()) {
     std::fprintf(stderr, "depth_server: %s\n", server.status().ToString().c_str());
     return 1;
   }
-  std::printf("depth_server listening on port %d (metrics port %d), engine %s\n",
+  std::printf("depth_server listening on port %d (metrics port %d), engine %s, "
+              "memory budget %lld MiB\n",
               (*server)->port(), (*server)->metrics_port(),
-              (*server)->info().stereo_model().engine().c_str());
+              (*server)->info().stereo_model().engine().c_str(),
+              static_cast<long long>((*server)->info().memory_budget_bytes() >> 20));
   std::fflush(stdout);
 
   int signal_number = 0;

@@ -1,2 +1,3 @@
-depth_add_gtest(codec_test SOURCES calibration_test.cc image_decoding_test.cc stereo_request_test.cc
+depth_add_gtest(codec_test
+  SOURCES calibration_test.cc image_decoding_test.cc memory_options_test.cc stereo_request_test.cc
   LIBS depth_codec)

@@ -6,3 +6,6 @@ depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc L
 add_dependencies(depth_server_process_test depth_server)
 depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc LIBS depth_service)
 depth_add_gtest(geometry_service_test SOURCES geometry_service_test.cc LIBS depth_service TIMEOUT 300)
+depth_add_gtest(memory_admission_process_test SOURCES memory_admission_process_test.cc
+  LIBS depth_service TIMEOUT 600)
+add_dependencies(memory_admission_process_test depth_server)
