@@ -13,9 +13,7 @@ if(DEPTH_BUILD_SERVICE)
   # Rectification per frame: building remap tables (cache miss) vs remapping.
   add_executable(depth_rectification_bench rectification_bench.cc)
   target_link_libraries(depth_rectification_bench PRIVATE depth_codec)
-endif()
 
-if(DEPTH_BUILD_SERVICE)
   # Peak RSS of the real networks beside the scheduling layer's memory model.
   add_executable(depth_memory_bench memory_bench.cc)
   target_link_libraries(depth_memory_bench PRIVATE depth_engines depth_scheduling depth_model)

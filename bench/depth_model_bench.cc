@@ -36,7 +36,6 @@
 #include <functional>
 #include <iostream>
 #include <limits>
-#include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -52,37 +51,14 @@
 #include "model/depth_anything_v2/mono_model.h"
 #include "model/host_memory.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
+#include "bench/bench_support.h"
 #include "tests/checkpoint/archive_builder.h"
 
 namespace {
 
 using depth::model::StereoAnywhereRun;
 
-class Flags {
- public:
-  Flags(int argc, char** argv) {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      const size_t eq = arg.find('=');
-      if (arg.rfind("--", 0) != 0 || eq == std::string::npos) {
-        throw std::invalid_argument("expected --name=value, got " + arg);
-      }
-      values_[arg.substr(2, eq - 2)] = arg.substr(eq + 1);
-    }
-  }
-
-  std::string String(const std::string& name, const std::string& fallback) const {
-    const auto it = values_.find(name);
-    return it == values_.end() ? fallback : it->second;
-  }
-  int Int(const std::string& name, int fallback) const {
-    const auto it = values_.find(name);
-    return it == values_.end() ? fallback : std::stoi(it->second);
-  }
-
- private:
-  std::map<std::string, std::string> values_;
-};
+using depth::bench::Flags;
 
 // Milliseconds of fn(), waiting for the device to finish.
 double TimeMs(const torch::Device& device, const std::function<void()>& fn) {
@@ -94,25 +70,16 @@ double TimeMs(const torch::Device& device, const std::function<void()>& fn) {
       .count();
 }
 
-// A field of /proc/self/status in MB ("VmHWM", "VmRSS"), -1 when unreadable.
-double StatusMb(const std::string& field) {
-  std::ifstream status("/proc/self/status");
-  for (std::string line; std::getline(status, line);) {
-    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024;
-  }
-  return -1;
-}
-
 // Peak resident size of what runs between construction and Report: the
 // kernel's high-water mark, reset to the current size first.
 class PeakRss {
  public:
   PeakRss() {
-    std::ofstream("/proc/self/clear_refs") << "5";
-    idle_mb_ = StatusMb("VmRSS");
+    depth::bench::ResetPeakRss();
+    idle_mb_ = depth::bench::ProcStatusMb("VmRSS");
   }
   void Report(const std::string& prefix) const {
-    const double peak = StatusMb("VmHWM");
+    const double peak = depth::bench::ProcStatusMb("VmHWM");
     std::cout << prefix << "_idle_rss_mb=" << idle_mb_ << "\n"
               << prefix << "_peak_rss_mb=" << peak << "\n"
               << prefix << "_peak_above_idle_mb=" << peak - idle_mb_ << "\n";

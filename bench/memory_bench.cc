@@ -14,16 +14,15 @@
 // the estimate (estimate_mb) predicts. The allocator keeps freed blocks
 // (model/host_memory.h), as the server does.
 #include <chrono>
-#include <fstream>
 #include <functional>
 #include <iostream>
-#include <map>
 #include <stdexcept>
 #include <string>
 
 #include <opencv2/core.hpp>
 #include <torch/torch.h>
 
+#include "bench/bench_support.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "model/host_memory.h"
 #include "model/precision.h"
@@ -33,45 +32,19 @@
 
 namespace {
 
-class Flags {
- public:
-  Flags(int argc, char** argv) {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      const size_t eq = arg.find('=');
-      if (arg.rfind("--", 0) != 0 || eq == std::string::npos) {
-        throw std::invalid_argument("expected --name=value, got " + arg);
-      }
-      values_[arg.substr(2, eq - 2)] = arg.substr(eq + 1);
-    }
-  }
-  std::string String(const std::string& name, const std::string& fallback) const {
-    const auto it = values_.find(name);
-    return it == values_.end() ? fallback : it->second;
-  }
-  int Int(const std::string& name, int fallback) const {
-    const auto it = values_.find(name);
-    return it == values_.end() ? fallback : std::stoi(it->second);
-  }
+using depth::bench::Flags;
 
- private:
-  std::map<std::string, std::string> values_;
-};
-
-// A "VmRSS:" / "VmHWM:" line of /proc/self/status in MiB.
+// A "VmRSS" / "VmHWM" reading in MiB; this bench is meaningless without it.
 double StatusMiB(const std::string& key) {
-  std::ifstream status("/proc/self/status");
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind(key + ":", 0) == 0) return std::stod(line.substr(key.size() + 1)) / 1024.0;
-  }
-  throw std::runtime_error("no " + key + " in /proc/self/status");
+  const double mib = depth::bench::ProcStatusMb(key);
+  if (mib < 0) throw std::runtime_error("no " + key + " in /proc/self/status");
+  return mib;
 }
 
 void ResetPeak() {
-  std::ofstream clear("/proc/self/clear_refs");
-  clear << "5";
-  if (!clear) throw std::runtime_error("cannot reset VmHWM through /proc/self/clear_refs");
+  if (!depth::bench::ResetPeakRss()) {
+    throw std::runtime_error("cannot reset VmHWM through /proc/self/clear_refs");
+  }
 }
 
 // Runs `forward` between an idle reading and a peak reading; prints both.

@@ -96,8 +96,8 @@ class SgbmEngine final : public StereoEngine {
     const int width = input.left_rgb.cols, height = input.left_rgb.rows;
     const int num_disparities =
         NumDisparities(width, options_.max_disparity_fraction, input.max_disparity);
-    // Pairs run one at a time: the key's batch field carries the range.
-    SgbmMatchers& matchers = cache_.GetOrCreate({width, height, num_disparities}, [&] {
+    // Matchers are cached per size and search range; pairs run one at a time.
+    SgbmMatchers& matchers = cache_.GetOrCreate({width, height, 1, num_disparities}, [&] {
       auto m = std::make_unique<SgbmMatchers>();
       m->num_disparities = num_disparities;
       m->matcher = MakeMatcher(options_, m->num_disparities);

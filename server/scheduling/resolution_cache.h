@@ -20,13 +20,17 @@ struct ResolutionKey {
   int width = 0;
   int height = 0;
   int batch_size = 1;
+  // Any other setting the derived state depends on (SGBM: its disparity
+  // range); 0 when there is none.
+  int variant = 0;
 
   bool operator==(const ResolutionKey& o) const {
-    return width == o.width && height == o.height && batch_size == o.batch_size;
+    return width == o.width && height == o.height && batch_size == o.batch_size &&
+           variant == o.variant;
   }
   template <typename H>
   friend H AbslHashValue(H h, const ResolutionKey& k) {
-    return H::combine(std::move(h), k.width, k.height, k.batch_size);
+    return H::combine(std::move(h), k.width, k.height, k.batch_size, k.variant);
   }
 };
 
