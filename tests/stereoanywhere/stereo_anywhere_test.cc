@@ -66,6 +66,16 @@ void ExpectNoiseEqual(const torch::Tensor& actual, const torch::Tensor& expected
       << name;
 }
 
+// Runs of the same pairs in different batches (alone, beside their mirrors,
+// beside another pair, or in two separate runs of a doubled batch) take
+// different BLAS and oneDNN blockings, and the recurrent iterations carry the
+// rounding on: up to 1.4e-5 px and 5.2e-5 in stereo confidence (softlrc
+// samples the other view at x - d, where edges amplify) were measured on
+// AVX-512 machines. The bounds are a tenth of section 8's tolerances for the
+// disparity and half of them for the confidence.
+constexpr double kBatchNoisePx = 2e-4;
+constexpr double kBatchNoiseConfidence = 5e-4;
+
 class StereoAnywhereParityTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -262,7 +272,7 @@ TEST_F(StereoAnywhereParityTest, BatchOfPairsMatchesEachPairAlone) {
                                      std::pair<int, const StereoOutputs*>{1, &alone_b}}) {
     const auto pick = [index = index](const torch::Tensor& t) { return t.narrow(0, index, 1); };
     const std::string name = "pair " + std::to_string(index);
-    ExpectClose(pick(batched.disparity), alone->disparity, 1e-5, name + " disparity");
+    ExpectClose(pick(batched.disparity), alone->disparity, kBatchNoisePx, name + " disparity");
     ExpectClose(pick(batched.confidence), alone->confidence, 1e-5, name + " confidence");
     ExpectClose(pick(batched.scaled_mono_left), alone->scaled_mono_left, 1e-5,
                 name + " scaled_mono_left");
@@ -340,14 +350,17 @@ TEST_F(StereoAnywhereParityTest, RightViewStagedAndWarmStartedRunsShareTheIterat
   warm.Iterate(3);
   const StereoOutputs cold_out = cold.Finish(), warm_out = warm.Finish();
   EXPECT_EQ(cold_out.iterations, 3);
-  // Two separate runs of the doubled batch: BLAS may split the work
-  // differently, so within 1e-5 rather than bitwise-relative float noise.
-  ExpectClose(warm_out.disparity, cold_out.disparity, 1e-5, "disparity");
-  ExpectClose(warm_out.disparity_right, cold_out.disparity_right, 1e-5, "disparity_right");
-  ExpectClose(warm_out.stereo_confidence, cold_out.stereo_confidence, 1e-5, "stereo_confidence");
+  ExpectClose(warm_out.disparity, cold_out.disparity, kBatchNoisePx, "disparity");
+  ExpectClose(warm_out.disparity_right, cold_out.disparity_right, kBatchNoisePx,
+              "disparity_right");
+  ExpectClose(warm_out.stereo_confidence, cold_out.stereo_confidence, kBatchNoiseConfidence,
+              "stereo_confidence");
   const StereoOutputs alone = Infer(fixture_->model, inputs, 3);
-  ExpectClose(cold_out.disparity, alone.disparity, 1e-5, "direct view beside its mirror");
-  EXPECT_GT(MaxAbsDiff(early.disparity_right, cold_out.disparity_right), 1e-3);
+  ExpectClose(cold_out.disparity, alone.disparity, kBatchNoisePx, "direct view beside its mirror");
+  // Two iterations fewer is a real change, far beyond both bounds.
+  EXPECT_GT(MaxAbsDiff(early.disparity_right, cold_out.disparity_right), 10 * kBatchNoisePx);
+  EXPECT_GT(MaxAbsDiff(early.stereo_confidence, cold_out.stereo_confidence),
+            10 * kBatchNoiseConfidence);
 }
 
 // Section 10: the mono volume aggregated at half the 1/4 resolution.
