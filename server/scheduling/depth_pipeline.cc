@@ -261,11 +261,18 @@ absl::StatusOr<double> DepthPipeline::ChooseScale(const StereoJob& job, bool run
   return absl::ResourceExhaustedError(message);
 }
 
+bool DepthPipeline::NeedsVfm(const StereoJob& job) const {
+  return job.input.mono_left.empty() &&
+         (stereo_factory_->NeedsMono() || (job.want_mono && has_vfm()));
+}
+
+absl::StatusOr<double> DepthPipeline::InferenceScale(const StereoJob& job) const {
+  return ChooseScale(job, NeedsVfm(job));
+}
+
 absl::Status DepthPipeline::SubmitStereo(StereoJob job,
                                          std::function<void(absl::StatusOr<StereoJobResult>)> done) {
-  const bool has_client_mono = !job.input.mono_left.empty();
-  const bool needs_vfm =
-      !has_client_mono && (stereo_factory_->NeedsMono() || (job.want_mono && has_vfm()));
+  const bool needs_vfm = NeedsVfm(job);
   if (needs_vfm && !has_vfm()) {
     return absl::FailedPreconditionError(
         "this server has no monocular model (start it with --vfm_weights or --vfm_torchscript): "

@@ -105,6 +105,11 @@ class DepthPipeline {
                           std::function<bool()> is_cancelled,
                           std::function<void(absl::StatusOr<MonoJobResult>)> done);
 
+  // The inference scale SubmitStereo would run `job` at (a function of its
+  // size and options alone), or the RESOURCE_EXHAUSTED it would return. A
+  // stream compares it with its previous frame's before warm-starting.
+  absl::StatusOr<double> InferenceScale(const StereoJob& job) const;
+
   // Finishes every accepted job, then stops the workers.
   void Shutdown();
 
@@ -137,6 +142,8 @@ class DepthPipeline {
   int64_t StereoBytes(int width, int height, const StereoInput& options) const;
   int64_t VfmBytes(int width, int height, int images) const;
   bool StagesFit(int width, int height, const StereoInput& options, bool runs_vfm) const;
+  // Whether the job's stereo stage waits for the VFM's maps.
+  bool NeedsVfm(const StereoJob& job) const;
   // The scale the job runs at, or RESOURCE_EXHAUSTED.
   absl::StatusOr<double> ChooseScale(const StereoJob& job, bool runs_vfm) const;
 

@@ -198,7 +198,9 @@ void StreamSession::AcceptFrameLocked(Frame frame) {
 void StreamSession::SubmitLocked(Frame frame) {
   StereoJob& job = frame.prepared.job;
   if (stream_options_.warm_start()) {
+    const absl::StatusOr<double> scale = env_.pipeline->InferenceScale(job);
     if (frame.reset_temporal_state || last_thumbnail_.empty() ||
+        !(scale.ok() && float(*scale) == last_inference_scale_) ||
         SceneChanged(last_thumbnail_, frame.thumbnail)) {
       last_disparity_low_.release();
     }
@@ -235,9 +237,11 @@ void StreamSession::OnFrameComputed(const Frame& frame, absl::StatusOr<StereoJob
   response.set_frame_index(frame.index);
   response.set_warm_started(frame.warm_started);
   cv::Mat disparity_low;
+  float inference_scale = 1;
   absl::Status status = result.status();
   if (result.ok()) {
     disparity_low = result->output.disparity_low;
+    inference_scale = result->inference_scale;
     status = CompleteStereoResponse(*result, frame.prepared.plan,
                                     CallTimes{frame.start, frame.decode_ms}, *env_.info, &response);
     if (status.ok()) env_.metrics->RecordStereoCall(response.timings(), *result);
@@ -252,6 +256,7 @@ void StreamSession::OnFrameComputed(const Frame& frame, absl::StatusOr<StereoJob
     AddTimings(response.timings(), &timing_sum_);
     pending_[frame.index] = std::move(response);
     last_disparity_low_ = disparity_low;
+    last_inference_scale_ = inference_scale;
     last_thumbnail_ = frame.thumbnail;
     WriteNextLocked();
   }

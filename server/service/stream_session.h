@@ -134,6 +134,9 @@ class StreamSession {
   std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
   // Warm start: the last computed frame's engine state and thumbnail.
   cv::Mat last_disparity_low_ ABSL_GUARDED_BY(mu_);
+  // The inference scale that computed last_disparity_low_: a map of another
+  // scale has another size and unit, so it cannot warm-start a frame.
+  float last_inference_scale_ ABSL_GUARDED_BY(mu_) = 1;
   cv::Mat last_thumbnail_ ABSL_GUARDED_BY(mu_);
   std::map<uint64_t, depth::v1::StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
   depth::v1::Timings timing_sum_ ABSL_GUARDED_BY(mu_);

@@ -20,6 +20,7 @@ struct FakeEngineLog {
   absl::Mutex mu;
   std::vector<size_t> batch_sizes ABSL_GUARDED_BY(mu);
   std::atomic<int> items{0};
+  std::atomic<int> warm_items{0};  // stereo inputs given an initial disparity
   std::atomic<int> delay_ms{0};
 
   size_t batches() {
@@ -38,6 +39,8 @@ inline void RecordBatch(FakeEngineLog* log, size_t size) {
 }
 
 // Gray level of the left view / 8 as disparity, and of the mono map when given.
+// Like the network, it keeps its state at 1/4 size (disparity_low) and
+// refuses a warm start of another size.
 class FakeStereoEngine final : public StereoEngine {
  public:
   explicit FakeStereoEngine(FakeEngineLog* log) : log_(log) {}
@@ -47,9 +50,17 @@ class FakeStereoEngine final : public StereoEngine {
     std::vector<StereoOutput> out;
     for (const StereoInput* in : batch) {
       StereoOutput o;
+      const cv::Size low((in->left_rgb.cols + 3) / 4, (in->left_rgb.rows + 3) / 4);
+      if (!in->initial_disparity_low.empty()) {
+        if (in->initial_disparity_low.size() != low) {
+          return absl::InvalidArgumentError("initial_disparity_low: wrong size");
+        }
+        ++log_->warm_items;
+      }
       cv::Mat gray;
       cv::cvtColor(in->left_rgb, gray, cv::COLOR_RGB2GRAY);
       gray.convertTo(o.disparity, CV_32F, 1.0 / 8);
+      cv::resize(o.disparity, o.disparity_low, low, 0, 0, cv::INTER_AREA);
       o.confidence = cv::Mat(gray.size(), CV_32F, cv::Scalar(0.75));
       if (!in->mono_left.empty()) {
         o.scaled_mono_left = in->mono_left * 4;

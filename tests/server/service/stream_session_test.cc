@@ -223,6 +223,39 @@ TEST_F(StreamSessionTest, ABadFrameIsRefusedNamingItAndItsField) {
   EXPECT_EQ(log_.items.load(), 0);
 }
 
+TEST_F(StreamSessionTest, WarmStartOnlyFromAFrameOfTheSameInferenceScale) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  session.Start(absl::OkStatus());
+  depth::v1::StereoOptions full_size;
+  full_size.set_warm_start(true);
+  depth::v1::StereoOptions halved = full_size;
+  halved.set_inference_scale(2);
+  // One scene throughout; frames 1 and 2 run at half size, 3 at full size again.
+  const depth::v1::StereoOptions* options[] = {&full_size, &halved, &halved, nullptr};
+  for (const depth::v1::StereoOptions* frame_options : options) {
+    StereoRequest r;
+    SetPair(32, 24, 5, &r);
+    if (frame_options) *r.mutable_options() = *frame_options;
+    Send(session, sink, std::move(r));
+    ASSERT_TRUE(sink.AwaitWrite());
+    session.OnWriteDone(true);
+  }
+  sink.AwaitRead();
+  session.OnReadDone(false);
+  ASSERT_TRUE(sink.AwaitWrite());
+  session.OnWriteDone(true);
+  ASSERT_TRUE(sink.AwaitFinish().ok());
+  const std::vector<StereoResponse> written = sink.written();
+  ASSERT_EQ(written.size(), 5u);
+  EXPECT_FALSE(written[0].warm_started());
+  EXPECT_FALSE(written[1].warm_started()) << "frame 0's state is at another scale";
+  EXPECT_FLOAT_EQ(written[1].inference_scale(), 2);
+  EXPECT_TRUE(written[2].warm_started());
+  EXPECT_FALSE(written[3].warm_started()) << "frame 2's state is at another scale";
+  EXPECT_EQ(log_.warm_items.load(), 1);
+}
+
 TEST_F(StreamSessionTest, ARefusedCallFinishesWithoutReading) {
   RecordingSink sink;
   StreamSession session(env_, &sink, absl::InfiniteFuture());
