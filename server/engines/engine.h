@@ -106,10 +106,12 @@ class StereoEngineFactory {
   virtual bool NeedsMono() const = 0;
   // Called once on each worker thread before its first batch (thread counts).
   virtual void InitWorkerThread(int threads_per_worker) const {}
-  // Expected compute time of one batch; empty when unknown (not measured yet,
-  // or not an iterative engine).
-  virtual std::optional<absl::Duration> EstimateCompute(int width, int height, int batch_size,
-                                                        int iterations) const {
+  // Expected compute time of one batch of `batch` pairs of width x height
+  // with the options of `options` (want_right_view, vol_downsample); empty
+  // when unknown (not measured yet, or not an iterative engine).
+  virtual std::optional<absl::Duration> EstimateCompute(int width, int height, int batch,
+                                                        int iterations,
+                                                        const StereoInput& options) const {
     return std::nullopt;
   }
   // Peak bytes one batch of `batch` pairs of width x height (the size the

@@ -16,6 +16,13 @@
 namespace depth::server {
 namespace {
 
+// What the iteration cost depends on besides the size: the network's batch
+// (the right view runs the mirrored pairs in it too) and vol_downsample.
+ResolutionKey CostKey(int width, int height, int pairs, const StereoInput& options) {
+  return ResolutionKey{width, height, pairs * (options.want_right_view ? 2 : 1),
+                       options.vol_downsample};
+}
+
 class StereoAnywhereEngine final : public StereoEngine {
  public:
   StereoAnywhereEngine(model::StereoAnywhere net, torch::Device device,
@@ -78,9 +85,8 @@ class StereoAnywhereEngine final : public StereoEngine {
     model::StereoOutputs result;
     const BudgetedRun budgeted = RunWithinBudget(
         *costs_,
-        // The right view runs the mirrored pairs in the same network batch.
-        ResolutionKey{int(inputs.left.size(3)), int(inputs.left.size(2)),
-                      int(inputs.left.size(0)) * (prepare.right_view ? 2 : 1)},
+        CostKey(int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0)),
+                *batch.front()),
         deadline, requested, minimum,
         {[&] {
            run.emplace(net_, inputs, prepare);
@@ -129,9 +135,10 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
   absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
     return std::make_unique<StereoAnywhereEngine>(net_, device_, costs_);
   }
-  std::optional<absl::Duration> EstimateCompute(int width, int height, int batch_size,
-                                                int iterations) const override {
-    const std::optional<IterationCost> cost = costs_->Estimate({width, height, batch_size});
+  std::optional<absl::Duration> EstimateCompute(int width, int height, int batch, int iterations,
+                                                const StereoInput& options) const override {
+    const std::optional<IterationCost> cost =
+        costs_->Estimate(CostKey(width, height, batch, options));
     if (!cost) return std::nullopt;
     return cost->For(iterations);
   }

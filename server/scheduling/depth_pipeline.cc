@@ -341,7 +341,7 @@ absl::Status DepthPipeline::SubmitStereoStage(
     // Refuse at once what the estimate says cannot finish in time.
     const int minimum = std::min(job.input.iterations, job.input.min_iterations);
     const std::optional<absl::Duration> needed = stereo_factory_->EstimateCompute(
-        job.input.left_rgb.cols, job.input.left_rgb.rows, 1, minimum);
+        job.input.left_rgb.cols, job.input.left_rgb.rows, 1, minimum, job.input);
     if (needed) {
       const absl::Duration left = job.input.deadline - clock_.Now();
       if (*needed > left) {

@@ -259,8 +259,16 @@ TEST_F(StereoAnywhereEngineTest, ABudgetCutRunEqualsARunAskedForThatManyIteratio
   EXPECT_GT(cv::norm(full.disparity, plain.disparity, cv::NORM_INF),
             100 * testing::FloatNoise(cv::norm(plain.disparity, cv::NORM_INF)));
   // The estimate is known now for this size.
-  EXPECT_TRUE(factory_->EstimateCompute(150, 100, 1, 4).has_value());
-  EXPECT_FALSE(factory_->EstimateCompute(150, 100, 2, 4).has_value());
+  EXPECT_TRUE(factory_->EstimateCompute(150, 100, 1, 4, input_).has_value());
+  EXPECT_FALSE(factory_->EstimateCompute(150, 100, 2, 4, input_).has_value());
+  // Neither a right-view run (twice the network's batch) nor another
+  // vol_downsample costs what this one did.
+  StereoInput right_view = input_;
+  right_view.want_right_view = true;
+  EXPECT_FALSE(factory_->EstimateCompute(150, 100, 1, 4, right_view).has_value());
+  StereoInput coarser = input_;
+  coarser.vol_downsample = 1;
+  EXPECT_FALSE(factory_->EstimateCompute(150, 100, 1, 4, coarser).has_value());
 }
 
 TEST_F(StereoAnywhereEngineTest, ABatchObeysItsTightestBudget) {

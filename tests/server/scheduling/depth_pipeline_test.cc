@@ -28,7 +28,8 @@ class EstimatingFactory final : public StereoEngineFactory {
   }
   EngineIdentity Identity() const override { return {"fake_stereo", "test"}; }
   bool NeedsMono() const override { return false; }
-  std::optional<absl::Duration> EstimateCompute(int, int, int, int) const override {
+  std::optional<absl::Duration> EstimateCompute(int, int, int, int,
+                                                const StereoInput&) const override {
     return estimate_;
   }
 
