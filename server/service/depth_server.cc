@@ -277,6 +277,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   FillPoolInfo(options.pipeline.stereo_pool, info.add_pools());
   if (server->mono_factory_) FillPoolInfo(options.pipeline.vfm_pool, info.add_pools());
 
+  server->metrics_->WatchMemory(&(*pipeline)->memory());
   server->service_->SetReady(std::move(*pipeline), info);
   health->SetServingStatus(true);
   health->SetServingStatus(kServiceName, true);
@@ -293,6 +294,7 @@ void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duc
   service_->StartDraining();
   absl::SleepFor(std::min(lame_duck, drain_timeout));
   server_->Shutdown(absl::ToChronoTime(deadline));
+  metrics_->WatchMemory(nullptr);  // the service's pipeline owns the budget
   service_->Stop();
 }
 

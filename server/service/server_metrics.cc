@@ -1,5 +1,7 @@
 #include "server/service/server_metrics.h"
 
+#include <algorithm>
+
 #include <prometheus/counter.h>
 #include <prometheus/gauge.h>
 #include <prometheus/histogram.h>
@@ -96,6 +98,21 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
                                 .Help("Stream frames answered as dropped by the LATEST policy")
                                 .Register(*registry_)
                                 .Add({});
+  memory_ = &prometheus::BuildGauge()
+                 .Name("depth_memory_bytes")
+                 .Help("The compute memory budget (state=budget, 0 = none) and the estimated "
+                       "bytes its batches reserve (state=reserved now, state=peak at most)")
+                 .Register(*registry_);
+  memory_waiting_ = &prometheus::BuildGauge()
+                         .Name("depth_memory_waiting_batches")
+                         .Help("Batches waiting for room in the compute memory budget")
+                         .Register(*registry_)
+                         .Add({});
+}
+
+void ServerMetrics::WatchMemory(const MemoryBudget* budget) {
+  absl::MutexLock lock(&memory_mu_);
+  watched_memory_ = budget;
 }
 
 ServerMetrics::~ServerMetrics() = default;
@@ -177,6 +194,16 @@ void ServerMetrics::OnDropped(const std::string& pool, absl::StatusCode code) {
 }
 
 std::string ServerMetrics::Serialize() const {
+  {
+    absl::MutexLock lock(&memory_mu_);
+    if (watched_memory_) {
+      const MemoryBudget& budget = *watched_memory_;
+      memory_->Add({{"state", "budget"}}).Set(double(std::max<int64_t>(0, budget.capacity())));
+      memory_->Add({{"state", "reserved"}}).Set(double(budget.in_use()));
+      memory_->Add({{"state", "peak"}}).Set(double(budget.peak_in_use()));
+      memory_waiting_->Set(double(budget.waiting()));
+    }
+  }
   return prometheus::TextSerializer().Serialize(registry_->Collect());
 }
 

@@ -7,12 +7,15 @@
 #include <memory>
 #include <string>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
 #include "depth/v1/depth_service.pb.h"
 #include "server/engines/engine.h"
 #include "server/scheduling/depth_pipeline.h"
-#include "server/service/metrics_http_server.h"
+#include "server/scheduling/memory_budget.h"
 #include "server/scheduling/resolution_cache.h"
+#include "server/service/metrics_http_server.h"
 #include "server/scheduling/worker_pool.h"
 
 namespace prometheus {
@@ -57,6 +60,11 @@ class ServerMetrics final : public PoolObserver {
   void OnQueueDepth(const std::string& pool, size_t depth) override;
   void OnDropped(const std::string& pool, absl::StatusCode code) override;
 
+  // Reports `budget`'s capacity, bytes reserved (now and at most) and
+  // waiting reservations, read at each scrape; null stops it. The budget must
+  // stay alive until WatchMemory(nullptr) returns.
+  void WatchMemory(const MemoryBudget* budget);
+
   // The text exposition of every family (tests, debugging).
   std::string Serialize() const;
 
@@ -77,6 +85,10 @@ class ServerMetrics final : public PoolObserver {
   prometheus::Gauge* inflight_streams_;
   prometheus::Family<prometheus::Gauge>* inflight_requests_;
   prometheus::Counter* stream_frames_dropped_;
+  prometheus::Family<prometheus::Gauge>* memory_;
+  prometheus::Gauge* memory_waiting_;
+  mutable absl::Mutex memory_mu_;
+  const MemoryBudget* watched_memory_ ABSL_GUARDED_BY(memory_mu_) = nullptr;
 };
 
 }  // namespace depth::server

@@ -19,6 +19,7 @@
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/http_exchange.h"
 #include "tests/support/subprocess.h"
 
 namespace depth::server {
@@ -66,17 +67,22 @@ class MemoryAdmissionProcessTest : public ::testing::Test {
  protected:
   void StartServer(const std::string& weights) {
     server_ = std::make_unique<Subprocess>(std::vector<std::string>{
-        testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0", "--metrics_port=0",
+        testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0", "--metrics_port=-1",
         "--stereo_weights=" + weights, "--max_memory_mb=" + std::to_string(kBudgetMiB),
         "--stereo_workers=2", "--stereo_threads=1", "--iters=1"});
     ASSERT_TRUE(server_->started());
-    const auto port = server_->WaitForLine("listening on port ([0-9]+)", std::chrono::seconds(120));
-    ASSERT_TRUE(port.has_value()) << server_->output();
+    const auto ports = server_->WaitForLine("listening on port [0-9]+ \\(metrics port [0-9]+\\)",
+                                            std::chrono::seconds(120));
+    ASSERT_TRUE(ports.has_value()) << server_->output();
+    int port = 0;
+    ASSERT_EQ(std::sscanf(ports->c_str(), "listening on port %d (metrics port %d)", &port,
+                          &metrics_port_),
+              2);
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(128 << 20);
     args.SetMaxSendMessageSize(128 << 20);
-    channel_ = grpc::CreateCustomChannel("127.0.0.1:" + *port, grpc::InsecureChannelCredentials(),
-                                         args);
+    channel_ = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port),
+                                         grpc::InsecureChannelCredentials(), args);
     stub_ = depth::v1::DepthService::NewStub(channel_);
     // From here on the high-water mark counts only what requests add.
     std::ofstream("/proc/" + std::to_string(server_->pid()) + "/clear_refs") << "5";
@@ -90,7 +96,18 @@ class MemoryAdmissionProcessTest : public ::testing::Test {
                 static_cast<long long>(kBudgetMiB));
   }
 
+  // The value of a /metrics series (its name and labels as printed).
+  double Metric(const std::string& series) {
+    const std::string text = testing::HttpGet(metrics_port_, "/metrics");
+    // At a line's start: the HELP lines name the families too.
+    const std::string line = "\n" + series + " ";
+    const size_t at = text.find(line);
+    EXPECT_NE(at, std::string::npos) << series << " not in\n" << text;
+    return at == std::string::npos ? -1 : std::stod(text.substr(at + line.size()));
+  }
+
   std::unique_ptr<Subprocess> server_;
+  int metrics_port_ = 0;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<depth::v1::DepthService::Stub> stub_;
   double idle_mib_ = 0;
@@ -164,6 +181,17 @@ TEST_F(MemoryAdmissionProcessTest, RefusesAtOnceOrDownscalesAndStaysWithinTheBud
   std::printf("inference_scale=%.2f max_full_scale=%ux%u\n", responses[0].inference_scale(),
               info.max_full_scale_width(), info.max_full_scale_height());
   ExpectPeakWithinBudget();
+
+  // /metrics shows the budget and what the batches reserved: at most the
+  // budget at once, nothing once they are done.
+  const double budget = double(kBudgetMiB << 20);
+  EXPECT_EQ(Metric("depth_memory_bytes{state=\"budget\"}"), budget);
+  const double peak = Metric("depth_memory_bytes{state=\"peak\"}");
+  EXPECT_GT(peak, 0.5 * budget);
+  EXPECT_LE(peak, budget);
+  EXPECT_EQ(Metric("depth_memory_bytes{state=\"reserved\"}"), 0);
+  EXPECT_EQ(Metric("depth_memory_waiting_batches"), 0);
+  std::printf("reserved_peak_mib=%.0f\n", peak / (1 << 20));
 }
 
 }  // namespace
