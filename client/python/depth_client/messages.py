@@ -54,7 +54,10 @@ class Rectification:
 @dataclass(frozen=True)
 class StereoResult:
     """Maps are float32 HxW (point_cloud HxWx3, X Y Z), None when not returned;
-    float32 maps are read-only views of the response's bytes."""
+    float32 maps are read-only views of the response's bytes. `confidence` is
+    the engine's own (Stereo Anywhere: mono-guidance, from the mono maps alone;
+    SGBM: its left-right check); `stereo_confidence` is the left-right check of
+    the final disparities."""
 
     disparity: Optional[np.ndarray]
     confidence: Optional[np.ndarray]
