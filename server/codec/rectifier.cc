@@ -61,51 +61,65 @@ cv::Mat RectifyView(const RectificationTables& tables, StereoView view, const cv
   return out;
 }
 
+Rectifier::Rectifier(Options options)
+    : on_event_(std::move(options.on_event)), cache_([&] {
+        TableCache::Options cache;
+        cache.max_entries = options.max_entries;
+        cache.max_bytes = options.max_bytes;
+        cache.bytes_of = [](const std::shared_ptr<const RectificationTables>& tables) {
+          return tables->bytes();
+        };
+        // The cache is only called under mu_; its events wait in
+        // pending_events_ until Tables has released the lock.
+        cache.on_event = [this](CacheEvent event) {
+          mu_.AssertHeld();
+          pending_events_.push_back(event);
+        };
+        return cache;
+      }()) {}
+
 absl::StatusOr<std::shared_ptr<const RectificationTables>> Rectifier::Tables(
     const StereoCameraModel& model, int width, int height) {
   std::string key = CacheKey(model, width, height);
   std::shared_ptr<const RectificationTables> hit;
+  std::vector<CacheEvent> events;
   {
     absl::MutexLock lock(&mu_);
-    if (auto it = index_.find(key); it != index_.end()) {
-      entries_.splice(entries_.begin(), entries_, it->second);
-      hit = it->second->second;
-    }
+    if (const auto* found = cache_.Find(key)) hit = *found;
+    events = TakeEvents();
   }
-  Notify(hit ? CacheEvent::kHit : CacheEvent::kMiss);
+  Report(events);
   if (hit) return hit;
   absl::StatusOr<std::shared_ptr<const RectificationTables>> built =
       BuildRectificationTables(model, width, height);
   if (!built.ok()) return built.status();
 
-  int evictions = 0;
   std::shared_ptr<const RectificationTables> kept;
   {
     absl::MutexLock lock(&mu_);
-    if (auto it = index_.find(key); it != index_.end()) {
-      // Another caller built the same tables meanwhile: share its copy.
-      kept = it->second->second;
-    } else {
-      kept = *built;
-      entries_.emplace_front(std::move(key), kept);
-      index_[entries_.front().first] = entries_.begin();
-      bytes_ += kept->bytes();
-      while (entries_.size() > 1 &&
-             (entries_.size() > options_.max_entries || bytes_ > options_.max_bytes)) {
-        bytes_ -= entries_.back().second->bytes();
-        index_.erase(entries_.back().first);
-        entries_.pop_back();
-        ++evictions;
-      }
-    }
+    // Another caller may have built the same tables meanwhile: then its copy
+    // is kept and shared.
+    kept = cache_.InsertIfAbsent(std::move(key), *std::move(built));
+    events = TakeEvents();
   }
-  for (int i = 0; i < evictions; ++i) Notify(CacheEvent::kEviction);
+  Report(events);
   return kept;
+}
+
+std::vector<CacheEvent> Rectifier::TakeEvents() {
+  std::vector<CacheEvent> events;
+  events.swap(pending_events_);
+  return events;
+}
+
+void Rectifier::Report(const std::vector<CacheEvent>& events) const {
+  if (!on_event_) return;
+  for (const CacheEvent event : events) on_event_(event);
 }
 
 size_t Rectifier::size() const {
   absl::MutexLock lock(&mu_);
-  return entries_.size();
+  return cache_.size();
 }
 
 }  // namespace depth::server

@@ -1,26 +1,28 @@
 // Rectifying raw stereo views: remap tables per (calibration, image size),
-// built once and kept in a bounded LRU shared by every caller. Thread-safe:
-// lookups take a mutex for the index only; tables are built outside it (two
-// callers missing the same key at once may both build; one copy is kept) and
-// are immutable once published, so callers remap concurrently without a lock.
+// built once and kept in a bounded LRU (LruCache) shared by every caller.
+// Thread-safe: the Rectifier owns the cache and holds its mutex only around
+// the cache's lookups and insertions; tables are built outside it (two callers
+// missing the same key at once may both build; one copy is kept), cache
+// events are reported after it is released, and tables are immutable once
+// published, so callers remap concurrently without a lock. Tables() blocks
+// only to build tables on a miss.
 #ifndef DEPTH_SERVER_CODEC_RECTIFIER_H_
 #define DEPTH_SERVER_CODEC_RECTIFIER_H_
 
 #include <cstddef>
 #include <functional>
-#include <list>
 #include <memory>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
 #include "absl/base/thread_annotations.h"
-#include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "server/codec/calibration.h"
-#include "server/scheduling/resolution_cache.h"
+#include "server/scheduling/lru_cache.h"
 
 namespace depth::server {
 
@@ -55,14 +57,15 @@ class Rectifier {
     // Most tables kept; the least recently used beyond it is evicted.
     size_t max_entries = 16;
     // Most table bytes kept (a 640x480 pair's tables take 3.7 MB, a 4K
-    // pair's 100 MB); the newest entry is kept even when alone above it.
+    // pair's 100 MB); 0 = no byte cap. The newest entry is kept even when
+    // alone above it.
     size_t max_bytes = size_t{256} << 20;
     // Called for every hit, miss and eviction (metrics); may be empty. Called
     // without the cache's lock held.
     std::function<void(CacheEvent)> on_event;
   };
 
-  explicit Rectifier(Options options) : options_(std::move(options)) {}
+  explicit Rectifier(Options options);
 
   // The tables of an unrectified `model` for width x height images.
   absl::StatusOr<std::shared_ptr<const RectificationTables>> Tables(const StereoCameraModel& model,
@@ -71,17 +74,18 @@ class Rectifier {
   size_t size() const;
 
  private:
-  using Entry = std::pair<std::string, std::shared_ptr<const RectificationTables>>;
+  // Keyed by every number the tables depend on (CacheKey in rectifier.cc).
+  using TableCache = LruCache<std::string, std::shared_ptr<const RectificationTables>>;
 
-  void Notify(CacheEvent event) const {
-    if (options_.on_event) options_.on_event(event);
-  }
+  // The events of the cache calls made under mu_ so far, to report once it is
+  // released.
+  std::vector<CacheEvent> TakeEvents() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Report(const std::vector<CacheEvent>& events) const;
 
-  const Options options_;
+  const std::function<void(CacheEvent)> on_event_;
   mutable absl::Mutex mu_;
-  std::list<Entry> entries_ ABSL_GUARDED_BY(mu_);  // most recently used first
-  absl::flat_hash_map<std::string, std::list<Entry>::iterator> index_ ABSL_GUARDED_BY(mu_);
-  size_t bytes_ ABSL_GUARDED_BY(mu_) = 0;
+  TableCache cache_ ABSL_GUARDED_BY(mu_);
+  std::vector<CacheEvent> pending_events_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace depth::server

@@ -8,7 +8,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "server/scheduling/lru_cache.h"
 #include "server/scheduling/memory_model.h"
+#include "server/scheduling/resolution_key.h"
 
 namespace depth::server {
 namespace {
@@ -75,7 +77,7 @@ cv::Mat ToPixels(const cv::Mat& fixed) {
 class SgbmEngine final : public StereoEngine {
  public:
   explicit SgbmEngine(const SgbmOptions& options)
-      : options_(options), cache_({options.cache_capacity, options.on_cache_event}) {}
+      : options_(options), cache_(CacheOptions(options)) {}
 
   absl::StatusOr<std::vector<StereoOutput>> Run(
       absl::Span<const StereoInput* const> batch) override {
@@ -98,9 +100,9 @@ class SgbmEngine final : public StereoEngine {
         NumDisparities(width, options_.max_disparity_fraction, input.max_disparity);
     // Matchers are cached per size and search range; pairs run one at a time.
     SgbmMatchers& matchers = cache_.GetOrCreate({width, height, 1, num_disparities}, [&] {
-      auto m = std::make_unique<SgbmMatchers>();
-      m->num_disparities = num_disparities;
-      m->matcher = MakeMatcher(options_, m->num_disparities);
+      SgbmMatchers m;
+      m.num_disparities = num_disparities;
+      m.matcher = MakeMatcher(options_, m.num_disparities);
       return m;
     });
 
@@ -151,8 +153,17 @@ class SgbmEngine final : public StereoEngine {
     return ToPixels(matchers.padded_disparity.colRange(pad, matchers.padded_disparity.cols));
   }
 
+  using MatcherCache = LruCache<ResolutionKey, SgbmMatchers>;
+
+  static MatcherCache::Options CacheOptions(const SgbmOptions& options) {
+    MatcherCache::Options cache;
+    cache.max_entries = options.cache_capacity;
+    cache.on_event = options.on_cache_event;
+    return cache;
+  }
+
   SgbmOptions options_;
-  ResolutionCache<SgbmMatchers> cache_;
+  MatcherCache cache_;  // unsynchronised: an instance runs on one worker thread
 };
 
 }  // namespace

@@ -14,7 +14,7 @@
 
 #include "absl/status/statusor.h"
 #include "server/engines/engine.h"
-#include "server/scheduling/resolution_cache.h"
+#include "server/scheduling/lru_cache.h"
 
 namespace depth::server {
 

@@ -3,10 +3,13 @@
 #include <algorithm>
 
 namespace depth::server {
-
 IterationCostModel::IterationCostModel(const Options& options)
     : smoothing_(std::clamp(options.smoothing, 0.01, 1.0)),
-      entries_(ResolutionCache<Entry>::Options{options.capacity, {}}) {}
+      entries_([&] {
+        CostCache::Options cache;
+        cache.max_entries = options.capacity;
+        return cache;
+      }()) {}
 
 std::optional<IterationCost> IterationCostModel::Estimate(const ResolutionKey& key) const {
   absl::MutexLock lock(&mu_);
@@ -21,7 +24,7 @@ std::optional<IterationCost> IterationCostModel::Estimate(const ResolutionKey& k
 void IterationCostModel::Observe(const ResolutionKey& key, absl::Duration IterationCost::*field,
                                  absl::Duration d) {
   absl::MutexLock lock(&mu_);
-  Entry& e = entries_.GetOrCreate(key, [] { return std::make_unique<Entry>(); });
+  Entry& e = entries_.GetOrCreate(key, [] { return Entry{}; });
   bool& seen = field == &IterationCost::prepare     ? e.seen_prepare
                : field == &IterationCost::finish    ? e.seen_finish
                                                     : e.seen_iteration;

@@ -17,7 +17,8 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "server/scheduling/clock.h"
-#include "server/scheduling/resolution_cache.h"
+#include "server/scheduling/lru_cache.h"
+#include "server/scheduling/resolution_key.h"
 
 namespace depth::server {
 
@@ -57,11 +58,12 @@ class IterationCostModel {
     IterationCost cost;
     bool seen_prepare = false, seen_iteration = false, seen_finish = false;
   };
+  using CostCache = LruCache<ResolutionKey, Entry>;
   void Observe(const ResolutionKey& key, absl::Duration IterationCost::*field, absl::Duration d);
 
   const double smoothing_;
   mutable absl::Mutex mu_;
-  mutable ResolutionCache<Entry> entries_ ABSL_GUARDED_BY(mu_);
+  mutable CostCache entries_ ABSL_GUARDED_BY(mu_);
 };
 
 // The three stages of one iterative inference.

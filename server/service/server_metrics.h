@@ -11,8 +11,8 @@
 #include "depth/v1/depth_service.pb.h"
 #include "server/engines/engine.h"
 #include "server/scheduling/depth_pipeline.h"
+#include "server/scheduling/lru_cache.h"
 #include "server/service/metrics_http_server.h"
-#include "server/scheduling/resolution_cache.h"
 #include "server/scheduling/worker_pool.h"
 
 namespace prometheus {

@@ -215,6 +215,35 @@ TEST(RectifierTest, BuildsOncePerCalibrationAndSizeAndEvictsTheOldest) {
   EXPECT_EQ(rectifier.Tables(*v, kW, kH).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST(RectifierTest, ByteBudgetKeepsTheNewestTablesEvenAloneAboveIt) {
+  int evictions = 0;
+  Rectifier::Options options;
+  options.on_event = [&](CacheEvent e) { evictions += e == CacheEvent::kEviction; };
+  absl::StatusOr<StereoCameraModel> a = ValidateCalibration(SyntheticRig().Proto(), kW, kH);
+  SyntheticRig other;
+  other.translation[0] = -0.12;
+  absl::StatusOr<StereoCameraModel> b = ValidateCalibration(other.Proto(), kW, kH);
+  ASSERT_TRUE(a.ok() && b.ok());
+  auto tables = BuildRectificationTables(*a, kW, kH);
+  ASSERT_TRUE(tables.ok()) << tables.status();
+  // Room for one calibration's tables, not for two of the same size.
+  options.max_bytes = 2 * (*tables)->bytes() - 1;
+  Rectifier rectifier(options);
+  ASSERT_TRUE(rectifier.Tables(*a, kW, kH).ok());
+  ASSERT_TRUE(rectifier.Tables(*b, kW, kH).ok());
+  EXPECT_EQ(evictions, 1);
+  EXPECT_EQ(rectifier.size(), 1u);
+
+  options.max_bytes = 1;  // below any tables: the newest stays alone
+  Rectifier tiny(options);
+  ASSERT_TRUE(tiny.Tables(*a, kW, kH).ok());
+  EXPECT_EQ(tiny.size(), 1u);
+  EXPECT_EQ(evictions, 1);
+  ASSERT_TRUE(tiny.Tables(*b, kW, kH).ok());
+  EXPECT_EQ(tiny.size(), 1u);
+  EXPECT_EQ(evictions, 2);
+}
+
 TEST(RectifierTest, ConcurrentCallersShareOneCopy) {
   Rectifier rectifier({});
   absl::StatusOr<StereoCameraModel> model = ValidateCalibration(SyntheticRig().Proto(), kW, kH);
