@@ -3,7 +3,7 @@
 # Native networks on synthetic inputs; links model/ only, so it also builds
 # with -DDEPTH_BUILD_SERVICE=OFF against an official LibTorch.
 add_executable(depth_model_bench depth_model_bench.cc)
-target_link_libraries(depth_model_bench PRIVATE depth_model)
+target_link_libraries(depth_model_bench PRIVATE depth_model depth_checkpoint_writer)
 
 if(DEPTH_BUILD_SERVICE)
   # Serving overhead, stream pipelining and latency budgets over loopback gRPC.

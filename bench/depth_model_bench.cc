@@ -15,7 +15,7 @@
 // *_idle_rss_mb the resident size just before, *_peak_above_idle_mb their
 // difference. --stereo=0 skips the stereo network (VFM figures alone).
 // --checkpoint_encoder writes a randomly initialised Depth Anything v2 of that
-// size as a torch.save archive (the tests' archive builder) to DIR (/tmp),
+// size as a torch.save archive (model/checkpoint/zip_writer.h) to DIR (/tmp),
 // then times reading it: checkpoint_crc_ms (CRC-32 of every entry, the
 // integrity check alone), checkpoint_index_ms (the zip index with that
 // check), checkpoint_load_ms (ReadTorchCheckpoint from the file: read, check,
@@ -46,13 +46,14 @@
 
 #include "model/checkpoint/checkpoint.h"
 #include "model/checkpoint/crc32.h"
+#include "model/checkpoint/pickle_writer.h"
 #include "model/checkpoint/read_file.h"
 #include "model/checkpoint/zip_archive.h"
+#include "model/checkpoint/zip_writer.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "model/host_memory.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 #include "bench/bench_support.h"
-#include "tests/checkpoint/archive_builder.h"
 
 namespace {
 
@@ -264,10 +265,10 @@ void BenchCheckpoint(const Flags& flags) {
       std::filesystem::path(flags.String("checkpoint_dir", "/tmp")) /
       ("depth_model_bench_dav2_" + encoder + ".pth");
   {
-    // torch.save's layout (tests/checkpoint/archive_builder.h): one stored
-    // record per tensor, the pickle naming them.
-    namespace pickle = depth::model::testing::pickle;
-    std::vector<depth::model::testing::ZipEntry> records;
+    // torch.save's layout (model/checkpoint/zip_writer.h, pickle_writer.h):
+    // one stored record per tensor, the pickle naming them.
+    namespace pickle = depth::model::pickle;
+    std::vector<depth::model::ZipWriterEntry> records;
     std::vector<std::pair<std::string, std::string>> items;
     {
       depth::model::DepthAnythingV2 net(depth::model::DepthAnythingV2ConfigFor(encoder));
@@ -288,7 +289,7 @@ void BenchCheckpoint(const Flags& flags) {
     }
     records.insert(records.begin(), {"archive/data.pkl", pickle::Program(pickle::Dict(items))});
     records.push_back({"archive/byteorder", "little"});
-    const std::string archive = depth::model::testing::WriteZip(records);
+    const std::string archive = depth::model::WriteZip(records);
     records.clear();
     std::ofstream(path, std::ios::binary).write(archive.data(),
                                                 static_cast<std::streamsize>(archive.size()));

@@ -9,4 +9,4 @@ depth_add_gtest(depth_checkpoint_test
     torch_checkpoint_test.cc
     unpickler_test.cc
     zip_archive_test.cc
-  LIBS depth_checkpoint)
+  LIBS depth_checkpoint depth_checkpoint_writer)

@@ -7,13 +7,13 @@
 #include <random>
 #include <string>
 
+#include "model/checkpoint/byte_writer.h"
 #include "model/checkpoint/checkpoint.h"
-#include "tests/checkpoint/archive_builder.h"
+#include "model/checkpoint/pickle_writer.h"
+#include "model/checkpoint/zip_writer.h"
 
 namespace depth::model {
 namespace {
-
-namespace pickle = testing::pickle;
 
 // A small archive exercising dicts, a wrapper, shared storage and views.
 std::string SampleArchive() {
@@ -29,17 +29,17 @@ std::string SampleArchive() {
   const std::string body = pickle::Dict(
       {{"state_dict", pickle::Dict({{"a", pickle::Tensor(view)},
                                     {"b", pickle::Dict({{"c", pickle::Tensor(whole)}})}})}});
-  return testing::WriteZip({{"ckpt/data.pkl", pickle::Program(body)},
-                            {"ckpt/byteorder", "little"},
-                            {"ckpt/data/0", std::string(24, '\x3f')},
-                            {"ckpt/version", "3\n"}});
+  return WriteZip({{"ckpt/data.pkl", pickle::Program(body)},
+                   {"ckpt/byteorder", "little"},
+                   {"ckpt/data/0", std::string(24, '\x3f')},
+                   {"ckpt/version", "3\n"}});
 }
 
 std::string SampleSafetensors() {
   const std::string header = R"({"a":{"dtype":"F32","shape":[2,2],"data_offsets":[0,16]},)"
                              R"("b":{"dtype":"I64","shape":[1],"data_offsets":[16,24]},)"
                              R"("__metadata__":{"k":"v\u00e9"}})";
-  return testing::LittleEndian(header.size(), 8) + header + std::string(24, '\x01');
+  return LittleEndianBytes(header.size(), 8) + header + std::string(24, '\x01');
 }
 
 template <typename Read>

@@ -4,10 +4,18 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/checkpoint/archive_builder.h"
-
 namespace depth::model {
 namespace {
+
+// The zip CRC-32, bit by bit: the definition the table-driven one must match.
+std::uint32_t BitwiseCrc32(const std::string& data) {
+  std::uint32_t crc = 0xFFFFFFFFu;
+  for (const char c : data) {
+    crc ^= static_cast<unsigned char>(c);
+    for (int bit = 0; bit < 8; ++bit) crc = (crc >> 1) ^ ((crc & 1u) ? 0xEDB88320u : 0u);
+  }
+  return ~crc;
+}
 
 TEST(Crc32Test, StandardCheckValue) {
   EXPECT_EQ(Crc32(""), 0u);
@@ -20,7 +28,7 @@ TEST(Crc32Test, MatchesTheBitwiseDefinitionAtEveryLengthAndAlignment) {
   for (std::size_t start = 0; start < 9; ++start) {
     for (std::size_t size = 0; start + size <= data.size(); size += 13) {
       const std::string piece = data.substr(start, size);
-      EXPECT_EQ(Crc32(piece), testing::BitwiseCrc32(piece)) << start << " " << size;
+      EXPECT_EQ(Crc32(piece), BitwiseCrc32(piece)) << start << " " << size;
     }
   }
 }

@@ -9,10 +9,13 @@
 #include <fstream>
 #include <string>
 
+#include "model/checkpoint/byte_writer.h"
 #include "model/checkpoint/checkpoint.h"
+#include "model/checkpoint/crc32.h"
+#include "model/checkpoint/pickle_writer.h"
 #include "model/checkpoint/read_file.h"
 #include "model/checkpoint/zip_archive.h"
-#include "tests/checkpoint/archive_builder.h"
+#include "model/checkpoint/zip_writer.h"
 #include "tests/support/fixtures.h"
 
 namespace depth::model {
@@ -21,9 +24,6 @@ namespace {
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 using namespace std::string_literals;
-using testing::WriteZip;
-using testing::ZipEntry;
-namespace pickle = testing::pickle;
 
 // Little-endian float32 bytes of 0, 1, 2, ...
 std::string FloatRecord(int count) {
@@ -56,8 +56,8 @@ void RecordCrc(std::string& archive, const std::string& name) {
     if (archive.compare(at + 46, field(at + 28, 2), name) != 0) continue;
     const std::size_t local = field(at + 42, 4);
     const std::size_t data = local + 30 + field(local + 26, 2) + field(local + 28, 2);
-    const std::uint32_t crc = testing::BitwiseCrc32(archive.substr(data, field(at + 20, 4)));
-    archive.replace(at + 16, 4, testing::LittleEndian(crc, 4));
+    const std::uint32_t crc = Crc32(archive.substr(data, field(at + 20, 4)));
+    archive.replace(at + 16, 4, LittleEndianBytes(crc, 4));
     return;
   }
   FAIL() << name << " is not in the central directory";
@@ -66,7 +66,7 @@ void RecordCrc(std::string& archive, const std::string& name) {
 // A torch.save-like archive "ckpt/" around `body`, with storage "0" holding
 // four floats 0..3 unless `records` says otherwise.
 std::string Archive(const std::string& body,
-                    std::vector<ZipEntry> records = {{"ckpt/data/0", FloatRecord(4)}}) {
+                    std::vector<ZipWriterEntry> records = {{"ckpt/data/0", FloatRecord(4)}}) {
   records.insert(records.begin(), {"ckpt/data.pkl", pickle::Program(body)});
   records.push_back({"ckpt/version", "3\n"});
   return WriteZip(records);
@@ -193,10 +193,10 @@ TEST(TorchCheckpointTest, RejectsMalformedArchives) {
   ExpectRejected(Archive("}q\x00"s + pickle::Str("self") + "h\x00s"s),
                  "dict under \"self.\" is referenced twice");
   // d0 = {}; dK = {'a': dK-1, 'b': dK-1}: 2**30 paths to d0 if followed.
-  std::string shared = "}r" + testing::LittleEndian(0, 4);
+  std::string shared = "}r" + LittleEndianBytes(0, 4);
   for (int level = 1; level <= 30; ++level) {
-    shared = "}r" + testing::LittleEndian(level, 4) + "(" + pickle::Str("a") + shared +
-             pickle::Str("b") + "j" + testing::LittleEndian(level - 1, 4) + "u";
+    shared = "}r" + LittleEndianBytes(level, 4) + "(" + pickle::Str("a") + shared +
+             pickle::Str("b") + "j" + LittleEndianBytes(level - 1, 4) + "u";
   }
   ExpectRejected(Archive("}" + pickle::Str("top") + shared + "s"), "referenced twice");
   // {'k': {'k': ... {} ...}}, 40 deep.

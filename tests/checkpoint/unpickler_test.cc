@@ -5,7 +5,7 @@
 #include <torch/torch.h>
 
 #include "model/checkpoint/checkpoint_error.h"
-#include "tests/checkpoint/archive_builder.h"
+#include "model/checkpoint/pickle_writer.h"
 
 namespace depth::model {
 namespace {
@@ -13,7 +13,6 @@ namespace {
 using ::testing::HasSubstr;
 using namespace std::string_literals;
 using Kind = PickleObject::Kind;
-namespace pickle = testing::pickle;
 
 // Storage "<key>" is arange(numel) of the requested dtype.
 torch::Tensor ArangeStorage(const std::string&, torch::ScalarType dtype, std::int64_t numel) {

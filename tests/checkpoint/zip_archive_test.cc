@@ -3,18 +3,16 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "model/checkpoint/byte_writer.h"
 #include "model/checkpoint/checkpoint_error.h"
 #include "model/checkpoint/read_file.h"
-#include "tests/checkpoint/archive_builder.h"
+#include "model/checkpoint/zip_writer.h"
 #include "tests/support/fixtures.h"
 
 namespace depth::model {
 namespace {
 
 using ::testing::HasSubstr;
-using testing::WriteZip;
-using testing::ZipEntry;
-using testing::ZipOptions;
 
 void ExpectRejected(const std::string& bytes, const std::string& message) {
   try {
@@ -25,7 +23,7 @@ void ExpectRejected(const std::string& bytes, const std::string& message) {
   }
 }
 
-const std::vector<ZipEntry> kEntries = {
+const std::vector<ZipWriterEntry> kEntries = {
     {"archive/data.pkl", "pickle"},
     {"archive/data/0", std::string("\0\1\2", 3)},
     {"archive/version", "3\n"},
@@ -76,13 +74,13 @@ TEST(ZipArchiveTest, RejectsDirectoriesThatPointOutside) {
   const std::string bytes = WriteZip({{"a/x", "12345"}});
   const std::size_t end = bytes.size() - 22;
   std::string bad_offset = bytes;
-  bad_offset.replace(end + 16, 4, testing::LittleEndian(1u << 30, 4));
+  bad_offset.replace(end + 16, 4, LittleEndianBytes(1u << 30, 4));
   ExpectRejected(bad_offset, "past the end");
 
   std::string bad_size = bytes;
   const std::size_t central = bytes.find("PK\x01\x02");
   bad_size.replace(central + 20, 8,
-                   testing::LittleEndian(0x1000, 4) + testing::LittleEndian(0x1000, 4));
+                   LittleEndianBytes(0x1000, 4) + LittleEndianBytes(0x1000, 4));
   ExpectRejected(bad_size, "truncated data");
 
   std::string bad_local = bytes;
