@@ -6,7 +6,7 @@
 // is evicted, i.e. until the next call that may insert.
 // Thread-safety: none. A cache has one owner, which either drives it from a
 // single thread or holds its own lock around every call (Rectifier,
-// IterationCostModel). No call blocks; on_event and bytes_of run
+// IterationCostModel). No call blocks or fails; on_event and bytes_of run
 // synchronously inside the call that causes them, so under the owner's lock.
 #ifndef DEPTH_SERVER_SCHEDULING_LRU_CACHE_H_
 #define DEPTH_SERVER_SCHEDULING_LRU_CACHE_H_
