@@ -18,23 +18,17 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "absl/types/span.h"
+#include "server/engines/compute_options.h"
 
 namespace depth::server {
 
-// Where and how a native network computes; shared by the neural engines.
-struct ComputeOptions {
-  // "cpu", "cuda", "cuda:N".
-  std::string device = "cpu";
-  // "fp32" (exact to the reference), "bf16" (autocast; faster on CPUs with
-  // AVX-512 BF16) or "fp16" (CUDA autocast).
-  std::string precision = "fp32";
-};
-
+// What an engine reports of itself (ServerInfo, metrics labels): text, as
+// the service prints it.
 struct EngineIdentity {
   std::string engine;  // "sgbm", "stereoanywhere", "depth_anything_v2", ...
   std::string model;   // file name or configuration summary
-  std::string device = "cpu";
-  std::string dtype = "float32";
+  std::string device = "cpu";      // as LibTorch prints it: "cpu", "cuda", "cuda:N"
+  std::string dtype = "float32";   // compute dtype: "float32", "bfloat16", "float16"
   std::string encoder;  // VFM encoder ("vits"...), "" otherwise
   // Depth Anything v2's pre- and post-processing: "stereo_anywhere" (the
   // stereo pipeline's VFM) or "upstream" (EstimateMono); "" otherwise.

@@ -166,9 +166,10 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
   if (!std::filesystem::is_regular_file(options.weights)) {
     return absl::NotFoundError(absl::StrCat("--stereo_weights: no file at ", options.weights));
   }
-  absl::StatusOr<torch::Device> device = ParseDevice(options.compute.device);
+  absl::StatusOr<torch::Device> device = TorchDeviceFor(options.compute.device);
   if (!device.ok()) return device.status();
-  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.compute.precision, *device);
+  absl::StatusOr<model::Precision> precision =
+      ModelPrecisionFor(options.compute.precision, *device);
   if (!precision.ok()) return precision.status();
   try {
     model::StereoAnywhere net =

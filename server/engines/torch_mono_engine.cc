@@ -92,11 +92,12 @@ absl::StatusOr<LoadedMono> LoadMono(const TorchMonoOptions& options) {
     return absl::InvalidArgumentError(
         absl::StrCat("--vfm_input_size: ", options.input_size, " is below one 14-pixel patch"));
   }
-  absl::StatusOr<torch::Device> device = ParseDevice(options.compute.device);
+  absl::StatusOr<torch::Device> device = TorchDeviceFor(options.compute.device);
   if (!device.ok()) return device.status();
   loaded.device = *device;
   // TorchScript modules run as they were scripted.
-  absl::StatusOr<model::Precision> precision = ParsePrecisionFor(options.compute.precision, *device);
+  absl::StatusOr<model::Precision> precision =
+      ModelPrecisionFor(options.compute.precision, *device);
   if (!precision.ok()) return precision.status();
   loaded.precision = native ? *precision : model::Precision::kFloat32;
   try {

@@ -1,7 +1,9 @@
 #include "server/engines/torch_tensors.h"
 
+#include <cstdint>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 #include <ATen/Parallel.h>
 #include <c10/core/impl/VirtualGuardImpl.h>
@@ -75,26 +77,37 @@ cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index) {
   return out;
 }
 
-absl::StatusOr<torch::Device> ParseDevice(const std::string& device) {
-  try {
-    torch::Device parsed(device);
-    if (parsed.is_cuda() && !torch::cuda::is_available()) {
-      return absl::FailedPreconditionError(
-          absl::StrCat("--device=", device, ": this LibTorch build sees no CUDA device"));
-    }
-    return parsed;
-  } catch (const c10::Error&) {
+absl::StatusOr<torch::Device> TorchDeviceFor(const ComputeDevice& device) {
+  if (!device.is_cuda()) return torch::Device(torch::kCPU);
+  const std::string name = ComputeDeviceName(device);
+  if (device.cuda_ordinal < ComputeDevice::kCurrentCuda) {
     return absl::InvalidArgumentError(
-        absl::StrCat("--device: '", device, "' is not cpu, cuda or cuda:N"));
+        absl::StrCat("--device: CUDA ordinal ", device.cuda_ordinal, " is negative"));
   }
+  if (!torch::cuda::is_available()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("--device=", name, ": this LibTorch build sees no CUDA device"));
+  }
+  // Checked here: LibTorch's device index is narrower than int.
+  const int64_t count = int64_t(torch::cuda::device_count());
+  if (device.cuda_ordinal >= count) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("--device=", name, ": this machine has ", count, " CUDA device(s)"));
+  }
+  return torch::Device(torch::kCUDA, torch::DeviceIndex(device.cuda_ordinal));
 }
 
-absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
+absl::StatusOr<model::Precision> ModelPrecisionFor(ComputePrecision precision,
                                                    const torch::Device& device) {
+  model::Precision model_precision = model::Precision::kFloat32;
+  switch (precision) {
+    case ComputePrecision::kFloat32: model_precision = model::Precision::kFloat32; break;
+    case ComputePrecision::kBFloat16: model_precision = model::Precision::kBFloat16; break;
+    case ComputePrecision::kFloat16: model_precision = model::Precision::kFloat16; break;
+  }
   try {
-    const model::Precision parsed = model::ParsePrecision(precision);
-    model::CheckPrecisionSupported(parsed, device);
-    return parsed;
+    model::CheckPrecisionSupported(model_precision, device);
+    return model_precision;
   } catch (const model::PrecisionError& e) {
     return absl::InvalidArgumentError(absl::StrCat("--precision: ", e.what()));
   }

@@ -1,10 +1,10 @@
 // Conversions between OpenCV images/maps and LibTorch tensors for the neural
-// engines, plus the thread, device and stream set-up they share.
+// engines, plus the thread, device and stream set-up they share: the one place
+// the typed compute options become LibTorch's device and the model's precision.
 #ifndef DEPTH_SERVER_ENGINES_TORCH_TENSORS_H_
 #define DEPTH_SERVER_ENGINES_TORCH_TENSORS_H_
 
 #include <optional>
-#include <string>
 #include <vector>
 
 #include <c10/core/Stream.h>
@@ -15,6 +15,7 @@
 #include "absl/status/statusor.h"
 #include "absl/types/span.h"
 #include "model/precision.h"
+#include "server/engines/compute_options.h"
 
 namespace depth::server {
 
@@ -30,11 +31,13 @@ torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::D
 // Row `index` of a B x [1 x] H x W float tensor -> CV_32FC1 (copied to CPU).
 cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index);
 
-absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
+// The LibTorch device of `device`: FAILED_PRECONDITION naming --device when
+// this LibTorch build or machine has no such CUDA device.
+absl::StatusOr<torch::Device> TorchDeviceFor(const ComputeDevice& device);
 
-// --precision for the native networks on `device`: INVALID_ARGUMENT naming the
-// flag for an unknown value or one the device cannot run (fp16 off CUDA).
-absl::StatusOr<model::Precision> ParsePrecisionFor(const std::string& precision,
+// The networks' precision for `precision` on `device`: INVALID_ARGUMENT naming
+// --precision when the device cannot run it (fp16 off CUDA).
+absl::StatusOr<model::Precision> ModelPrecisionFor(ComputePrecision precision,
                                                    const torch::Device& device);
 
 // Intra-op threads for the calling worker thread.

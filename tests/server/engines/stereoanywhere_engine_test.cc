@@ -76,7 +76,7 @@ class StereoAnywhereEngineTest : public ::testing::Test {
 TEST_F(StereoAnywhereEngineTest, Bf16PrecisionIsReportedAndStaysNearFp32) {
   StereoAnywhereEngineOptions options;
   options.weights = testing::StereoAnywhereFixture("stereoanywhere_seeded.pth");
-  options.compute.precision = "bf16";
+  options.compute.precision = ComputePrecision::kBFloat16;
   auto factory = CreateStereoAnywhereEngine(options);
   ASSERT_TRUE(factory.ok()) << factory.status();
   EXPECT_EQ((*factory)->Identity().dtype, "bfloat16");
@@ -94,17 +94,17 @@ TEST_F(StereoAnywhereEngineTest, Bf16PrecisionIsReportedAndStaysNearFp32) {
   EXPECT_LE(max_diff, 0.25);
 }
 
+// Unknown precision names are refused by ParseComputePrecision
+// (tests/server/engines/compute_options_test.cc).
 TEST(StereoAnywhereEngineOptionsTest, PrecisionIsValidatedAgainstTheDevice) {
   const std::string weights = testing::StereoAnywhereFixture("stereoanywhere_seeded.pth");
   if (weights.empty()) GTEST_SKIP() << "../shared/fixtures/stereoanywhere is absent: skipped";
-  for (const char* precision : {"fp64", "fp16"}) {  // unknown; fp16 is CUDA only
-    StereoAnywhereEngineOptions options;
-    options.weights = weights;
-    options.compute.precision = precision;
-    const auto factory = CreateStereoAnywhereEngine(options);
-    EXPECT_EQ(factory.status().code(), absl::StatusCode::kInvalidArgument) << precision;
-    EXPECT_NE(factory.status().message().find("--precision"), std::string::npos) << precision;
-  }
+  StereoAnywhereEngineOptions options;
+  options.weights = weights;
+  options.compute.precision = ComputePrecision::kFloat16;  // CUDA only
+  const auto factory = CreateStereoAnywhereEngine(options);
+  EXPECT_EQ(factory.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(factory.status().message().find("--precision"), std::string::npos);
 }
 
 TEST_F(StereoAnywhereEngineTest, WarmStartFromTheColdInitialisationEqualsAColdStart) {

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "depth/v1/depth_service.grpc.pb.h"
@@ -86,6 +87,20 @@ TEST(DepthServerProcessTest, BadFlagsFailWithAClearMessage) {
   ASSERT_TRUE(server.started());
   EXPECT_EQ(server.Wait(), 1);
   EXPECT_NE(server.output().find("--stereo_engine"), std::string::npos) << server.output();
+
+  // Typed flags: refused while the flags are parsed, naming the flag and the
+  // accepted values.
+  const std::pair<const char*, const char*> typed[] = {
+      {"--device=tpu", "--device: 'tpu' is not cpu, cuda or cuda:N"},
+      {"--device=cuda:x", "--device: 'cuda:x' is not cpu, cuda or cuda:N"},
+      {"--precision=fp64", "--precision: unknown precision 'fp64' (expected fp32, bf16 or fp16)"},
+  };
+  for (const auto& [flag, message] : typed) {
+    Subprocess bad({testing::BuiltBinary("depth_server"), "--port=0", "--metrics_port=0", flag});
+    ASSERT_TRUE(bad.started());
+    EXPECT_EQ(bad.Wait(), 1) << flag;
+    EXPECT_NE(bad.output().find(message), std::string::npos) << bad.output();
+  }
 
   Subprocess missing({testing::BuiltBinary("depth_server"), "--port=0", "--metrics_port=0",
                       "--stereo_weights=/no/such/file.pth"});

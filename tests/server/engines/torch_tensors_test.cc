@@ -1,0 +1,79 @@
+// The typed compute options mapped onto LibTorch: what this build and
+// machine can run is accepted, the rest refused naming the flag.
+#include "server/engines/torch_tensors.h"
+
+#include <gtest/gtest.h>
+#include <torch/cuda.h>
+
+#include <string>
+
+namespace depth::server {
+namespace {
+
+TEST(TorchDeviceForTest, TheCpuIsAlwaysThere) {
+  const absl::StatusOr<torch::Device> device = TorchDeviceFor(ComputeDevice::Cpu());
+  ASSERT_TRUE(device.ok()) << device.status();
+  EXPECT_EQ(device->str(), "cpu");
+}
+
+TEST(TorchDeviceForTest, CudaIsRefusedWhereThereIsNone) {
+  if (torch::cuda::is_available()) GTEST_SKIP() << "this machine has a CUDA device";
+  for (const ComputeDevice& cuda : {ComputeDevice::Cuda(), ComputeDevice::Cuda(1)}) {
+    const absl::StatusOr<torch::Device> device = TorchDeviceFor(cuda);
+    EXPECT_EQ(device.status().code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_EQ(std::string(device.status().message()),
+              "--device=" + ComputeDeviceName(cuda) + ": this LibTorch build sees no CUDA device");
+  }
+}
+
+TEST(TorchDeviceForTest, CudaDevicesOfThisMachineMapToTheirOrdinals) {
+  if (!torch::cuda::is_available()) GTEST_SKIP() << "no CUDA device";
+  const int count = int(torch::cuda::device_count());
+  const absl::StatusOr<torch::Device> current = TorchDeviceFor(ComputeDevice::Cuda());
+  ASSERT_TRUE(current.ok()) << current.status();
+  EXPECT_EQ(current->str(), "cuda");
+  const absl::StatusOr<torch::Device> last = TorchDeviceFor(ComputeDevice::Cuda(count - 1));
+  ASSERT_TRUE(last.ok()) << last.status();
+  EXPECT_EQ(last->str(), "cuda:" + std::to_string(count - 1));
+  const absl::StatusOr<torch::Device> beyond = TorchDeviceFor(ComputeDevice::Cuda(count));
+  EXPECT_EQ(beyond.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(beyond.status().message().find("--device=cuda:" + std::to_string(count)),
+            std::string::npos)
+      << beyond.status();
+}
+
+TEST(TorchDeviceForTest, NegativeOrdinalsBesidesTheCurrentDeviceAreRefused) {
+  const absl::StatusOr<torch::Device> device = TorchDeviceFor(ComputeDevice::Cuda(-2));
+  EXPECT_EQ(device.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(device.status().message().find("--device"), std::string::npos) << device.status();
+}
+
+TEST(ModelPrecisionForTest, EachPrecisionMapsOntoTheModels) {
+  struct Case {
+    ComputePrecision precision;
+    torch::Device device;
+    model::Precision expected;
+  };
+  // Constructing a CUDA device object needs no CUDA.
+  const Case cases[] = {
+      {ComputePrecision::kFloat32, torch::kCPU, model::Precision::kFloat32},
+      {ComputePrecision::kBFloat16, torch::kCPU, model::Precision::kBFloat16},
+      {ComputePrecision::kFloat16, torch::Device(torch::kCUDA), model::Precision::kFloat16},
+  };
+  for (const Case& c : cases) {
+    const absl::StatusOr<model::Precision> precision = ModelPrecisionFor(c.precision, c.device);
+    ASSERT_TRUE(precision.ok()) << ComputePrecisionName(c.precision) << ": " << precision.status();
+    EXPECT_EQ(*precision, c.expected) << ComputePrecisionName(c.precision);
+  }
+}
+
+TEST(ModelPrecisionForTest, Fp16OffCudaIsRefusedNamingTheFlag) {
+  const absl::StatusOr<model::Precision> precision =
+      ModelPrecisionFor(ComputePrecision::kFloat16, torch::kCPU);
+  EXPECT_EQ(precision.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(precision.status().message().rfind("--precision: ", 0), 0u) << precision.status();
+  EXPECT_NE(precision.status().message().find("CUDA"), std::string::npos) << precision.status();
+}
+
+}  // namespace
+}  // namespace depth::server
