@@ -120,6 +120,18 @@ std::string StereoEngineKindName(StereoEngineKind kind) {
   }
 }
 
+bool AbslParseFlag(absl::string_view text, StereoEngineKind* kind, std::string* error) {
+  absl::StatusOr<StereoEngineKind> parsed = ParseStereoEngineKind(text);
+  if (!parsed.ok()) {
+    *error = std::string(parsed.status().message());
+    return false;
+  }
+  *kind = *parsed;
+  return true;
+}
+
+std::string AbslUnparseFlag(StereoEngineKind kind) { return StereoEngineKindName(kind); }
+
 DepthServerOptions::DepthServerOptions() {
   for (WorkerPoolOptions* pool : {&pipeline.stereo_pool, &pipeline.vfm_pool}) {
     pool->batching.max_batch_size = kAutoBatchSize;

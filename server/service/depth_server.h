@@ -36,6 +36,9 @@ enum class StereoEngineKind {
 // "auto", "sgbm", "stereoanywhere"; INVALID_ARGUMENT naming --stereo_engine.
 absl::StatusOr<StereoEngineKind> ParseStereoEngineKind(absl::string_view name);
 std::string StereoEngineKindName(StereoEngineKind kind);
+// Abseil flag support (argument-dependent lookup) for --stereo_engine.
+bool AbslParseFlag(absl::string_view text, StereoEngineKind* kind, std::string* error);
+std::string AbslUnparseFlag(StereoEngineKind kind);
 
 // Batch size and intra-op threads left at this are chosen at start from the
 // engine's device and the machine's cores (DepthServer::Start).

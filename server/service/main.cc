@@ -28,7 +28,7 @@ ABSL_FLAG(std::string, host, Defaults().host, "Address to listen on");
 ABSL_FLAG(int, port, Defaults().port, "gRPC port (0 picks a free one, printed at start)");
 ABSL_FLAG(int, metrics_port, Defaults().metrics_port,
           "Prometheus /metrics port; 0 disables it, -1 picks a free one (printed at start)");
-ABSL_FLAG(std::string, stereo_engine, depth::server::StereoEngineKindName(Defaults().stereo_engine),
+ABSL_FLAG(depth::server::StereoEngineKind, stereo_engine, Defaults().stereo_engine,
           "auto | sgbm | stereoanywhere (auto: stereoanywhere when --stereo_weights is set)");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (.pth or .safetensors)");
 ABSL_FLAG(std::string, vfm_weights, "", "Depth Anything v2 checkpoint (vits/vitb/vitl .pth)");
@@ -109,13 +109,7 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   depth::server::DepthServerOptions options;
-  absl::StatusOr<depth::server::StereoEngineKind> engine =
-      depth::server::ParseStereoEngineKind(absl::GetFlag(FLAGS_stereo_engine));
-  if (!engine.ok()) {
-    std::fprintf(stderr, "depth_server: %s\n", engine.status().ToString().c_str());
-    return 1;
-  }
-  options.stereo_engine = *engine;
+  options.stereo_engine = absl::GetFlag(FLAGS_stereo_engine);
   options.host = absl::GetFlag(FLAGS_host);
   options.port = absl::GetFlag(FLAGS_port);
   options.metrics_port = absl::GetFlag(FLAGS_metrics_port);

@@ -86,7 +86,10 @@ TEST(DepthServerProcessTest, BadFlagsFailWithAClearMessage) {
                      "--stereo_engine=nonsense"});
   ASSERT_TRUE(server.started());
   EXPECT_EQ(server.Wait(), 1);
-  EXPECT_NE(server.output().find("--stereo_engine"), std::string::npos) << server.output();
+  EXPECT_NE(server.output().find("--stereo_engine: unknown engine 'nonsense' "
+                                 "(auto, sgbm, stereoanywhere)"),
+            std::string::npos)
+      << server.output();
 
   // Typed flags: refused while the flags are parsed, naming the flag and the
   // accepted values.
