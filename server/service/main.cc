@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "model/host_memory.h"
+#include "server/engines/compute_options.h"
 #include "server/service/depth_server.h"
 
 namespace {
@@ -27,7 +28,7 @@ ABSL_FLAG(std::string, host, Defaults().host, "Address to listen on");
 ABSL_FLAG(int, port, Defaults().port, "gRPC port (0 picks a free one, printed at start)");
 ABSL_FLAG(int, metrics_port, Defaults().metrics_port,
           "Prometheus /metrics port; 0 disables it, -1 picks a free one (printed at start)");
-ABSL_FLAG(std::string, stereo_engine, depth::server::StereoEngineKindName(Defaults().stereo_engine),
+ABSL_FLAG(depth::server::StereoEngineKind, stereo_engine, Defaults().stereo_engine,
           "auto | sgbm | stereoanywhere (auto: stereoanywhere when --stereo_weights is set)");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (.pth or .safetensors)");
 ABSL_FLAG(std::string, vfm_weights, "", "Depth Anything v2 checkpoint (vits/vitb/vitl .pth)");
@@ -68,8 +69,8 @@ ABSL_FLAG(int64_t, max_memory_mb, Defaults().max_memory_mb,
 ABSL_FLAG(uint32_t, vol_downsample, Defaults().service.limits.default_vol_downsample,
           "Default vol_downsample of the neural engine (the mono volume aggregated at 1/2^v of "
           "the 1/4 resolution: less memory); requests may set their own");
-ABSL_FLAG(std::string, device, Defaults().compute.device, "cpu, cuda or cuda:N");
-ABSL_FLAG(std::string, precision, Defaults().compute.precision,
+ABSL_FLAG(depth::server::ComputeDevice, device, Defaults().compute.device, "cpu, cuda or cuda:N");
+ABSL_FLAG(depth::server::ComputePrecision, precision, Defaults().compute.precision,
           "Native networks' precision: fp32 (exact), bf16 (autocast; faster on AVX-512 BF16 "
           "CPUs) or fp16 (CUDA autocast)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");
@@ -108,13 +109,7 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   depth::server::DepthServerOptions options;
-  absl::StatusOr<depth::server::StereoEngineKind> engine =
-      depth::server::ParseStereoEngineKind(absl::GetFlag(FLAGS_stereo_engine));
-  if (!engine.ok()) {
-    std::fprintf(stderr, "depth_server: %s\n", engine.status().ToString().c_str());
-    return 1;
-  }
-  options.stereo_engine = *engine;
+  options.stereo_engine = absl::GetFlag(FLAGS_stereo_engine);
   options.host = absl::GetFlag(FLAGS_host);
   options.port = absl::GetFlag(FLAGS_port);
   options.metrics_port = absl::GetFlag(FLAGS_metrics_port);
