@@ -12,8 +12,9 @@ struct ResolutionKey {
   int width = 0;
   int height = 0;
   int batch_size = 1;
-  // Any other setting the derived state depends on (SGBM: its disparity
-  // range); 0 when there is none.
+  // Any other setting the derived state depends on (SGBM's matchers: the
+  // disparity range; Stereo Anywhere's iteration costs: vol_downsample); 0
+  // when there is none.
   int variant = 0;
 
   bool operator==(const ResolutionKey& o) const {
