@@ -61,60 +61,31 @@ cv::Mat RectifyView(const RectificationTables& tables, StereoView view, const cv
   return out;
 }
 
-Rectifier::Rectifier(Options options)
-    : on_event_(std::move(options.on_event)), cache_([&] {
+Rectifier::Rectifier(Options options) : cache_([&] {
         TableCache::Options cache;
         cache.max_entries = options.max_entries;
         cache.max_bytes = options.max_bytes;
         cache.bytes_of = [](const std::shared_ptr<const RectificationTables>& tables) {
           return tables->bytes();
         };
-        // The cache is only called under mu_; its events wait in
-        // pending_events_ until Tables has released the lock.
-        cache.on_event = [this](CacheEvent event) {
-          mu_.AssertHeld();
-          pending_events_.push_back(event);
-        };
+        cache.on_event = std::move(options.on_event);
         return cache;
       }()) {}
 
 absl::StatusOr<std::shared_ptr<const RectificationTables>> Rectifier::Tables(
     const StereoCameraModel& model, int width, int height) {
   std::string key = CacheKey(model, width, height);
-  std::shared_ptr<const RectificationTables> hit;
-  std::vector<CacheEvent> events;
   {
     absl::MutexLock lock(&mu_);
-    if (const auto* found = cache_.Find(key)) hit = *found;
-    events = TakeEvents();
+    if (const auto* found = cache_.Find(key)) return *found;
   }
-  Report(events);
-  if (hit) return hit;
   absl::StatusOr<std::shared_ptr<const RectificationTables>> built =
       BuildRectificationTables(model, width, height);
   if (!built.ok()) return built.status();
-
-  std::shared_ptr<const RectificationTables> kept;
-  {
-    absl::MutexLock lock(&mu_);
-    // Another caller may have built the same tables meanwhile: then its copy
-    // is kept and shared.
-    kept = cache_.InsertIfAbsent(std::move(key), *std::move(built));
-    events = TakeEvents();
-  }
-  Report(events);
-  return kept;
-}
-
-std::vector<CacheEvent> Rectifier::TakeEvents() {
-  std::vector<CacheEvent> events;
-  events.swap(pending_events_);
-  return events;
-}
-
-void Rectifier::Report(const std::vector<CacheEvent>& events) const {
-  if (!on_event_) return;
-  for (const CacheEvent event : events) on_event_(event);
+  absl::MutexLock lock(&mu_);
+  // Another caller may have built the same tables meanwhile: then its copy
+  // is kept and shared.
+  return cache_.InsertIfAbsent(std::move(key), *std::move(built));
 }
 
 size_t Rectifier::size() const {

@@ -1,11 +1,10 @@
 // Rectifying raw stereo views: remap tables per (calibration, image size),
 // built once and kept in a bounded LRU (LruCache) shared by every caller.
 // Thread-safe: the Rectifier owns the cache and holds its mutex only around
-// the cache's lookups and insertions; tables are built outside it (two callers
-// missing the same key at once may both build; one copy is kept), cache
-// events are reported after it is released, and tables are immutable once
-// published, so callers remap concurrently without a lock. Tables() blocks
-// only to build tables on a miss.
+// the cache's lookups and insertions (and their event callbacks); tables are
+// built outside it (two callers missing the same key at once may both build;
+// one copy is kept) and are immutable once published, so callers remap
+// concurrently without a lock. Tables() blocks only to build tables on a miss.
 #ifndef DEPTH_SERVER_CODEC_RECTIFIER_H_
 #define DEPTH_SERVER_CODEC_RECTIFIER_H_
 
@@ -14,7 +13,6 @@
 #include <memory>
 #include <string>
 #include <utility>
-#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -61,7 +59,7 @@ class Rectifier {
     // alone above it.
     size_t max_bytes = size_t{256} << 20;
     // Called for every hit, miss and eviction (metrics); may be empty. Called
-    // without the cache's lock held.
+    // with the cache's lock held: it must not call back into the Rectifier.
     std::function<void(CacheEvent)> on_event;
   };
 
@@ -77,15 +75,8 @@ class Rectifier {
   // Keyed by every number the tables depend on (CacheKey in rectifier.cc).
   using TableCache = LruCache<std::string, std::shared_ptr<const RectificationTables>>;
 
-  // The events of the cache calls made under mu_ so far, to report once it is
-  // released.
-  std::vector<CacheEvent> TakeEvents() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void Report(const std::vector<CacheEvent>& events) const;
-
-  const std::function<void(CacheEvent)> on_event_;
   mutable absl::Mutex mu_;
   TableCache cache_ ABSL_GUARDED_BY(mu_);
-  std::vector<CacheEvent> pending_events_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace depth::server
