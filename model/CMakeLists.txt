@@ -1,8 +1,14 @@
 # Native networks and checkpoint reading. Links LibTorch alone (no gRPC, no
 # OpenCV), so it also builds against an official LibTorch 2.x distribution.
+# Compute precisions and their names, without LibTorch (precision_name.h): the
+# server's configuration uses them too.
+add_library(depth_precision_name STATIC precision_name.cc)
+target_include_directories(depth_precision_name PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(depth_precision_name PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 # Compute precision and autocast (precision.h), shared by both networks.
 add_library(depth_precision STATIC precision.cc)
-target_link_libraries(depth_precision PUBLIC ${TORCH_LIBRARIES})
+target_link_libraries(depth_precision PUBLIC depth_precision_name ${TORCH_LIBRARIES})
 target_include_directories(depth_precision PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_precision PROPERTIES POSITION_INDEPENDENT_CODE ON)
 

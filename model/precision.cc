@@ -41,19 +41,8 @@ void SetAutocast(bool cuda, bool enabled, c10::ScalarType dtype) {
 }  // namespace
 
 Precision ParsePrecision(const std::string& name) {
-  if (name == "fp32") return Precision::kFloat32;
-  if (name == "bf16") return Precision::kBFloat16;
-  if (name == "fp16") return Precision::kFloat16;
+  if (const std::optional<Precision> precision = PrecisionNamed(name)) return *precision;
   throw PrecisionError("unknown precision '" + name + "' (expected fp32, bf16 or fp16)");
-}
-
-std::string PrecisionName(Precision precision) {
-  switch (precision) {
-    case Precision::kFloat32: return "fp32";
-    case Precision::kBFloat16: return "bf16";
-    case Precision::kFloat16: return "fp16";
-  }
-  return "unknown";
 }
 
 c10::ScalarType ComputeDtype(Precision precision) {

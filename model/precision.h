@@ -1,6 +1,6 @@
-// Compute precision of the native networks: fp32 (exact to the reference) or
-// autocast to a 16-bit float type, as torch.autocast does in the reference's
-// --mixed_precision mode.
+// Compute precision of the native networks (precision_name.h): fp32 (exact
+// to the reference) or autocast to a 16-bit float type, as torch.autocast
+// does in the reference's --mixed_precision mode.
 #ifndef DEPTH_MODEL_PRECISION_H_
 #define DEPTH_MODEL_PRECISION_H_
 
@@ -10,16 +10,9 @@
 #include <c10/core/Device.h>
 #include <c10/core/ScalarType.h>
 
-namespace depth::model {
+#include "model/precision_name.h"
 
-enum class Precision {
-  kFloat32,
-  // Convolutions and matrix products in bfloat16 (CPU: fast with AVX-512
-  // BF16 or AMX; CUDA), everything autocast keeps in fp32 stays there.
-  kBFloat16,
-  // As kBFloat16 with float16; CUDA only (CPU autocast has no fp16).
-  kFloat16,
-};
+namespace depth::model {
 
 class PrecisionError : public std::invalid_argument {
  public:
@@ -28,7 +21,6 @@ class PrecisionError : public std::invalid_argument {
 
 // "fp32", "bf16" or "fp16"; throws PrecisionError for anything else.
 Precision ParsePrecision(const std::string& name);
-std::string PrecisionName(Precision precision);
 // The dtype autocast lowers to (kFloat for fp32), and its name as the
 // service reports it ("float32", "bfloat16", "float16").
 c10::ScalarType ComputeDtype(Precision precision);

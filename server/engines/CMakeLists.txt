@@ -2,7 +2,8 @@
 # its implementations.
 add_library(depth_compute_options STATIC compute_options.cc)
 target_include_directories(depth_compute_options PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(depth_compute_options PUBLIC absl::status absl::statusor absl::strings)
+target_link_libraries(depth_compute_options PUBLIC depth_precision_name absl::status absl::statusor
+  absl::strings)
 
 add_library(depth_engine_seam INTERFACE)
 target_include_directories(depth_engine_seam INTERFACE ${PROJECT_SOURCE_DIR})

@@ -1,5 +1,8 @@
 #include "server/engines/compute_options.h"
 
+#include <optional>
+#include <string_view>
+
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
@@ -19,9 +22,6 @@ bool ParseOrdinal(absl::string_view digits, int* ordinal) {
   }
   return absl::SimpleAtoi(digits, ordinal);  // false on overflow
 }
-
-constexpr ComputePrecision kPrecisions[] = {ComputePrecision::kFloat32, ComputePrecision::kBFloat16,
-                                            ComputePrecision::kFloat16};
 
 }  // namespace
 
@@ -47,21 +47,12 @@ std::string ComputeDeviceName(const ComputeDevice& device) {
   return absl::StrCat(kCudaPrefix, device.cuda_ordinal);
 }
 
-absl::StatusOr<ComputePrecision> ParseComputePrecision(absl::string_view text) {
-  for (ComputePrecision precision : kPrecisions) {
-    if (text == ComputePrecisionName(precision)) return precision;
-  }
+absl::StatusOr<model::Precision> ParseComputePrecision(absl::string_view text) {
+  const std::optional<model::Precision> precision =
+      model::PrecisionNamed(std::string_view(text.data(), text.size()));
+  if (precision) return *precision;
   return absl::InvalidArgumentError(
       absl::StrCat("--precision: unknown precision '", text, "' (expected fp32, bf16 or fp16)"));
-}
-
-std::string ComputePrecisionName(ComputePrecision precision) {
-  switch (precision) {
-    case ComputePrecision::kBFloat16: return "bf16";
-    case ComputePrecision::kFloat16: return "fp16";
-    case ComputePrecision::kFloat32: break;
-  }
-  return "fp32";
 }
 
 bool AbslParseFlag(absl::string_view text, ComputeDevice* device, std::string* error) {
@@ -76,8 +67,12 @@ bool AbslParseFlag(absl::string_view text, ComputeDevice* device, std::string* e
 
 std::string AbslUnparseFlag(const ComputeDevice& device) { return ComputeDeviceName(device); }
 
-bool AbslParseFlag(absl::string_view text, ComputePrecision* precision, std::string* error) {
-  absl::StatusOr<ComputePrecision> parsed = ParseComputePrecision(text);
+}  // namespace depth::server
+
+namespace depth::model {
+
+bool AbslParseFlag(absl::string_view text, Precision* precision, std::string* error) {
+  absl::StatusOr<Precision> parsed = server::ParseComputePrecision(text);
   if (!parsed.ok()) {
     *error = std::string(parsed.status().message());
     return false;
@@ -86,6 +81,6 @@ bool AbslParseFlag(absl::string_view text, ComputePrecision* precision, std::str
   return true;
 }
 
-std::string AbslUnparseFlag(ComputePrecision precision) { return ComputePrecisionName(precision); }
+std::string AbslUnparseFlag(Precision precision) { return PrecisionName(precision); }
 
-}  // namespace depth::server
+}  // namespace depth::model

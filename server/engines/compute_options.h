@@ -1,6 +1,7 @@
-// Where and how the native networks compute (ComputeOptions), as typed values,
-// and their text forms: the --device and --precision flag values and the
-// names printed for them. LibTorch-free, part of the engine seam; the neural
+// Where and how the native networks compute (ComputeOptions), as typed values
+// (the precision is the model's own, model/precision_name.h), and their text
+// forms: the --device and --precision flag values and the names printed for
+// them. LibTorch-free, part of the engine seam; the neural
 // engines map these onto LibTorch (server/engines/torch_tensors.h), and that
 // is where a device the build or machine lacks is refused.
 //
@@ -13,6 +14,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "model/precision_name.h"
 
 namespace depth::server {
 
@@ -35,21 +37,10 @@ struct ComputeDevice {
 bool operator==(const ComputeDevice& a, const ComputeDevice& b);
 inline bool operator!=(const ComputeDevice& a, const ComputeDevice& b) { return !(a == b); }
 
-// The arithmetic of the native networks' convolutions and matrix products.
-enum class ComputePrecision {
-  // float32 throughout: the outputs match the reference implementation.
-  kFloat32,
-  // Autocast to bfloat16, as the reference's --mixed_precision (torch.autocast):
-  // faster on CPUs with AVX-512 BF16 or AMX, and on CUDA; outputs drift.
-  kBFloat16,
-  // Autocast to float16; CUDA only (CPU autocast has no fp16).
-  kFloat16,
-};
-
 // Each default written once: the CPU at float32 (exact).
 struct ComputeOptions {
   ComputeDevice device = ComputeDevice::Cpu();
-  ComputePrecision precision = ComputePrecision::kFloat32;
+  model::Precision precision = model::Precision::kFloat32;
 };
 
 // "cpu", "cuda" or "cuda:N" (N a decimal ordinal >= 0); INVALID_ARGUMENT
@@ -58,19 +49,22 @@ absl::StatusOr<ComputeDevice> ParseComputeDevice(absl::string_view text);
 // The text ParseComputeDevice reads back: "cpu", "cuda", "cuda:N".
 std::string ComputeDeviceName(const ComputeDevice& device);
 
-// "fp32", "bf16" or "fp16"; INVALID_ARGUMENT naming --precision otherwise.
-absl::StatusOr<ComputePrecision> ParseComputePrecision(absl::string_view text);
-// The text ParseComputePrecision reads back.
-std::string ComputePrecisionName(ComputePrecision precision);
+// "fp32", "bf16" or "fp16" (model::PrecisionName prints them);
+// INVALID_ARGUMENT naming --precision otherwise.
+absl::StatusOr<model::Precision> ParseComputePrecision(absl::string_view text);
 
 // Abseil flag support (found by argument-dependent lookup): ABSL_FLAG of these
 // types parses with the functions above, and a bad value stops the program at
 // flag parsing with their message.
 bool AbslParseFlag(absl::string_view text, ComputeDevice* device, std::string* error);
 std::string AbslUnparseFlag(const ComputeDevice& device);
-bool AbslParseFlag(absl::string_view text, ComputePrecision* precision, std::string* error);
-std::string AbslUnparseFlag(ComputePrecision precision);
 
 }  // namespace depth::server
+
+// In the precision's own namespace, where argument-dependent lookup finds it.
+namespace depth::model {
+bool AbslParseFlag(absl::string_view text, Precision* precision, std::string* error);
+std::string AbslUnparseFlag(Precision precision);
+}  // namespace depth::model
 
 #endif  // DEPTH_SERVER_ENGINES_COMPUTE_OPTIONS_H_

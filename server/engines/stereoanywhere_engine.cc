@@ -175,17 +175,16 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
   }
   absl::StatusOr<torch::Device> device = TorchDeviceFor(options.compute.device);
   if (!device.ok()) return device.status();
-  absl::StatusOr<model::Precision> precision =
-      ModelPrecisionFor(options.compute.precision, *device);
-  if (!precision.ok()) return precision.status();
+  const model::Precision precision = options.compute.precision;
+  if (absl::Status s = CheckPrecisionRuns(precision, *device); !s.ok()) return s;
   try {
     model::StereoAnywhere net =
-        model::LoadStereoAnywhere(options.weights, *device, {}, *precision);
+        model::LoadStereoAnywhere(options.weights, *device, {}, precision);
     EngineIdentity identity;
     identity.engine = "stereoanywhere";
     identity.model = std::filesystem::path(options.weights).filename().string();
     identity.device = device->str();
-    identity.dtype = model::ComputeDtypeName(*precision);
+    identity.dtype = model::ComputeDtypeName(precision);
     return std::unique_ptr<StereoEngineFactory>(
         new StereoAnywhereFactory(std::move(net), *device, std::move(identity)));
   } catch (const std::exception& e) {

@@ -96,10 +96,8 @@ absl::StatusOr<LoadedMono> LoadMono(const TorchMonoOptions& options) {
   if (!device.ok()) return device.status();
   loaded.device = *device;
   // TorchScript modules run as they were scripted.
-  absl::StatusOr<model::Precision> precision =
-      ModelPrecisionFor(options.compute.precision, *device);
-  if (!precision.ok()) return precision.status();
-  loaded.precision = native ? *precision : model::Precision::kFloat32;
+  if (absl::Status s = CheckPrecisionRuns(options.compute.precision, *device); !s.ok()) return s;
+  loaded.precision = native ? options.compute.precision : model::Precision::kFloat32;
   try {
     if (native) {
       loaded.network = model::LoadDepthAnythingV2Network(loaded.path);

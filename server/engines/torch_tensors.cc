@@ -97,17 +97,10 @@ absl::StatusOr<torch::Device> TorchDeviceFor(const ComputeDevice& device) {
   return torch::Device(torch::kCUDA, torch::DeviceIndex(device.cuda_ordinal));
 }
 
-absl::StatusOr<model::Precision> ModelPrecisionFor(ComputePrecision precision,
-                                                   const torch::Device& device) {
-  model::Precision model_precision = model::Precision::kFloat32;
-  switch (precision) {
-    case ComputePrecision::kFloat32: model_precision = model::Precision::kFloat32; break;
-    case ComputePrecision::kBFloat16: model_precision = model::Precision::kBFloat16; break;
-    case ComputePrecision::kFloat16: model_precision = model::Precision::kFloat16; break;
-  }
+absl::Status CheckPrecisionRuns(model::Precision precision, const torch::Device& device) {
   try {
-    model::CheckPrecisionSupported(model_precision, device);
-    return model_precision;
+    model::CheckPrecisionSupported(precision, device);
+    return absl::OkStatus();
   } catch (const model::PrecisionError& e) {
     return absl::InvalidArgumentError(absl::StrCat("--precision: ", e.what()));
   }

@@ -35,10 +35,9 @@ cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index);
 // this LibTorch build or machine has no such CUDA device.
 absl::StatusOr<torch::Device> TorchDeviceFor(const ComputeDevice& device);
 
-// The networks' precision for `precision` on `device`: INVALID_ARGUMENT naming
-// --precision when the device cannot run it (fp16 off CUDA).
-absl::StatusOr<model::Precision> ModelPrecisionFor(ComputePrecision precision,
-                                                   const torch::Device& device);
+// INVALID_ARGUMENT naming --precision when `device` cannot run `precision`
+// (fp16 off CUDA).
+absl::Status CheckPrecisionRuns(model::Precision precision, const torch::Device& device);
 
 // Intra-op threads for the calling worker thread.
 void SetTorchThreads(int threads);

@@ -69,7 +69,7 @@ ABSL_FLAG(uint32_t, vol_downsample, Defaults().service.limits.default_vol_downsa
           "Default vol_downsample of the neural engine (the mono volume aggregated at 1/2^v of "
           "the 1/4 resolution: less memory); requests may set their own");
 ABSL_FLAG(depth::server::ComputeDevice, device, Defaults().compute.device, "cpu, cuda or cuda:N");
-ABSL_FLAG(depth::server::ComputePrecision, precision, Defaults().compute.precision,
+ABSL_FLAG(depth::model::Precision, precision, Defaults().compute.precision,
           "Native networks' precision: fp32 (exact), bf16 (autocast; faster on AVX-512 BF16 "
           "CPUs) or fp16 (CUDA autocast)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");

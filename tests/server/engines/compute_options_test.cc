@@ -15,7 +15,7 @@ TEST(ComputeOptionsTest, DefaultsAreTheCpuAtFloat32) {
   const ComputeOptions options;
   EXPECT_EQ(options.device, ComputeDevice::Cpu());
   EXPECT_FALSE(options.device.is_cuda());
-  EXPECT_EQ(options.precision, ComputePrecision::kFloat32);
+  EXPECT_EQ(options.precision, model::Precision::kFloat32);
 }
 
 TEST(ComputeOptionsTest, DeviceTextRoundTrips) {
@@ -45,21 +45,21 @@ TEST(ComputeOptionsTest, BadDevicesNameTheFlagAndTheAcceptedValues) {
 }
 
 TEST(ComputeOptionsTest, PrecisionTextRoundTrips) {
-  for (ComputePrecision precision :
-       {ComputePrecision::kFloat32, ComputePrecision::kBFloat16, ComputePrecision::kFloat16}) {
-    const absl::StatusOr<ComputePrecision> parsed =
-        ParseComputePrecision(ComputePrecisionName(precision));
+  for (model::Precision precision :
+       {model::Precision::kFloat32, model::Precision::kBFloat16, model::Precision::kFloat16}) {
+    const absl::StatusOr<model::Precision> parsed =
+        ParseComputePrecision(model::PrecisionName(precision));
     ASSERT_TRUE(parsed.ok()) << parsed.status();
     EXPECT_EQ(*parsed, precision);
   }
-  EXPECT_EQ(ComputePrecisionName(ComputePrecision::kFloat32), "fp32");
-  EXPECT_EQ(ComputePrecisionName(ComputePrecision::kBFloat16), "bf16");
-  EXPECT_EQ(ComputePrecisionName(ComputePrecision::kFloat16), "fp16");
+  EXPECT_EQ(model::PrecisionName(model::Precision::kFloat32), "fp32");
+  EXPECT_EQ(model::PrecisionName(model::Precision::kBFloat16), "bf16");
+  EXPECT_EQ(model::PrecisionName(model::Precision::kFloat16), "fp16");
 }
 
 TEST(ComputeOptionsTest, BadPrecisionsNameTheFlagAndTheAcceptedValues) {
   for (const char* text : {"fp64", "", "BF16", "float32", "fp32 "}) {
-    const absl::StatusOr<ComputePrecision> precision = ParseComputePrecision(text);
+    const absl::StatusOr<model::Precision> precision = ParseComputePrecision(text);
     ASSERT_FALSE(precision.ok()) << "'" << text << "'";
     EXPECT_EQ(precision.status().code(), absl::StatusCode::kInvalidArgument) << text;
     const std::string message(precision.status().message());
@@ -80,13 +80,13 @@ TEST(ComputeOptionsTest, AbseilFlagHooksParseAndPrintTheSameText) {
   EXPECT_EQ(error, "--device: 'tpu' is not cpu, cuda or cuda:N (N = 0, 1, ...)");
   EXPECT_EQ(device, ComputeDevice::Cuda(2)) << "a refused value leaves the flag as it was";
 
-  ComputePrecision precision = ComputePrecision::kFloat32;
+  model::Precision precision = model::Precision::kFloat32;
   ASSERT_TRUE(absl::ParseFlag("bf16", &precision, &error)) << error;
-  EXPECT_EQ(precision, ComputePrecision::kBFloat16);
+  EXPECT_EQ(precision, model::Precision::kBFloat16);
   EXPECT_EQ(absl::UnparseFlag(precision), "bf16");
   EXPECT_FALSE(absl::ParseFlag("fp8", &precision, &error));
   EXPECT_EQ(error, "--precision: unknown precision 'fp8' (expected fp32, bf16 or fp16)");
-  EXPECT_EQ(precision, ComputePrecision::kBFloat16);
+  EXPECT_EQ(precision, model::Precision::kBFloat16);
 }
 
 }  // namespace

@@ -76,7 +76,7 @@ class StereoAnywhereEngineTest : public ::testing::Test {
 TEST_F(StereoAnywhereEngineTest, Bf16PrecisionIsReportedAndStaysNearFp32) {
   StereoAnywhereEngineOptions options;
   options.weights = testing::StereoAnywhereFixture("stereoanywhere_seeded.pth");
-  options.compute.precision = ComputePrecision::kBFloat16;
+  options.compute.precision = model::Precision::kBFloat16;
   auto factory = CreateStereoAnywhereEngine(options);
   ASSERT_TRUE(factory.ok()) << factory.status();
   EXPECT_EQ((*factory)->Identity().dtype, "bfloat16");
@@ -101,7 +101,7 @@ TEST(StereoAnywhereEngineOptionsTest, PrecisionIsValidatedAgainstTheDevice) {
   if (weights.empty()) GTEST_SKIP() << "../shared/fixtures/stereoanywhere is absent: skipped";
   StereoAnywhereEngineOptions options;
   options.weights = weights;
-  options.compute.precision = ComputePrecision::kFloat16;  // CUDA only
+  options.compute.precision = model::Precision::kFloat16;  // CUDA only
   const auto factory = CreateStereoAnywhereEngine(options);
   EXPECT_EQ(factory.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(factory.status().message().find("--precision"), std::string::npos);

@@ -48,31 +48,28 @@ TEST(TorchDeviceForTest, NegativeOrdinalsBesidesTheCurrentDeviceAreRefused) {
   EXPECT_NE(device.status().message().find("--device"), std::string::npos) << device.status();
 }
 
-TEST(ModelPrecisionForTest, EachPrecisionMapsOntoTheModels) {
+TEST(CheckPrecisionRunsTest, EachPrecisionRunsWhereItCan) {
   struct Case {
-    ComputePrecision precision;
+    model::Precision precision;
     torch::Device device;
-    model::Precision expected;
   };
   // Constructing a CUDA device object needs no CUDA.
   const Case cases[] = {
-      {ComputePrecision::kFloat32, torch::kCPU, model::Precision::kFloat32},
-      {ComputePrecision::kBFloat16, torch::kCPU, model::Precision::kBFloat16},
-      {ComputePrecision::kFloat16, torch::Device(torch::kCUDA), model::Precision::kFloat16},
+      {model::Precision::kFloat32, torch::kCPU},
+      {model::Precision::kBFloat16, torch::kCPU},
+      {model::Precision::kFloat16, torch::Device(torch::kCUDA)},
   };
   for (const Case& c : cases) {
-    const absl::StatusOr<model::Precision> precision = ModelPrecisionFor(c.precision, c.device);
-    ASSERT_TRUE(precision.ok()) << ComputePrecisionName(c.precision) << ": " << precision.status();
-    EXPECT_EQ(*precision, c.expected) << ComputePrecisionName(c.precision);
+    const absl::Status runs = CheckPrecisionRuns(c.precision, c.device);
+    EXPECT_TRUE(runs.ok()) << model::PrecisionName(c.precision) << ": " << runs;
   }
 }
 
-TEST(ModelPrecisionForTest, Fp16OffCudaIsRefusedNamingTheFlag) {
-  const absl::StatusOr<model::Precision> precision =
-      ModelPrecisionFor(ComputePrecision::kFloat16, torch::kCPU);
-  EXPECT_EQ(precision.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(precision.status().message().rfind("--precision: ", 0), 0u) << precision.status();
-  EXPECT_NE(precision.status().message().find("CUDA"), std::string::npos) << precision.status();
+TEST(CheckPrecisionRunsTest, Fp16OffCudaIsRefusedNamingTheFlag) {
+  const absl::Status runs = CheckPrecisionRuns(model::Precision::kFloat16, torch::kCPU);
+  EXPECT_EQ(runs.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(runs.message().rfind("--precision: ", 0), 0u) << runs;
+  EXPECT_NE(runs.message().find("CUDA"), std::string::npos) << runs;
 }
 
 }  // namespace

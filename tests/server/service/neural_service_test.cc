@@ -139,7 +139,7 @@ TEST(NeuralServiceTest, Fp16VfmPrecisionOffCudaIsRefused) {
   DEPTH_REQUIRE_FIXTURE(vfm_weights, "depth_anything_v2_vits_seeded.pth");
   DepthServerOptions options;
   options.vfm.depth_anything_v2_weights = vfm_weights;
-  options.compute.precision = ComputePrecision::kFloat16;
+  options.compute.precision = model::Precision::kFloat16;
   const absl::Status status = StartFailure(std::move(options));
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(status.message().find("--precision"), std::string::npos);
