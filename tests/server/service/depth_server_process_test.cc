@@ -3,7 +3,6 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include <cstdio>
 #include <string>
 #include <thread>
 #include <utility>
@@ -11,9 +10,10 @@
 
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "tests/support/http_exchange.h"
 #include "tests/support/aloe.h"
+#include "tests/support/depth_server_ports.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/http_exchange.h"
 #include "tests/support/subprocess.h"
 
 namespace depth::server {
@@ -36,13 +36,10 @@ TEST(DepthServerProcessTest, SigtermDrainsAcceptedCallsAndExitsZero) {
   Subprocess server({testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
                      "--metrics_port=-1", "--drain_timeout_s=60"});
   ASSERT_TRUE(server.started());
-  const auto ports = server.WaitForLine("listening on port [0-9]+ \\(metrics port [0-9]+\\)",
-                                        std::chrono::seconds(60));
+  const std::optional<testing::ServerPorts> ports =
+      testing::WaitForServerPorts(server, std::chrono::seconds(60));
   ASSERT_TRUE(ports.has_value()) << server.output();
-  int grpc_port = 0, metrics_port = 0;
-  ASSERT_EQ(std::sscanf(ports->c_str(), "listening on port %d (metrics port %d)", &grpc_port,
-                        &metrics_port),
-            2);
+  const int grpc_port = ports->grpc, metrics_port = ports->metrics;
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);  // a float 1282x1110 map is 5.7 MB
   auto channel = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(grpc_port),

@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <cstring>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -18,6 +19,7 @@
 #include "server/service/depth_server.h"
 #include "server/engines/sgbm_engine.h"
 #include "tests/server/fake_engines.h"
+#include "tests/support/metrics_text.h"
 
 namespace depth::server {
 namespace {
@@ -234,15 +236,13 @@ TEST_F(DepthServiceTest, BatchingIsObservableAndDoesNotChangeResults) {
   // Mean batch size of the stereo pool over the concurrent phase (and the
   // sequential phase's batches of 1, and warm-up's 1) must exceed 1.
   const std::string text = server_->metrics().Serialize();
-  auto value_of = [&](const std::string& series) {
-    const size_t at = text.find(series);
-    EXPECT_NE(at, std::string::npos) << series;
-    return std::stod(text.substr(at + series.size()));
-  };
-  const double sum = value_of("depth_batch_size_sum{pool=\"stereo\"} ");
-  const double count = value_of("depth_batch_size_count{pool=\"stereo\"} ");
-  EXPECT_EQ(sum, 17.0);  // warm-up + 8 + 8
-  EXPECT_LT(count, 16.0);
+  const std::optional<double> sum =
+      depth::testing::MetricValue(text, "depth_batch_size_sum{pool=\"stereo\"}");
+  const std::optional<double> count =
+      depth::testing::MetricValue(text, "depth_batch_size_count{pool=\"stereo\"}");
+  ASSERT_TRUE(sum && count) << text;
+  EXPECT_EQ(*sum, 17.0);  // warm-up + 8 + 8
+  EXPECT_LT(*count, 16.0);
 }
 
 TEST_F(DepthServiceTest, FullQueueIsUnavailableRightAway) {

@@ -18,8 +18,10 @@
 
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "tests/support/depth_server_ports.h"
 #include "tests/support/fixtures.h"
 #include "tests/support/http_exchange.h"
+#include "tests/support/metrics_text.h"
 #include "tests/support/subprocess.h"
 
 namespace depth::server {
@@ -71,17 +73,14 @@ class MemoryAdmissionProcessTest : public ::testing::Test {
         "--stereo_weights=" + weights, "--max_memory_mb=" + std::to_string(kBudgetMiB),
         "--stereo_workers=2", "--stereo_threads=1", "--iters=1"});
     ASSERT_TRUE(server_->started());
-    const auto ports = server_->WaitForLine("listening on port [0-9]+ \\(metrics port [0-9]+\\)",
-                                            std::chrono::seconds(120));
+    const std::optional<testing::ServerPorts> ports =
+        testing::WaitForServerPorts(*server_, std::chrono::seconds(120));
     ASSERT_TRUE(ports.has_value()) << server_->output();
-    int port = 0;
-    ASSERT_EQ(std::sscanf(ports->c_str(), "listening on port %d (metrics port %d)", &port,
-                          &metrics_port_),
-              2);
+    metrics_port_ = ports->metrics;
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(128 << 20);
     args.SetMaxSendMessageSize(128 << 20);
-    channel_ = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port),
+    channel_ = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(ports->grpc),
                                          grpc::InsecureChannelCredentials(), args);
     stub_ = depth::v1::DepthService::NewStub(channel_);
     // From here on the high-water mark counts only what requests add.
@@ -99,11 +98,9 @@ class MemoryAdmissionProcessTest : public ::testing::Test {
   // The value of a /metrics series (its name and labels as printed).
   double Metric(const std::string& series) {
     const std::string text = testing::HttpGet(metrics_port_, "/metrics");
-    // At a line's start: the HELP lines name the families too.
-    const std::string line = "\n" + series + " ";
-    const size_t at = text.find(line);
-    EXPECT_NE(at, std::string::npos) << series << " not in\n" << text;
-    return at == std::string::npos ? -1 : std::stod(text.substr(at + line.size()));
+    const std::optional<double> value = testing::MetricValue(text, series);
+    EXPECT_TRUE(value.has_value()) << series << " not in\n" << text;
+    return value.value_or(-1);
   }
 
   std::unique_ptr<Subprocess> server_;
