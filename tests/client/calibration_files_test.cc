@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "tests/support/test_directory.h"
+
 namespace depth::client {
 namespace {
 
@@ -14,10 +16,7 @@ namespace fs = std::filesystem;
 class CalibrationFilesTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = depth::testing::FreshTestDirectory();
   }
 
   std::string Write(const std::string& name, const std::string& text) {

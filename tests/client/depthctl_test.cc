@@ -21,6 +21,7 @@
 #include "client/map_io.h"
 #include "tests/client/fake_depth_service.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/test_directory.h"
 
 namespace depth::client {
 namespace {
@@ -55,10 +56,7 @@ bool Contains(const std::string& text, const std::string& part) {
 class DepthctlTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = depth::testing::FreshTestDirectory();
     left_ = WriteImage("left.png", 10);
     right_ = WriteImage("right.png", 20);
   }

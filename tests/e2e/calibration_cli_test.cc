@@ -26,6 +26,7 @@
 #include "tests/support/aloe.h"
 #include "tests/support/fixtures.h"
 #include "tests/support/subprocess.h"
+#include "tests/support/test_directory.h"
 
 namespace depth {
 namespace {
@@ -38,11 +39,7 @@ const fs::path kOpenCvData = "/usr/share/doc/opencv-doc/examples/data";
 class SgbmServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           absl::StrCat("depth_calib_e2e_", getpid(), "_",
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = testing::FreshTestDirectory();
     server_ = std::make_unique<Subprocess>(std::vector<std::string>{
         testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
         "--metrics_port=-1", "--stereo_engine=sgbm", "--lame_duck_ms=0"});

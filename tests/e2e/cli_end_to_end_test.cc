@@ -16,6 +16,7 @@
 #include "tests/support/aloe.h"
 #include "tests/support/fixtures.h"
 #include "tests/support/subprocess.h"
+#include "tests/support/test_directory.h"
 
 namespace depth {
 namespace {
@@ -47,13 +48,6 @@ int RunDepthctl(const std::vector<std::string>& args, std::string* output) {
   const int code = ctl.Wait();
   *output = ctl.output();
   return code;
-}
-
-fs::path TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / absl::StrCat("depth_e2e_", getpid(), "_", name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
 }
 
 // 1 x 3 x H x W uint8 fixture image saved as an 8-bit PNG.
@@ -90,7 +84,7 @@ class NeuralCliTest : public ::testing::Test {
       GTEST_SKIP() << "../shared/fixtures/stereoanywhere is absent (a fresh clone): skipped";
     }
     fixture_ = model::ReadSafetensors(pipeline).tensors;
-    dir_ = TempDir(::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = testing::FreshTestDirectory();
     left_ = SavePng(fixture_.at("left_u8"), dir_ / "left.png");
     right_ = SavePng(fixture_.at("right_u8"), dir_ / "right.png");
   }
@@ -147,7 +141,7 @@ TEST(CliEndToEndTest, TorchScriptVfmMonoMatchesTheFixture) {
   DEPTH_REQUIRE_FIXTURE(script, "tiny_vfm.torchscript.pt");
   DEPTH_REQUIRE_FIXTURE(expected_path, "tiny_vfm_expected.safetensors");
   const model::NamedTensors expected = model::ReadSafetensors(expected_path).tensors;
-  const fs::path dir = TempDir("mono");
+  const fs::path dir = testing::FreshTestDirectory();
   const std::string image = SavePng(expected.at("left_u8"), dir / "left.png");
   RunningServer server = StartServer({"--vfm_torchscript=" + script});
   ASSERT_FALSE(server.address.empty());
@@ -164,7 +158,7 @@ TEST(CliEndToEndTest, TorchScriptVfmMonoMatchesTheFixture) {
 TEST(CliEndToEndTest, StreamPanningAcrossAloeWritesEveryFrameInOrder) {
   testing::AloePair aloe;
   if (!testing::LoadAloe(&aloe)) GTEST_SKIP() << "opencv-doc's Aloe pair is not installed";
-  const fs::path dir = TempDir("stream");
+  const fs::path dir = testing::FreshTestDirectory();
   fs::create_directories(dir / "left");
   fs::create_directories(dir / "right");
   // 20 frames: a 320x240 window (from the half-size pair) panning right.
