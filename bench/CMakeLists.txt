@@ -8,7 +8,7 @@ target_link_libraries(depth_model_bench PRIVATE depth_model depth_checkpoint_wri
 if(DEPTH_BUILD_SERVICE)
   # Serving overhead, stream pipelining and latency budgets over loopback gRPC.
   add_executable(depth_serving_bench serving_bench.cc)
-  target_link_libraries(depth_serving_bench PRIVATE depth_service absl::flags absl::flags_parse)
+  target_link_libraries(depth_serving_bench PRIVATE depth_engine_builder absl::flags absl::flags_parse)
 
   # Rectification per frame: building remap tables (cache miss) vs remapping.
   add_executable(depth_rectification_bench rectification_bench.cc)
@@ -16,5 +16,5 @@ if(DEPTH_BUILD_SERVICE)
 
   # Peak RSS of the real networks beside the scheduling layer's memory model.
   add_executable(depth_memory_bench memory_bench.cc)
-  target_link_libraries(depth_memory_bench PRIVATE depth_engines depth_scheduling depth_model)
+  target_link_libraries(depth_memory_bench PRIVATE depth_engines depth_model)
 endif()

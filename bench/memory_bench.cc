@@ -1,5 +1,5 @@
-// Peak memory of one forward of the real networks beside the scheduling
-// layer's estimate (server/scheduling/memory_model.h), one configuration per
+// Peak memory of one forward of the real networks beside the engines'
+// estimates (server/engines/memory_model.h), one configuration per
 // process, printed as key=value lines:
 //
 //   memory_bench --network=stereoanywhere --weights=PATH --height=H --width=W
@@ -28,7 +28,7 @@
 #include "model/precision.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 #include "server/engines/sgbm_engine.h"
-#include "server/scheduling/memory_model.h"
+#include "server/engines/memory_model.h"
 
 namespace {
 

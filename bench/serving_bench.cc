@@ -9,6 +9,11 @@
 //                    vs the fixed iteration count (neural engine).
 //   --mode=batching: per-request latency and throughput at a given concurrency
 //                    with batches of up to --concurrency requests vs no batching.
+//   --mode=completion: throughput of --concurrency unary calls on the pair
+//                    resized to 640x480 whose responses cost the most to
+//                    complete: PNG16 disparity, confidence and depth, and
+//                    FLOAT32 disparity, confidence and point cloud (PNG16
+//                    cannot carry a point cloud), with a rectified calibration.
 // Engine: SGBM by default; --stereo_weights (and --vfm_weights) for neural.
 #include <grpcpp/grpcpp.h>
 
@@ -27,9 +32,10 @@
 #include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "model/host_memory.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
+#include "server/app/engine_builder.h"
 
-ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget | batching");
+ABSL_FLAG(std::string, mode, "overhead", "overhead | stream | budget | batching | completion");
 ABSL_FLAG(std::string, left, "/usr/share/doc/opencv-doc/examples/data/aloeL.jpg", "Left image");
 ABSL_FLAG(std::string, right, "/usr/share/doc/opencv-doc/examples/data/aloeR.jpg", "Right image");
 ABSL_FLAG(double, scale, 1.0, "Resize factor applied to both images");
@@ -39,7 +45,7 @@ ABSL_FLAG(std::string, vfm_torchscript, "", "TorchScript VFM");
 ABSL_FLAG(int, vfm_input_size, 518, "VFM input size");
 ABSL_FLAG(int, iters, 32, "Iterations per request");
 ABSL_FLAG(int, requests, 10, "Requests (overhead, budget) or frames (stream)");
-ABSL_FLAG(int, concurrency, 4, "Budget mode: calls in flight");
+ABSL_FLAG(int, concurrency, 4, "Budget, batching and completion modes: calls in flight");
 ABSL_FLAG(int, budget_ms, 0, "Budget mode: latency budget per request");
 ABSL_FLAG(int, threads, 2, "Intra-op threads per worker");
 
@@ -84,6 +90,7 @@ std::unique_ptr<DepthServer> StartServer(int stream_window, size_t max_batch_siz
     pool->batching.max_batch_size = max_batch_size;
     pool->batching.max_queue_delay_us = max_queue_delay_us;
   }
+  options.build_engines = depth::server::BuildEngines;
   auto server = DepthServer::Start(std::move(options));
   if (!server.ok()) {
     std::fprintf(stderr, "%s\n", server.status().ToString().c_str());
@@ -203,6 +210,55 @@ void Batching(const depth::v1::StereoRequest& request) {
   }
 }
 
+// A rectified calibration of a W x H pair: f = 0.9 W, baseline 0.12 m.
+depth::v1::StereoCalibration RectifiedCalibration(int width, int height) {
+  depth::v1::StereoCalibration c;
+  for (depth::v1::CameraIntrinsics* camera : {c.mutable_left(), c.mutable_right()}) {
+    camera->set_fx(0.9 * width);
+    camera->set_fy(0.9 * width);
+    camera->set_cx(width / 2.0);
+    camera->set_cy(height / 2.0);
+  }
+  for (double r : {1, 0, 0, 0, 1, 0, 0, 0, 1}) c.add_rotation(r);
+  for (double t : {-0.12, 0.0, 0.0}) c.add_translation(t);
+  c.set_rectified(true);
+  return c;
+}
+
+void Completion(const cv::Mat& left, const cv::Mat& right) {
+  const cv::Size size(640, 480);
+  cv::Mat l, r;
+  cv::resize(left, l, size, 0, 0, cv::INTER_AREA);
+  cv::resize(right, r, size, 0, 0, cv::INTER_AREA);
+  depth::v1::StereoRequest base;
+  SetRaw(l, base.mutable_left());
+  SetRaw(r, base.mutable_right());
+  *base.mutable_calibration() = RectifiedCalibration(size.width, size.height);
+  std::unique_ptr<DepthServer> server = StartServer(4, /*max_batch_size=*/1);
+  auto stub = Connect(*server);
+  const int n = absl::GetFlag(FLAGS_requests), c = absl::GetFlag(FLAGS_concurrency);
+  struct Variant {
+    const char* name;
+    depth::v1::MapEncoding encoding;
+    depth::v1::Output geometric;
+  };
+  for (const Variant& v : {Variant{"png16_depth", depth::v1::MAP_ENCODING_PNG16, depth::v1::OUTPUT_DEPTH},
+                           Variant{"float32_point_cloud", depth::v1::MAP_ENCODING_FLOAT32,
+                                   depth::v1::OUTPUT_POINT_CLOUD}}) {
+    depth::v1::StereoRequest request = base;
+    depth::v1::StereoOptions* options = request.mutable_options();
+    options->set_encoding(v.encoding);
+    for (depth::v1::Output o : {depth::v1::OUTPUT_DISPARITY, depth::v1::OUTPUT_CONFIDENCE, v.geometric}) {
+      options->add_outputs(o);
+    }
+    RunLoad(*stub, request, c, c);  // warm-up: matchers and rectification of this size
+    const LoadResult result = RunLoad(*stub, request, n, c);
+    std::printf("variant=%s concurrency=%d requests=%d errors=%d p50_ms=%.1f requests_per_s=%.3f\n",
+                v.name, c, n, result.failed, Percentile(result.latencies_ms, 0.5),
+                double(n) / result.seconds);
+  }
+}
+
 void Budget(const depth::v1::StereoRequest& base) {
   std::unique_ptr<DepthServer> server = StartServer(4);
   auto stub = Connect(*server);
@@ -242,8 +298,10 @@ int main(int argc, char** argv) {
     Budget(request);
   } else if (mode == "batching") {
     Batching(request);
+  } else if (mode == "completion") {
+    Completion(left, right);
   } else {
-    std::fprintf(stderr, "--mode: overhead, stream, budget or batching\n");
+    std::fprintf(stderr, "--mode: overhead, stream, budget, batching or completion\n");
     return 2;
   }
   return 0;

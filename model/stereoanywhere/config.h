@@ -7,6 +7,10 @@
 
 namespace depth::model {
 
+// The largest PrepareOptions.vol_downsample the network takes (the mono
+// volume aggregated at 1 / 64 of the low resolution).
+inline constexpr int kMaxVolDownsample = 6;
+
 struct StereoAnywhereConfig {
   // Features, volumes and GRU iterations run at 1 / 2^n_downsample of the
   // (padded) input resolution.

@@ -68,7 +68,6 @@ void CheckInputs(const StereoInputs& inputs) {
 // The hourglass halves the (downsampled) 1/4 volume three times and its
 // coarsest excitation map is 1/32 of that: at least one pixel must remain.
 void CheckPaddedVolDownsample(int vol_downsample, int64_t padded_h, int64_t padded_w) {
-  constexpr int kMaxVolDownsample = 6;
   if (vol_downsample < 0 || vol_downsample > kMaxVolDownsample) {
     throw StereoAnywhereError("PrepareOptions.vol_downsample: must be in [0, " +
                               std::to_string(kMaxVolDownsample) + "], got " +

@@ -20,7 +20,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "server/codec/calibration.h"
-#include "server/scheduling/lru_cache.h"
+#include "server/base/lru_cache.h"
 
 namespace depth::server {
 

@@ -273,6 +273,17 @@ absl::Status CheckResponseFits(int maps, depth::v1::MapEncoding encoding, int wi
       " bytes; ask for fewer outputs, FLOAT16 or PNG16"));
 }
 
+absl::StatusOr<depth::v1::Map> EncodeResponseMap(const cv::Mat& map,
+                                                 depth::v1::MapEncoding encoding,
+                                                 float png16_scale, absl::string_view name) {
+  absl::StatusOr<depth::v1::Map> encoded = wire::EncodeMap(map, encoding, png16_scale);
+  if (!encoded.ok()) {
+    // The request was validated before any compute: what fails here is ours.
+    return absl::InternalError(absl::StrCat("encoding ", name, ": ", encoded.status().message()));
+  }
+  return encoded;
+}
+
 absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePlan& plan,
                                 depth::v1::StereoResponse* response) {
   const StereoOutput& out = result.output;
@@ -285,30 +296,32 @@ absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePla
     MaskBelowConfidence(out.stereo_confidence, plan.min_confidence, &disparity);
   }
   const bool geometric = plan.geometry && !disparity.empty();
-  auto put = [&](bool wanted, const cv::Mat& map, depth::v1::Map* (depth::v1::StereoResponse::*field)())
+  auto put = [&](bool wanted, const cv::Mat& map, const char* name,
+                 depth::v1::Map* (depth::v1::StereoResponse::*field)())
       -> absl::Status {
     if (!wanted || map.empty()) return absl::OkStatus();
-    absl::StatusOr<depth::v1::Map> encoded = wire::EncodeMap(map, plan.encoding, plan.png16_scale);
-    if (!encoded.ok()) return absl::InternalError(encoded.status().message());
+    absl::StatusOr<depth::v1::Map> encoded =
+        EncodeResponseMap(map, plan.encoding, plan.png16_scale, name);
+    if (!encoded.ok()) return encoded.status();
     *(response->*field)() = *std::move(encoded);
     return absl::OkStatus();
   };
   using R = depth::v1::StereoResponse;
   for (absl::Status s : {
-           put(plan.disparity, disparity, &R::mutable_disparity),
-           put(plan.confidence, out.confidence, &R::mutable_confidence),
-           put(plan.scaled_mono_left, out.scaled_mono_left, &R::mutable_scaled_mono_left),
-           put(plan.scaled_mono_right, out.scaled_mono_right, &R::mutable_scaled_mono_right),
-           put(plan.mono_left, result.mono_left, &R::mutable_mono_left),
-           put(plan.mono_right, result.mono_right, &R::mutable_mono_right),
+           put(plan.disparity, disparity, "disparity", &R::mutable_disparity),
+           put(plan.confidence, out.confidence, "confidence", &R::mutable_confidence),
+           put(plan.scaled_mono_left, out.scaled_mono_left, "scaled_mono_left", &R::mutable_scaled_mono_left),
+           put(plan.scaled_mono_right, out.scaled_mono_right, "scaled_mono_right", &R::mutable_scaled_mono_right),
+           put(plan.mono_left, result.mono_left, "mono_left", &R::mutable_mono_left),
+           put(plan.mono_right, result.mono_right, "mono_right", &R::mutable_mono_right),
            put(plan.depth && geometric,
                plan.depth && geometric ? wire::DepthMap(disparity, *plan.geometry) : cv::Mat(),
-               &R::mutable_depth),
+               "depth", &R::mutable_depth),
            put(plan.point_cloud && geometric,
                plan.point_cloud && geometric ? wire::PointCloud(disparity, *plan.geometry) : cv::Mat(),
-               &R::mutable_point_cloud),
-           put(plan.disparity_right, out.disparity_right, &R::mutable_disparity_right),
-           put(plan.stereo_confidence, out.stereo_confidence, &R::mutable_stereo_confidence),
+               "point_cloud", &R::mutable_point_cloud),
+           put(plan.disparity_right, out.disparity_right, "disparity_right", &R::mutable_disparity_right),
+           put(plan.stereo_confidence, out.stereo_confidence, "stereo_confidence", &R::mutable_stereo_confidence),
        }) {
     if (!s.ok()) return s;
   }

@@ -15,7 +15,9 @@
 #include <opencv2/core/mat.hpp>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "depth/v1/depth_service.pb.h"
+#include "model/stereoanywhere/config.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/codec/calibration.h"
 #include "proto/wire/depth_from_disparity.h"
@@ -40,7 +42,7 @@ struct RequestLimits {
   // Used when a request leaves options.vol_downsample unset (--vol_downsample).
   uint32_t default_vol_downsample = 0;
   // Largest vol_downsample the network supports.
-  uint32_t max_vol_downsample = 6;
+  uint32_t max_vol_downsample = uint32_t(model::kMaxVolDownsample);
 };
 
 // options.focal_baseline given with a calibration must agree with the
@@ -114,6 +116,12 @@ absl::Status ApplyMemoryOptions(const depth::v1::StereoOptions& options,
 // left out the stereo confidence min_confidence needs.
 absl::Status FillStereoResponse(const StereoJobResult& result, const ResponsePlan& plan,
                                 depth::v1::StereoResponse* response);
+
+// `map` in `encoding` for the response field `name`; INTERNAL naming it when
+// encoding fails (requests are validated before compute, so that is ours).
+absl::StatusOr<depth::v1::Map> EncodeResponseMap(const cv::Mat& map,
+                                                 depth::v1::MapEncoding encoding,
+                                                 float png16_scale, absl::string_view name);
 
 // RESOURCE_EXHAUSTED when `maps` one-channel maps of width x height in
 // `encoding` (plus `other_bytes`) cannot fit in limits.max_response_bytes

@@ -1,20 +1,19 @@
-# The compute seam (engine.h and the typed compute options, no LibTorch) and
-# its implementations.
-add_library(depth_compute_options STATIC compute_options.cc)
-target_include_directories(depth_compute_options PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(depth_compute_options PUBLIC depth_precision_name absl::status absl::statusor
-  absl::strings)
+# Each engine's own cost knowledge, LibTorch-free so that its tests stay
+# light: peak-memory formulas and the iteration budget.
+add_library(depth_engine_costs STATIC iteration_budget.cc memory_model.cc)
+target_link_libraries(depth_engine_costs PUBLIC depth_server_base absl::synchronization
+  absl::time)
 
-add_library(depth_engine_seam INTERFACE)
-target_include_directories(depth_engine_seam INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(depth_engine_seam INTERFACE depth_compute_options opencv_core absl::status
-  absl::statusor absl::time absl::span)
+# The embedded classical engine: OpenCV alone, no LibTorch.
+add_library(depth_sgbm_engine STATIC sgbm_engine.cc)
+target_link_libraries(depth_sgbm_engine PUBLIC depth_engine_api depth_engine_costs
+  depth_server_base opencv_core opencv_imgproc opencv_calib3d absl::strings)
 
+# Every engine: the neural ones on LibTorch, and SGBM.
 add_library(depth_engines STATIC
-  sgbm_engine.cc
   stereoanywhere_engine.cc
   torch_mono_engine.cc
   torch_tensors.cc)
-target_link_libraries(depth_engines PUBLIC depth_engine_seam depth_scheduling depth_model
-  opencv_core opencv_imgproc opencv_calib3d absl::strings)
+target_link_libraries(depth_engines PUBLIC depth_sgbm_engine depth_engine_api depth_engine_costs
+  depth_server_base depth_model opencv_core opencv_imgproc absl::strings)
 depth_use_torch_pch(depth_engines)

@@ -8,9 +8,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "server/scheduling/lru_cache.h"
-#include "server/scheduling/memory_model.h"
-#include "server/scheduling/resolution_key.h"
+#include "server/base/lru_cache.h"
+#include "server/engines/memory_model.h"
+#include "server/base/resolution_key.h"
 
 namespace depth::server {
 namespace {

@@ -13,8 +13,8 @@
 #include <memory>
 
 #include "absl/status/statusor.h"
-#include "server/engines/engine.h"
-#include "server/scheduling/lru_cache.h"
+#include "server/engine_api/engine.h"
+#include "server/base/lru_cache.h"
 
 namespace depth::server {
 

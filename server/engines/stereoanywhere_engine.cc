@@ -9,8 +9,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
-#include "server/scheduling/iteration_budget.h"
-#include "server/scheduling/memory_model.h"
+#include "server/engines/iteration_budget.h"
+#include "server/engines/memory_model.h"
 #include "server/engines/torch_tensors.h"
 
 namespace depth::server {
@@ -26,11 +26,12 @@ ResolutionKey CostKey(int width, int height, int pairs, const StereoInput& optio
 class StereoAnywhereEngine final : public StereoEngine {
  public:
   StereoAnywhereEngine(model::StereoAnywhere net, torch::Device device,
-                       std::shared_ptr<IterationCostModel> costs)
+                       std::shared_ptr<IterationCostModel> costs, const Clock& clock)
       : net_(std::move(net)),
         device_(device),
         stream_(WorkerStream(device)),
-        costs_(std::move(costs)) {}
+        costs_(std::move(costs)),
+        clock_(clock) {}
 
   absl::StatusOr<std::vector<StereoOutput>> Run(
       absl::Span<const StereoInput* const> batch) override {
@@ -100,7 +101,7 @@ class StereoAnywhereEngine final : public StereoEngine {
            result = run->Finish();
            WaitFor(stream_);
          }},
-        RealClock::Get());
+        clock_);
     const torch::Tensor disparity_low = run->disparity_low();
     std::vector<StereoOutput> out(batch.size());
     for (size_t i = 0; i < batch.size(); ++i) {
@@ -125,15 +126,21 @@ class StereoAnywhereEngine final : public StereoEngine {
   torch::Device device_;
   std::optional<c10::Stream> stream_;
   std::shared_ptr<IterationCostModel> costs_;
+  const Clock& clock_;
 };
 
 class StereoAnywhereFactory final : public StereoEngineFactory {
  public:
-  StereoAnywhereFactory(model::StereoAnywhere net, torch::Device device, EngineIdentity identity)
-      : net_(std::move(net)), device_(device), identity_(std::move(identity)) {}
+  StereoAnywhereFactory(model::StereoAnywhere net, torch::Device device, ComputeDevice compute_device,
+                        EngineIdentity identity, const Clock& clock)
+      : net_(std::move(net)),
+        device_(device),
+        compute_device_(compute_device),
+        identity_(std::move(identity)),
+        clock_(clock) {}
 
   absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
-    return std::make_unique<StereoAnywhereEngine>(net_, device_, costs_);
+    return std::make_unique<StereoAnywhereEngine>(net_, device_, costs_, clock_);
   }
   std::optional<absl::Duration> EstimateCompute(int width, int height, int batch, int iterations,
                                                 const StereoInput& options) const override {
@@ -153,6 +160,7 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
     return StereoAnywherePeakBytes(query);
   }
   EngineIdentity Identity() const override { return identity_; }
+  ComputeDevice Device() const override { return compute_device_; }
   bool NeedsMono() const override { return true; }
   void InitWorkerThread(int threads_per_worker) const override {
     SetTorchThreads(threads_per_worker);
@@ -161,7 +169,9 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
  private:
   model::StereoAnywhere net_;
   torch::Device device_;
+  ComputeDevice compute_device_;
   EngineIdentity identity_;
+  const Clock& clock_;
   // Shared by every worker and by the pipeline's admission check.
   std::shared_ptr<IterationCostModel> costs_ = std::make_shared<IterationCostModel>();
 };
@@ -186,7 +196,9 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> CreateStereoAnywhereEngine(
     identity.device = device->str();
     identity.dtype = model::ComputeDtypeName(precision);
     return std::unique_ptr<StereoEngineFactory>(
-        new StereoAnywhereFactory(std::move(net), *device, std::move(identity)));
+        new StereoAnywhereFactory(std::move(net), *device, options.compute.device,
+                                  std::move(identity),
+                                  options.clock ? *options.clock : RealClock::Get()));
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("cannot load ", options.weights, ": ", e.what()));
   }

@@ -11,7 +11,8 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "server/engines/engine.h"
+#include "server/base/clock.h"
+#include "server/engine_api/engine.h"
 
 namespace depth::server {
 
@@ -20,6 +21,9 @@ struct StereoAnywhereEngineOptions {
   std::string weights;
   // See StereoAnywhereImpl::set_precision for what 16-bit autocast covers.
   ComputeOptions compute;
+  // Times the iteration budget's stages against the requests' deadlines (the
+  // server's clock); null = RealClock::Get(). Must outlive the factory.
+  const Clock* clock = nullptr;
 };
 
 // NOT_FOUND when the file is missing, INTERNAL when it does not load.

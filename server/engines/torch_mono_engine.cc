@@ -11,7 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/depth_anything_v2/mono_model.h"
 #include "server/engines/torch_tensors.h"
-#include "server/scheduling/memory_model.h"
+#include "server/engines/memory_model.h"
 
 namespace depth::server {
 namespace {

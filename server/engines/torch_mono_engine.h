@@ -10,7 +10,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "server/engines/engine.h"
+#include "server/engine_api/engine.h"
 
 namespace depth::server {
 

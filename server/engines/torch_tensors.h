@@ -15,7 +15,7 @@
 #include "absl/status/statusor.h"
 #include "absl/types/span.h"
 #include "model/precision.h"
-#include "server/engines/compute_options.h"
+#include "server/engine_api/compute_options.h"
 
 namespace depth::server {
 

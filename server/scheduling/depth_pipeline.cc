@@ -45,6 +45,19 @@ cv::Size ScaledSize(cv::Size full, double scale) {
                   std::max(1, int(std::nearbyint(full.height / scale))));
 }
 
+void RestoreFullSize(StereoJobResult* result) {
+  const cv::Size size = result->full_size;
+  // Maps in pixels scale with the image.
+  const double s = result->inference_scale;
+  StereoOutput& o = result->output;
+  for (auto [map, factor] : {std::pair{&o.disparity, s}, {&o.disparity_right, s},
+                             {&o.scaled_mono_left, s}, {&o.scaled_mono_right, s},
+                             {&o.confidence, 1.0}, {&o.stereo_confidence, 1.0},
+                             {&result->mono_left, 1.0}, {&result->mono_right, 1.0}}) {
+    if (!map->empty() && map->size() != size) *map = ResizeMap(*map, size, factor);
+  }
+}
+
 cv::Mat ResizeMap(const cv::Mat& map, cv::Size size, double factor) {
   if (map.empty()) return map;
   cv::Mat out;
@@ -130,24 +143,27 @@ class DepthPipeline::VfmRunner final : public BatchRunner<VfmInput, VfmOutput> {
 };
 
 absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(
-    const PipelineOptions& options, StereoEngineFactory* stereo, MonoEngineFactory* vfm,
-    PoolObserver* observer, MonoEngineFactory* estimate_mono) {
-  if (stereo == nullptr) return absl::InvalidArgumentError("a stereo engine is required");
+    const PipelineOptions& options, PipelineEngines engines, PoolObserver* observer) {
+  if (engines.stereo == nullptr) return absl::InvalidArgumentError("a stereo engine is required");
+  if (engines.vfm == nullptr && engines.estimate_mono != nullptr) {
+    return absl::InvalidArgumentError("estimate_mono runs on the VFM workers: give a vfm too");
+  }
   const Clock& clock = options.clock ? *options.clock : RealClock::Get();
   std::unique_ptr<DepthPipeline> pipeline(
-      new DepthPipeline(clock, stereo, vfm, options.memory_budget_bytes));
+      new DepthPipeline(clock, std::move(engines), options.memory_budget_bytes));
   WorkerPoolOptions stereo_pool_options = options.stereo_pool;
   WorkerPoolOptions vfm_pool_options = options.vfm_pool;
   stereo_pool_options.clock = vfm_pool_options.clock = &clock;
   if (pipeline->memory_.limited()) {
     stereo_pool_options.memory = vfm_pool_options.memory = &pipeline->memory_;
   }
-  auto stereo_pool =
-      CreateEnginePool<StereoPool, StereoRunner>(stereo_pool_options, stereo, observer);
+  auto stereo_pool = CreateEnginePool<StereoPool, StereoRunner>(
+      stereo_pool_options, pipeline->engines_.stereo.get(), observer);
   if (!stereo_pool.ok()) return stereo_pool.status();
   pipeline->stereo_pool_ = std::move(*stereo_pool);
 
-  if (vfm != nullptr) {
+  if (MonoEngineFactory* vfm = pipeline->engines_.vfm.get()) {
+    MonoEngineFactory* estimate_mono = pipeline->engines_.estimate_mono.get();
     const int threads = vfm_pool_options.threads_per_worker;
     auto vfm_pool = VfmPool::Create(
         vfm_pool_options,
@@ -178,12 +194,12 @@ void DepthPipeline::Shutdown() {
 }
 
 int64_t DepthPipeline::StereoBytes(int width, int height, const StereoInput& options) const {
-  return stereo_factory_->EstimatePeakBytes(width, height, 1, options).value_or(0);
+  return engines_.stereo->EstimatePeakBytes(width, height, 1, options).value_or(0);
 }
 
 int64_t DepthPipeline::VfmBytes(int width, int height, int images) const {
-  if (vfm_factory_ == nullptr) return 0;
-  return vfm_factory_->EstimatePeakBytes(width, height, images).value_or(0);
+  if (engines_.vfm == nullptr) return 0;
+  return engines_.vfm->EstimatePeakBytes(width, height, images).value_or(0);
 }
 
 bool DepthPipeline::StagesFit(int width, int height, const StereoInput& options,
@@ -195,7 +211,7 @@ bool DepthPipeline::StagesFit(int width, int height, const StereoInput& options,
 LargestFit DepthPipeline::LargestFullScale(int aspect_width, int aspect_height,
                                            const StereoInput& options) const {
   if (!memory_.limited()) return {};
-  const bool runs_vfm = stereo_factory_->NeedsMono() && has_vfm();
+  const bool runs_vfm = engines_.stereo->NeedsMono() && has_vfm();
   return LargestSizeWithin(memory_.capacity(), aspect_width, aspect_height,
                            [&](int width, int height) -> int64_t {
                              return StagesFit(width, height, options, runs_vfm)
@@ -239,7 +255,7 @@ absl::StatusOr<double> DepthPipeline::ChooseScale(const StereoJob& job, bool run
   const LargestFit largest_fit = LargestFullScale(full.width, full.height, job.input);
   std::string message = absl::StrCat(
       size.width, "x", size.height, " needs an estimated ", FormatBytes(stereo_bytes), " (",
-      stereo_bytes, " bytes) for ", stereo_factory_->Identity().engine);
+      stereo_bytes, " bytes) for ", engines_.stereo->Identity().engine);
   if (runs_vfm) {
     absl::StrAppend(&message, " and ", FormatBytes(vfm_bytes), " (", vfm_bytes,
                     " bytes) for the VFM");
@@ -263,7 +279,7 @@ absl::StatusOr<double> DepthPipeline::ChooseScale(const StereoJob& job, bool run
 
 bool DepthPipeline::NeedsVfm(const StereoJob& job) const {
   return job.input.mono_left.empty() &&
-         (stereo_factory_->NeedsMono() || (job.want_mono && has_vfm()));
+         (engines_.stereo->NeedsMono() || (job.want_mono && has_vfm()));
 }
 
 absl::StatusOr<double> DepthPipeline::InferenceScale(const StereoJob& job) const {
@@ -283,6 +299,7 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
   const cv::Size full_size = job.input.left_rgb.size();
   StereoJobResult partial;
   partial.inference_scale = float(*scale);
+  partial.full_size = full_size;
   // The response's mono maps are the client's own, at full size.
   partial.mono_left = job.input.mono_left;
   partial.mono_right = job.input.mono_right;
@@ -297,7 +314,7 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
     job.input.mono_right = ResizeMap(job.input.mono_right, size);
   }
   if (!needs_vfm) {
-    return SubmitStereoStage(std::move(job), std::move(partial), full_size, std::move(done));
+    return SubmitStereoStage(std::move(job), std::move(partial), std::move(done));
   }
   VfmPool::Item item;
   item.input.images = {job.vfm_left_rgb.empty() ? job.input.left_rgb : job.vfm_left_rgb,
@@ -306,7 +323,7 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
   item.memory_bytes = VfmBytes(size.width, size.height, 2);
   item.deadline = job.deadline;
   item.is_cancelled = job.is_cancelled;
-  item.done = [this, job = std::move(job), partial = std::move(partial), full_size,
+  item.done = [this, job = std::move(job), partial = std::move(partial),
                done = std::move(done)](absl::StatusOr<VfmOutput> raw,
                                        const ItemTiming& timing) mutable {
     if (!raw.ok()) {
@@ -316,14 +333,14 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
     std::vector<cv::Mat> mono = NormalizeJointly(*raw);
     partial.queue_ms = timing.queue_ms;
     partial.vfm_ms = timing.compute_ms;
-    partial.mono_left = ResizeMap(mono[0], full_size);
-    partial.mono_right = ResizeMap(mono[1], full_size);
-    if (stereo_factory_->NeedsMono()) {
+    partial.mono_left = mono[0];
+    partial.mono_right = mono[1];
+    if (engines_.stereo->NeedsMono()) {
       job.input.mono_left = mono[0];
       job.input.mono_right = mono[1];
     }
     auto shared_done = std::make_shared<decltype(done)>(std::move(done));
-    absl::Status s = SubmitStereoStage(std::move(job), std::move(partial), full_size,
+    absl::Status s = SubmitStereoStage(std::move(job), std::move(partial),
                                        [shared_done](absl::StatusOr<StereoJobResult> r) {
                                          (*shared_done)(std::move(r));
                                        });
@@ -333,14 +350,14 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
 }
 
 absl::Status DepthPipeline::SubmitStereoStage(
-    StereoJob job, StereoJobResult partial, cv::Size full_size,
+    StereoJob job, StereoJobResult partial,
     std::function<void(absl::StatusOr<StereoJobResult>)> done) {
   StereoPool::Item item;
   item.memory_bytes = StereoBytes(job.input.left_rgb.cols, job.input.left_rgb.rows, job.input);
   if (job.input.deadline != absl::InfiniteFuture()) {
     // Refuse at once what the estimate says cannot finish in time.
     const int minimum = std::min(job.input.iterations, job.input.min_iterations);
-    const std::optional<absl::Duration> needed = stereo_factory_->EstimateCompute(
+    const std::optional<absl::Duration> needed = engines_.stereo->EstimateCompute(
         job.input.left_rgb.cols, job.input.left_rgb.rows, 1, minimum, job.input);
     if (needed) {
       const absl::Duration left = job.input.deadline - clock_.Now();
@@ -360,24 +377,13 @@ absl::Status DepthPipeline::SubmitStereoStage(
   item.input = std::move(job.input);
   item.deadline = job.deadline;
   item.is_cancelled = std::move(job.is_cancelled);
-  item.done = [partial = std::move(partial), full_size, done = std::move(done)](
+  item.done = [partial = std::move(partial), done = std::move(done)](
                   absl::StatusOr<StereoOutput> out, const ItemTiming& timing) mutable {
     if (!out.ok()) {
       done(out.status());
       return;
     }
     partial.output = std::move(*out);
-    if (partial.output.disparity.size() != full_size) {
-      // Back to the request's size: maps in pixels scale with the image.
-      StereoOutput& o = partial.output;
-      const double s = partial.inference_scale;
-      o.disparity = ResizeMap(o.disparity, full_size, s);
-      o.disparity_right = ResizeMap(o.disparity_right, full_size, s);
-      o.scaled_mono_left = ResizeMap(o.scaled_mono_left, full_size, s);
-      o.scaled_mono_right = ResizeMap(o.scaled_mono_right, full_size, s);
-      o.confidence = ResizeMap(o.confidence, full_size);
-      o.stereo_confidence = ResizeMap(o.stereo_confidence, full_size);
-    }
     partial.queue_ms += timing.queue_ms;
     partial.stereo_ms = timing.compute_ms;
     done(std::move(partial));

@@ -19,22 +19,29 @@
 // INTER_LINEAR, disparities and scaled mono maps times s. With
 // allow_downscale a job too large for the budget runs at the smallest scale
 // (steps of 0.01) at which both its stages fit.
-// When they return OK, `done` is called exactly once, on a worker thread.
+// When they return OK, `done` is called exactly once, on a worker thread: it
+// must only hand the result on (the service completes responses on its
+// executor), so a stereo result comes at the size the network ran at, and
+// RestoreFullSize brings it back to the request's.
+//
+// Ownership: the pipeline owns its engines (PipelineEngines) and outlives
+// every worker that uses them.
 #ifndef DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_
 #define DEPTH_SERVER_SCHEDULING_DEPTH_PIPELINE_H_
 
 #include <functional>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
-#include "server/engines/engine.h"
-#include "server/scheduling/clock.h"
+#include "server/engine_api/engine.h"
+#include "server/base/clock.h"
 #include "server/scheduling/memory_budget.h"
-#include "server/scheduling/memory_model.h"
+#include "server/scheduling/largest_fit.h"
 #include "server/scheduling/worker_pool.h"
 
 namespace depth::server {
@@ -68,7 +75,14 @@ struct StereoJobResult {
   double stereo_ms = 0;
   // The inference scale that ran (1 = full size).
   float inference_scale = 1;
+  // The request's size, which the maps above are not at until
+  // RestoreFullSize (output.disparity_low stays at the network's size).
+  cv::Size full_size;
 };
+
+// Brings `result`'s maps to result->full_size with INTER_LINEAR, disparities
+// and scaled mono maps times the inference scale; nothing to do at scale 1.
+void RestoreFullSize(StereoJobResult* result);
 
 struct MonoJobResult {
   cv::Mat mono;  // normalised to [0, 1] over this image
@@ -76,6 +90,18 @@ struct MonoJobResult {
   float raw_max = 0;
   double queue_ms = 0;
   double vfm_ms = 0;
+};
+
+// The engines a pipeline computes with; it owns them.
+struct PipelineEngines {
+  // Required.
+  std::unique_ptr<StereoEngineFactory> stereo;
+  // The stereo pipeline's monocular model; null: none loaded (clients send
+  // mono maps, SubmitMono is refused).
+  std::unique_ptr<MonoEngineFactory> vfm;
+  // SubmitMono's model when it follows another convention than `vfm`'s (run
+  // by the same VFM workers); null: `vfm` serves SubmitMono too.
+  std::unique_ptr<MonoEngineFactory> estimate_mono;
 };
 
 struct PipelineOptions {
@@ -90,13 +116,12 @@ struct PipelineOptions {
 
 class DepthPipeline {
  public:
-  // `vfm` may be null (no monocular model loaded). `estimate_mono`, when
-  // given, computes SubmitMono's maps instead of `vfm` (a monocular model in
-  // another convention than the stereo pipeline's, run by the same VFM
-  // workers). The factories must outlive the pipeline.
-  static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(
-      const PipelineOptions& options, StereoEngineFactory* stereo, MonoEngineFactory* vfm,
-      PoolObserver* observer, MonoEngineFactory* estimate_mono = nullptr);
+  // INVALID_ARGUMENT without a stereo engine or for bad pool options; an
+  // engine instance that cannot be created fails it with its error.
+  // `observer` may be null; it must outlive the pipeline.
+  static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(const PipelineOptions& options,
+                                                               PipelineEngines engines,
+                                                               PoolObserver* observer);
   ~DepthPipeline();
 
   absl::Status SubmitStereo(StereoJob job,
@@ -114,6 +139,13 @@ class DepthPipeline {
   void Shutdown();
 
   bool has_vfm() const { return vfm_pool_ != nullptr; }
+  const StereoEngineFactory& stereo_engine() const { return *engines_.stereo; }
+  // Null without a monocular model.
+  const MonoEngineFactory* vfm_engine() const { return engines_.vfm.get(); }
+  // EstimateMono's model: estimate_mono, else vfm; null without either.
+  const MonoEngineFactory* estimate_mono_engine() const {
+    return engines_.estimate_mono ? engines_.estimate_mono.get() : engines_.vfm.get();
+  }
   // The budget (<= 0: none) and its current state, for server info and tests.
   int64_t memory_budget_bytes() const { return memory_.capacity(); }
   const MemoryBudget& memory() const { return memory_; }
@@ -134,9 +166,8 @@ class DepthPipeline {
   class StereoRunner;
   class VfmRunner;
 
-  DepthPipeline(const Clock& clock, StereoEngineFactory* stereo, MonoEngineFactory* vfm,
-                int64_t memory_budget_bytes)
-      : clock_(clock), stereo_factory_(stereo), vfm_factory_(vfm), memory_(memory_budget_bytes) {}
+  DepthPipeline(const Clock& clock, PipelineEngines engines, int64_t memory_budget_bytes)
+      : clock_(clock), engines_(std::move(engines)), memory_(memory_budget_bytes) {}
 
   // Estimated bytes of each stage of a pair run at width x height.
   int64_t StereoBytes(int width, int height, const StereoInput& options) const;
@@ -147,13 +178,13 @@ class DepthPipeline {
   // The scale the job runs at, or RESOURCE_EXHAUSTED.
   absl::StatusOr<double> ChooseScale(const StereoJob& job, bool runs_vfm) const;
 
-  absl::Status SubmitStereoStage(StereoJob job, StereoJobResult partial, cv::Size full_size,
+  absl::Status SubmitStereoStage(StereoJob job, StereoJobResult partial,
                                  std::function<void(absl::StatusOr<StereoJobResult>)> done);
 
   const Clock& clock_;
-  StereoEngineFactory* stereo_factory_;
-  MonoEngineFactory* vfm_factory_;
-  // Declared before the pools, which hold it, so that it outlives them.
+  // The engines and the budget are declared before the pools, whose workers
+  // use them, so that they outlive the workers.
+  const PipelineEngines engines_;
   MemoryBudget memory_;
   std::unique_ptr<StereoPool> stereo_pool_;
   // Declared last so it is drained first: its callbacks feed the stereo pool.

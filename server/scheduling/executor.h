@@ -1,9 +1,16 @@
-// Runs short CPU tasks (request decoding) off the threads that must never
-// block, such as gRPC's reactions. Schedule never blocks; every scheduled task
-// runs exactly once, also those still queued when the executor is destroyed.
+// Runs short CPU tasks (request decoding, response completion) off the
+// threads that must never block: gRPC's reactions and the compute workers.
+//
+// Two ways in: TrySchedule for new work (a call's decoding), refused once
+// max_queued tasks wait, so a flood of large requests cannot queue without
+// limit; Schedule for the completion of work already admitted, always taken
+// (the pipeline's queues bound how much of it there can be). Neither blocks.
+// Every task taken runs exactly once, also those still queued when the
+// executor is destroyed.
 #ifndef DEPTH_SERVER_SCHEDULING_EXECUTOR_H_
 #define DEPTH_SERVER_SCHEDULING_EXECUTOR_H_
 
+#include <cstddef>
 #include <deque>
 #include <functional>
 #include <memory>
@@ -11,6 +18,7 @@
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 
@@ -19,6 +27,10 @@ namespace depth::server {
 class Executor {
  public:
   virtual ~Executor() = default;
+  // UNAVAILABLE (retryable: the load is transient, another replica may have
+  // room) when the queue is full; the task is then dropped unrun.
+  virtual absl::Status TrySchedule(std::function<void()> task) = 0;
+  // Always taken.
   virtual void Schedule(std::function<void()> task) = 0;
 };
 
@@ -27,17 +39,22 @@ class ThreadPoolExecutor final : public Executor {
   struct Options {
     // Threads running tasks; INVALID_ARGUMENT below 1.
     int threads = 2;
+    // Tasks waiting (not yet running) beyond which TrySchedule refuses;
+    // INVALID_ARGUMENT below 1. A waiting decode holds its request message.
+    size_t max_queued = 64;
   };
   static absl::StatusOr<std::unique_ptr<ThreadPoolExecutor>> Create(const Options& options);
   // Runs what is queued, then joins the threads.
   ~ThreadPoolExecutor() override;
 
+  absl::Status TrySchedule(std::function<void()> task) override;
   void Schedule(std::function<void()> task) override;
 
  private:
-  explicit ThreadPoolExecutor(int threads);
+  explicit ThreadPoolExecutor(const Options& options);
   void Loop();
 
+  const size_t max_queued_;
   absl::Mutex mu_;
   std::deque<std::function<void()>> tasks_ ABSL_GUARDED_BY(mu_);
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;

@@ -1,5 +1,5 @@
 // The process's memory budget for computing batches: a batch reserves its
-// estimated peak (memory_model.h) while it computes and releases it after, so
+// estimated peak (the engines' EstimatePeakBytes) while it computes and releases it after, so
 // the batches in flight together never exceed the budget.
 //
 // Reserve blocks until the bytes fit beside the reservations held, in the

@@ -31,7 +31,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "server/scheduling/batch_queue.h"
-#include "server/scheduling/clock.h"
+#include "server/base/clock.h"
 #include "server/scheduling/memory_budget.h"
 
 namespace depth::server {
@@ -51,7 +51,7 @@ struct WorkItem {
   // Least compute time the item needs: it is dropped when its batch would
   // start later than deadline - min_compute.
   absl::Duration min_compute = absl::ZeroDuration();
-  // Estimated peak bytes of computing this item (memory_model.h); a batch
+  // Estimated peak bytes of computing this item (the engine's EstimatePeakBytes); a batch
   // reserves the sum of its items'.
   int64_t memory_bytes = 0;
   // Polled before compute; may be empty.

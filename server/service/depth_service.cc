@@ -5,8 +5,6 @@
 #include <utility>
 
 #include "absl/time/clock.h"
-#include "server/codec/mono_request.h"
-#include "server/codec/responses.h"
 #include "server/service/stream_session.h"
 
 namespace depth::server {
@@ -15,13 +13,13 @@ namespace {
 using depth::v1::StereoRequest;
 using depth::v1::StereoResponse;
 
-absl::Time CallDeadline(const grpc::CallbackServerContext* context) {
+// The call's deadline on the server's clock: gRPC's is wall time, so what is
+// left of it is carried over (the same instant with the real clock).
+absl::Time TransportDeadline(const grpc::CallbackServerContext* context, const Clock& clock) {
   const auto deadline = context->deadline();
   if (deadline == std::chrono::system_clock::time_point::max()) return absl::InfiniteFuture();
-  return absl::FromChrono(deadline);
+  return clock.Now() + (absl::FromChrono(deadline) - absl::Now());
 }
-
-double MillisSince(absl::Time start) { return absl::ToDoubleMilliseconds(absl::Now() - start); }
 
 }  // namespace
 
@@ -30,8 +28,11 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
 }
 
 DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics* metrics,
-                                   Executor* executor)
-    : options_(options), metrics_(metrics), executor_(executor) {}
+                                   Executor* executor, const Clock* clock)
+    : options_(options),
+      metrics_(metrics),
+      executor_(executor),
+      clock_(clock ? *clock : RealClock::Get()) {}
 
 DepthServiceImpl::~DepthServiceImpl() { Stop(); }
 
@@ -39,6 +40,7 @@ void DepthServiceImpl::SetReady(std::unique_ptr<DepthPipeline> pipeline,
                                 depth::v1::ServerInfo info) {
   pipeline_ = std::move(pipeline);
   info_ = std::move(info);
+  env_ = CallEnvironment{pipeline_.get(), executor_, metrics_, &info_, &options_.limits, &clock_};
   ready_.store(true, std::memory_order_release);
 }
 
@@ -52,11 +54,16 @@ void DepthServiceImpl::Stop() {
 std::function<void(const absl::Status&)> DepthServiceImpl::UnaryFinisher(
     const char* rpc, grpc::ServerUnaryReactor* reactor, absl::Time start) const {
   metrics_->UnaryStarted(rpc);
-  return [metrics = metrics_, rpc, reactor, start](const absl::Status& status) {
-    metrics->RecordRequest(rpc, status.code(), MillisSince(start) / 1e3);
+  return [metrics = metrics_, &clock = clock_, rpc, reactor, start](const absl::Status& status) {
+    metrics->RecordRequest(rpc, status.code(), MillisSince(clock, start) / 1e3);
     metrics->UnaryFinished(rpc);
     reactor->Finish(ToGrpcStatus(status));
   };
+}
+
+CallStart DepthServiceImpl::StartOf(grpc::CallbackServerContext* context) const {
+  return CallStart{clock_.Now(), TransportDeadline(context, clock_),
+                   [context] { return context->IsCancelled(); }};
 }
 
 absl::Status DepthServiceImpl::CheckAccepting() const {
@@ -71,86 +78,49 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerC
                                                            const StereoRequest* request,
                                                            StereoResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const absl::Time start = absl::Now();
-  auto finish = UnaryFinisher("EstimateStereo", reactor, start);
-  if (absl::Status s = CheckAccepting(); !s.ok()) {
-    finish(s);
-    return reactor;
+  const CallStart call = StartOf(context);
+  auto finish = UnaryFinisher("EstimateStereo", reactor, call.start);
+  absl::Status accepted = CheckAccepting();
+  if (accepted.ok()) {
+    accepted = executor_->TrySchedule([this, call, request, response, finish] {
+      absl::StatusOr<DecodedStereo> decoded =
+          DecodeStereo(env_, *request, request->options(), call);
+      if (!decoded.ok()) {
+        finish(decoded.status());
+        return;
+      }
+      response->set_tag(request->tag());
+      absl::Status submitted = SubmitStereo(
+          env_, *std::move(decoded), response,
+          [finish](absl::Status status, ComputedState) { finish(status); });
+      if (!submitted.ok()) finish(submitted);
+    });
   }
-  executor_->Schedule([this, context, request, response, start, finish = std::move(finish)] {
-    DecodeAndSubmitStereo(context, request, response, start, finish);
-  });
+  if (!accepted.ok()) finish(accepted);
   return reactor;
-}
-
-void DepthServiceImpl::DecodeAndSubmitStereo(grpc::CallbackServerContext* context,
-                                             const StereoRequest* request,
-                                             StereoResponse* response, absl::Time start,
-                                             std::function<void(const absl::Status&)> finish) {
-  absl::StatusOr<PreparedStereo> prepared =
-      PrepareStereo(*request, request->options(), options_.limits);
-  if (!prepared.ok()) {
-    finish(prepared.status());
-    return;
-  }
-  const CallTimes times{start, MillisSince(start)};
-  response->set_tag(request->tag());
-  absl::Time deadline = CallDeadline(context);
-  if (request->options().latency_budget_ms() > 0) {
-    deadline = std::min(deadline, start + absl::Milliseconds(request->options().latency_budget_ms()));
-  }
-  prepared->job.deadline = prepared->job.input.deadline = deadline;
-  prepared->job.is_cancelled = [context] { return context->IsCancelled(); };
-  absl::Status submitted = pipeline_->SubmitStereo(
-      std::move(prepared->job),
-      [this, plan = prepared->plan, times, response, finish](absl::StatusOr<StereoJobResult> result) {
-        absl::Status status = result.status();
-        if (result.ok()) status = CompleteStereoResponse(*result, plan, times, info_, response);
-        if (status.ok()) metrics_->RecordStereoCall(response->timings(), *result);
-        finish(status);
-      });
-  if (!submitted.ok()) finish(submitted);
 }
 
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerContext* context,
                                                          const depth::v1::MonoRequest* request,
                                                          depth::v1::MonoResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const absl::Time start = absl::Now();
-  auto finish = UnaryFinisher("EstimateMono", reactor, start);
-  if (absl::Status s = CheckAccepting(); !s.ok()) {
-    finish(s);
-    return reactor;
+  const CallStart call = StartOf(context);
+  auto finish = UnaryFinisher("EstimateMono", reactor, call.start);
+  absl::Status accepted = CheckAccepting();
+  if (accepted.ok()) {
+    accepted = executor_->TrySchedule([this, call, request, response, finish] {
+      absl::StatusOr<DecodedMono> decoded = DecodeMono(env_, *request, call);
+      if (!decoded.ok()) {
+        finish(decoded.status());
+        return;
+      }
+      response->set_tag(request->tag());
+      absl::Status submitted = SubmitMono(env_, *std::move(decoded), *request, response, finish);
+      if (!submitted.ok()) finish(submitted);
+    });
   }
-  executor_->Schedule([this, context, request, response, start, finish = std::move(finish)] {
-    DecodeAndSubmitMono(context, request, response, start, finish);
-  });
+  if (!accepted.ok()) finish(accepted);
   return reactor;
-}
-
-void DepthServiceImpl::DecodeAndSubmitMono(grpc::CallbackServerContext* context,
-                                           const depth::v1::MonoRequest* request,
-                                           depth::v1::MonoResponse* response, absl::Time start,
-                                           std::function<void(const absl::Status&)> finish) {
-  absl::StatusOr<cv::Mat> image = PrepareMono(*request, options_.limits);
-  if (!image.ok()) {
-    finish(image.status());
-    return;
-  }
-  const CallTimes times{start, MillisSince(start)};
-  response->set_tag(request->tag());
-  absl::Status submitted = pipeline_->SubmitMono(
-      std::move(*image), CallDeadline(context), [context] { return context->IsCancelled(); },
-      [this, request, response, times, finish](absl::StatusOr<MonoJobResult> result) {
-        absl::Status status = result.status();
-        if (result.ok()) {
-          status = CompleteMonoResponse(*result, request->encoding(), request->png16_scale(), times,
-                                        info_, response);
-          metrics_->RecordStage("vfm", result->vfm_ms / 1e3);
-        }
-        finish(status);
-      });
-  if (!submitted.ok()) finish(submitted);
 }
 
 grpc::ServerUnaryReactor* DepthServiceImpl::GetServerInfo(grpc::CallbackServerContext* context,
@@ -176,7 +146,8 @@ class DepthServiceImpl::StreamReactor final
   // the pipeline before the flag.
   StreamReactor(DepthServiceImpl* service, grpc::CallbackServerContext* context,
                 const absl::Status& accepting)
-      : service_(service), session_(Environment(*service), this, CallDeadline(context)) {
+      : service_(service),
+        session_(Environment(*service), this, TransportDeadline(context, service->clock_)) {
     service_->metrics_->StreamOpened();
     session_.Start(accepting);
   }
@@ -191,14 +162,7 @@ class DepthServiceImpl::StreamReactor final
 
  private:
   static StreamEnvironment Environment(const DepthServiceImpl& service) {
-    StreamEnvironment env;
-    env.pipeline = service.pipeline_.get();
-    env.executor = service.executor_;
-    env.metrics = service.metrics_;
-    env.info = &service.info_;
-    env.limits = service.options_.limits;
-    env.stream_window = service.options_.stream_window;
-    return env;
+    return StreamEnvironment{service.env_, service.options_.stream_window};
   }
 
   void StartRead(StereoRequest* request) override { ServerBidiReactor::StartRead(request); }

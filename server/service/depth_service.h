@@ -1,9 +1,10 @@
 // The gRPC edge: DepthService over gRPC's callback API. Reactions only move
-// messages: each unary call hands its request to the executor, which decodes
-// it and submits the job to the pipeline, and finishes from the job's
-// completion; each StreamStereo call is one reactor forwarding its events to a
-// StreamSession (stream_session.h), which holds the stream's logic.
-// absl::Status from inside becomes grpc::Status here and nowhere else.
+// messages: each unary call hands its request to the executor (UNAVAILABLE
+// when the executor's queue is full), which runs it through calls.h and
+// finishes from its completion; each StreamStereo call is one reactor
+// forwarding its events to a StreamSession (stream_session.h), which holds
+// the stream's logic. absl::Status from inside becomes grpc::Status here and
+// nowhere else.
 //
 // Until SetReady is called (models loaded and warm) and after StartDraining,
 // new calls are answered UNAVAILABLE.
@@ -17,9 +18,11 @@
 #include "absl/status/status.h"
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.grpc.pb.h"
+#include "server/base/clock.h"
 #include "server/codec/stereo_request.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
+#include "server/service/calls.h"
 #include "server/service/server_metrics.h"
 
 namespace depth::server {
@@ -35,8 +38,10 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 
 class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
  public:
-  // `metrics` and `executor` (which decodes requests) must outlive the service.
-  DepthServiceImpl(const ServiceOptions& options, ServerMetrics* metrics, Executor* executor);
+  // `metrics`, `executor` (which decodes requests and completes responses)
+  // and `clock` (the server's) must outlive the service.
+  DepthServiceImpl(const ServiceOptions& options, ServerMetrics* metrics, Executor* executor,
+                   const Clock* clock);
   ~DepthServiceImpl() override;
 
   // Starts serving with `pipeline` (owned from now on) and the identity and
@@ -69,20 +74,17 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   std::function<void(const absl::Status&)> UnaryFinisher(const char* rpc,
                                                          grpc::ServerUnaryReactor* reactor,
                                                          absl::Time start) const;
-  void DecodeAndSubmitStereo(grpc::CallbackServerContext* context,
-                             const depth::v1::StereoRequest* request,
-                             depth::v1::StereoResponse* response, absl::Time start,
-                             std::function<void(const absl::Status&)> finish);
-  void DecodeAndSubmitMono(grpc::CallbackServerContext* context,
-                           const depth::v1::MonoRequest* request,
-                           depth::v1::MonoResponse* response, absl::Time start,
-                           std::function<void(const absl::Status&)> finish);
+  // What a call of `context` arriving now knows of itself.
+  CallStart StartOf(grpc::CallbackServerContext* context) const;
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;
   Executor* const executor_;
+  const Clock& clock_;
   std::unique_ptr<DepthPipeline> pipeline_;
   depth::v1::ServerInfo info_;
+  // Set by SetReady, read-only after it.
+  CallEnvironment env_;
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};
 };

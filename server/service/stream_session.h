@@ -1,27 +1,30 @@
 // The logic of one StreamStereo call, free of gRPC so that it is tested on its
-// own: the read window, the ALL and LATEST frame policies, temporal warm start
-// with scene cuts, frame order, the calibration a stream keeps, and the
-// stream's statistics. The reactor (depth_service.cc) only moves messages
-// between gRPC and the session through StreamSink.
+// own: the read window, the ALL and LATEST frame policies, frame order, the
+// calibration a stream keeps, and the stream's statistics. Each frame goes
+// through calls.h like a unary call; warm start is warm_start.h's. The
+// reactor (depth_service.cc) only moves messages between gRPC and the
+// session through StreamSink.
 //
 // Frames are read while fewer than `stream_window` are outstanding (read, not
 // yet answered), so a slow client bounds server memory. Each read frame is
 // decoded on the executor, never on the caller's thread, one frame of a
-// stream at a time so that frames keep their order. ALL submits every frame
-// at once (VFM of frame k+1 runs while stereo computes frame k); LATEST keeps
-// one frame computing and at most one waiting, answering a replaced waiting
+// stream at a time so that frames keep their order; a full executor ends the
+// stream with UNAVAILABLE naming the frame. ALL submits every frame at once
+// (VFM of frame k+1 runs while stereo computes frame k); LATEST keeps one
+// frame computing and at most one waiting, answering a replaced waiting
 // frame as dropped. With warm start a frame refines from its predecessor's
-// low-resolution disparity, so frames are computed one after the other; a
-// scene change (mean thumbnail difference) or reset_temporal_state starts
-// cold again. Responses are written one at a time in frame order; after the
-// client half-closes and every frame is answered, one last message carries
-// the stats. Errors end the stream with a status naming the frame.
+// state, so frames are computed one after the other. Responses are written
+// one at a time in frame order; after the client half-closes and every frame
+// is answered, one last message carries the stats. Errors end the stream with
+// a status naming the frame.
 //
-// Thread-safety: every method may be called from any thread. The sink is
-// called with the session's lock held and must not block or call back.
-// Finish is called exactly once, after which no sink method is called; the
-// session may then be destroyed (the destructor waits for a caller still
-// inside the session to leave).
+// Thread-safety: every method may be called from any thread. The session's
+// lock guards bookkeeping only: decoding, submitting and completing a frame
+// run outside it. The sink is called with the lock held and must not block
+// or call back. Finish is called exactly once, once nothing of the stream is
+// left in the executor or the pipeline, after which no sink method is
+// called; the session may then be destroyed (the destructor waits for a
+// caller still inside the session to leave).
 #ifndef DEPTH_SERVER_SERVICE_STREAM_SESSION_H_
 #define DEPTH_SERVER_SERVICE_STREAM_SESSION_H_
 
@@ -30,6 +33,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -38,10 +42,8 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.pb.h"
-#include "server/codec/stereo_request.h"
-#include "server/scheduling/depth_pipeline.h"
-#include "server/scheduling/executor.h"
-#include "server/service/server_metrics.h"
+#include "server/service/calls.h"
+#include "server/service/warm_start.h"
 
 namespace depth::server {
 
@@ -58,12 +60,9 @@ class StreamSink {
 
 // The service's parts a session uses; all outlive the session.
 struct StreamEnvironment {
-  DepthPipeline* pipeline = nullptr;
-  Executor* executor = nullptr;
-  ServerMetrics* metrics = nullptr;
-  const depth::v1::ServerInfo* info = nullptr;
-  RequestLimits limits;
-  uint32_t stream_window = 4;
+  CallEnvironment call;
+  // Frames read but not yet answered (ServiceOptions::stream_window).
+  uint32_t stream_window = 0;
 };
 
 class StreamSession {
@@ -81,35 +80,41 @@ class StreamSession {
  private:
   struct Frame {
     uint64_t index = 0;
-    PreparedStereo prepared;
     std::string tag;
-    absl::Time start;
-    double decode_ms = 0;
-    // Small gray copy of the left view for the scene-change test.
+    DecodedStereo decoded;
+    // Warm start only: the left view's thumbnail and the scale it runs at.
     cv::Mat thumbnail;
+    float inference_scale = 1;
     bool reset_temporal_state = false;
     bool warm_started = false;
-    depth::v1::StereoOptions options;  // the frame's effective options
+    // Filled on the executor when the frame is computed.
+    depth::v1::StereoResponse response;
   };
   struct ReadFrame {
     uint64_t index = 0;
     absl::Time start;
     depth::v1::StereoRequest request;
   };
+  // Frames taken off the lock's bookkeeping to submit once it is released.
+  using ToSubmit = std::vector<std::shared_ptr<Frame>>;
 
   size_t OutstandingLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void StartReadLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeDecodeLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Decode(ReadFrame read);
-  void AcceptFrameLocked(Frame frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void SubmitLocked(Frame frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void OnFrameComputed(const Frame& frame, absl::StatusOr<StereoJobResult> result);
+  void AcceptFrameLocked(Frame frame, ToSubmit& to_submit) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Applies warm start and counts the frame in the pipeline.
+  std::shared_ptr<Frame> StartFrameLocked(Frame frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Without the lock: submits each frame, failing the stream on a refusal.
+  void Submit(ToSubmit frames) ABSL_LOCKS_EXCLUDED(mu_);
+  void OnFrameComputed(const std::shared_ptr<Frame>& frame, absl::Status status,
+                       ComputedState state) ABSL_LOCKS_EXCLUDED(mu_);
   void AnswerDroppedLocked(const Frame& frame) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void WriteNextLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FailLocked(absl::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeFinishLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  absl::Time FrameDeadline(const depth::v1::StereoOptions& options, absl::Time start) const;
+  bool Failed() ABSL_LOCKS_EXCLUDED(mu_);
 
   const StreamEnvironment env_;
   StreamSink* const sink_;
@@ -132,12 +137,7 @@ class StreamSession {
   bool decoding_ ABSL_GUARDED_BY(mu_) = false;
   // Decoded frames not yet submitted (LATEST keeps at most one).
   std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
-  // Warm start: the last computed frame's engine state and thumbnail.
-  cv::Mat last_disparity_low_ ABSL_GUARDED_BY(mu_);
-  // The inference scale that computed last_disparity_low_: a map of another
-  // scale has another size and unit, so it cannot warm-start a frame.
-  float last_inference_scale_ ABSL_GUARDED_BY(mu_) = 1;
-  cv::Mat last_thumbnail_ ABSL_GUARDED_BY(mu_);
+  WarmStart warm_start_ ABSL_GUARDED_BY(mu_);
   std::map<uint64_t, depth::v1::StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
   depth::v1::Timings timing_sum_ ABSL_GUARDED_BY(mu_);
   depth::v1::StereoResponse stats_message_ ABSL_GUARDED_BY(mu_);

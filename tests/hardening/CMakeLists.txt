@@ -1,6 +1,6 @@
 # Hardening: malformed-input corpus and fault injection against in-process servers.
-depth_add_gtest(bad_input_test SOURCES bad_input_test.cc LIBS depth_service TIMEOUT 300)
-depth_add_gtest(fault_test SOURCES fault_test.cc LIBS depth_service TIMEOUT 300)
+depth_add_gtest(bad_input_test SOURCES bad_input_test.cc LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
+depth_add_gtest(fault_test SOURCES fault_test.cc LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
 add_dependencies(fault_test depth_server depthctl)
 add_executable(crop_image crop_image.cc)
 target_link_libraries(crop_image PRIVATE ${OpenCV_LIBS})

@@ -76,11 +76,15 @@ class FaultTest : public ::testing::Test {
   // A fake (optionally throwing) stereo engine taking `delay_ms` per batch.
   void StartServer(int delay_ms, bool throwing = false, size_t max_batch_size = 1) {
     server::DepthServerOptions options;
-    if (throwing) {
-      options.stereo_factory = std::make_unique<ThrowingStereoFactory>(&log_);
-    } else {
-      options.stereo_factory = std::make_unique<server::testing::FakeStereoFactory>(&log_, false);
-    }
+    options.build_engines = server::testing::BuildWith([this, throwing](const server::EngineContext&) {
+      server::PipelineEngines engines;
+      if (throwing) {
+        engines.stereo = std::make_unique<ThrowingStereoFactory>(&log_);
+      } else {
+        engines.stereo = std::make_unique<server::testing::FakeStereoFactory>(&log_, false);
+      }
+      return engines;
+    });
     options.pipeline.stereo_pool.batching.max_batch_size = max_batch_size;
     options.pipeline.stereo_pool.batching.max_queue_delay_us = max_batch_size > 1 ? 50000 : 0;
     server_ = std::make_unique<InProcessServer>(std::move(options));

@@ -20,7 +20,8 @@
 #include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
+#include "tests/server/test_engines.h"
 
 namespace depth::testing {
 
@@ -124,7 +125,11 @@ class InProcessServer {
 // SGBM with unbatched pools, as a small production server.
 inline server::DepthServerOptions SgbmServerOptions() {
   server::DepthServerOptions options;
-  options.stereo_engine = server::StereoEngineKind::kSgbm;
+  options.build_engines = server::testing::BuildWith([](const server::EngineContext& context) {
+    server::PipelineEngines engines;
+    engines.stereo = server::testing::Sgbm(context);
+    return engines;
+  });
   return options;
 }
 

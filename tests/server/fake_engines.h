@@ -12,7 +12,7 @@
 
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
-#include "server/engines/engine.h"
+#include "server/engine_api/engine.h"
 
 namespace depth::server::testing {
 

@@ -1,7 +1,7 @@
-depth_add_gtest(compute_options_test SOURCES compute_options_test.cc
-  LIBS depth_compute_options absl::flags_marshalling)
+depth_add_gtest(engine_costs_test SOURCES iteration_budget_test.cc memory_model_test.cc
+  LIBS depth_engine_costs)
 depth_add_gtest(torch_tensors_test SOURCES torch_tensors_test.cc LIBS depth_engines)
-depth_add_gtest(sgbm_engine_test SOURCES sgbm_engine_test.cc LIBS depth_engines opencv_imgcodecs)
+depth_add_gtest(sgbm_engine_test SOURCES sgbm_engine_test.cc LIBS depth_sgbm_engine opencv_imgcodecs)
 depth_add_gtest(stereoanywhere_engine_test SOURCES stereoanywhere_engine_test.cc LIBS depth_engines
   TIMEOUT 900)
 depth_add_gtest(torch_mono_engine_test SOURCES torch_mono_engine_test.cc LIBS depth_engines

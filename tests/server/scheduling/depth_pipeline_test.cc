@@ -63,10 +63,11 @@ StereoJob Job(absl::Time deadline) {
   return job;
 }
 
-std::unique_ptr<DepthPipeline> MakePipeline(StereoEngineFactory* factory, const Clock* clock) {
+std::unique_ptr<DepthPipeline> MakePipeline(std::unique_ptr<StereoEngineFactory> factory,
+                                            const Clock* clock) {
   PipelineOptions options;
   options.clock = clock;
-  auto pipeline = DepthPipeline::Create(options, factory, nullptr, nullptr);
+  auto pipeline = DepthPipeline::Create(options, {std::move(factory)}, nullptr);
   EXPECT_TRUE(pipeline.ok()) << pipeline.status();
   return std::move(*pipeline);
 }
@@ -74,8 +75,8 @@ std::unique_ptr<DepthPipeline> MakePipeline(StereoEngineFactory* factory, const 
 TEST(DepthPipelineTest, ABudgetTheEstimateCannotCoverIsRefusedAtOnce) {
   FakeEngineLog log;
   FakeClock clock;
-  EstimatingFactory factory(&log, absl::Seconds(2), nullptr);
-  auto pipeline = MakePipeline(&factory, &clock);
+  auto pipeline =
+      MakePipeline(std::make_unique<EstimatingFactory>(&log, absl::Seconds(2), nullptr), &clock);
   absl::Status s = pipeline->SubmitStereo(Job(clock.Now() + absl::Seconds(1)),
                                           [](absl::StatusOr<StereoJobResult>) { FAIL(); });
   EXPECT_EQ(s.code(), absl::StatusCode::kDeadlineExceeded);
@@ -87,8 +88,8 @@ TEST(DepthPipelineTest, AJobWhoseTimeRanOutWhileQueuedIsDroppedUncomputed) {
   FakeEngineLog log;
   FakeClock clock;
   absl::Notification gate;
-  EstimatingFactory factory(&log, absl::Seconds(1), &gate);
-  auto pipeline = MakePipeline(&factory, &clock);
+  auto pipeline =
+      MakePipeline(std::make_unique<EstimatingFactory>(&log, absl::Seconds(1), &gate), &clock);
   std::promise<absl::Status> first, second;
   // The first job holds the worker; the second fits its budget when submitted.
   ASSERT_TRUE(pipeline
@@ -152,17 +153,18 @@ StereoJob PatternJob(int width, int height) {
   return job;
 }
 
-std::unique_ptr<DepthPipeline> MakeBudgetedPipeline(StereoEngineFactory* factory,
+std::unique_ptr<DepthPipeline> MakeBudgetedPipeline(std::unique_ptr<StereoEngineFactory> factory,
                                                     int64_t budget_bytes, int workers = 1) {
   PipelineOptions options;
   options.memory_budget_bytes = budget_bytes;
   options.stereo_pool.workers = workers;
   options.stereo_pool.batching.max_batch_size = 1;
-  auto pipeline = DepthPipeline::Create(options, factory, nullptr, nullptr);
+  auto pipeline = DepthPipeline::Create(options, {std::move(factory)}, nullptr);
   EXPECT_TRUE(pipeline.ok()) << pipeline.status();
   return std::move(*pipeline);
 }
 
+// The job's result, back at the request's size.
 absl::StatusOr<StereoJobResult> RunJob(DepthPipeline& pipeline, StereoJob job) {
   std::promise<absl::StatusOr<StereoJobResult>> promise;
   auto future = promise.get_future();
@@ -171,7 +173,9 @@ absl::StatusOr<StereoJobResult> RunJob(DepthPipeline& pipeline, StereoJob job) {
         promise.set_value(std::move(r));
       });
   if (!s.ok()) return s;
-  return future.get();
+  absl::StatusOr<StereoJobResult> result = future.get();
+  if (result.ok()) RestoreFullSize(&*result);
+  return result;
 }
 
 double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) {
@@ -180,8 +184,8 @@ double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) {
 
 TEST(DepthPipelineMemoryTest, APairThatCanNeverFitIsRefusedAtOnceNamingEstimateBudgetAndLargest) {
   FakeEngineLog log;
-  MemoryFactory factory(&log, 10);
-  auto pipeline = MakeBudgetedPipeline(&factory, 10 * 100 * 50);  // 100 x 50 fits exactly
+  // 100 x 50 fits exactly.
+  auto pipeline = MakeBudgetedPipeline(std::make_unique<MemoryFactory>(&log, 10), 10 * 100 * 50);
   absl::StatusOr<StereoJobResult> r = RunJob(*pipeline, PatternJob(200, 100));
   ASSERT_EQ(r.status().code(), absl::StatusCode::kResourceExhausted) << r.status();
   const std::string message(r.status().message());
@@ -198,9 +202,8 @@ TEST(DepthPipelineMemoryTest, APairThatCanNeverFitIsRefusedAtOnceNamingEstimateB
 
 TEST(DepthPipelineMemoryTest, AllowDownscalePicksTheSmallestFittingScaleAndAnswersAtFullSize) {
   FakeEngineLog log;
-  MemoryFactory factory(&log, 10);
   const int64_t budget = 10 * 64 * 32;
-  auto pipeline = MakeBudgetedPipeline(&factory, budget);
+  auto pipeline = MakeBudgetedPipeline(std::make_unique<MemoryFactory>(&log, 10), budget);
   StereoJob job = PatternJob(200, 100);
   job.allow_downscale = true;
   absl::StatusOr<StereoJobResult> r = RunJob(*pipeline, std::move(job));
@@ -221,8 +224,8 @@ TEST(DepthPipelineMemoryTest, AllowDownscalePicksTheSmallestFittingScaleAndAnswe
 // confidence resized.
 TEST(DepthPipelineMemoryTest, InferenceScaleRunsTheEngineOnTheResizedPairAndScalesBack) {
   FakeEngineLog log;
-  MemoryFactory factory(&log, 1, /*needs_mono=*/true);
-  auto pipeline = MakeBudgetedPipeline(&factory, 0);
+  auto pipeline =
+      MakeBudgetedPipeline(std::make_unique<MemoryFactory>(&log, 1, /*needs_mono=*/true), 0);
   const StereoJob job = PatternJob(75, 41);
   StereoJob scaled = PatternJob(75, 41);
   scaled.inference_scale = 2.5f;
@@ -300,9 +303,9 @@ TEST(DepthPipelineMemoryTest, ScaledSizeRoundsHalvesToEvenLikeTheReference) {
 // the first has finished, so the reservations never exceed the budget.
 TEST(DepthPipelineMemoryTest, PairsThatFitOnlyOneAtATimeWaitForEachOther) {
   FakeEngineLog log;
-  MemoryFactory factory(&log, 10);
   const int64_t budget = 10 * 100 * 50 * 10 / 6;
-  auto pipeline = MakeBudgetedPipeline(&factory, budget, /*workers=*/2);
+  auto pipeline =
+      MakeBudgetedPipeline(std::make_unique<MemoryFactory>(&log, 10), budget, /*workers=*/2);
   log.delay_ms = 20;
   std::vector<std::promise<absl::StatusOr<StereoJobResult>>> promises(4);
   for (auto& promise : promises) {
@@ -320,8 +323,8 @@ TEST(DepthPipelineMemoryTest, PairsThatFitOnlyOneAtATimeWaitForEachOther) {
 
 TEST(DepthPipelineMemoryTest, LargestFullScaleIsTheBiggestSizeOfTheAspectThatFits) {
   FakeEngineLog log;
-  MemoryFactory factory(&log, 10);
-  auto pipeline = MakeBudgetedPipeline(&factory, 10 * 1600 * 900);
+  auto pipeline =
+      MakeBudgetedPipeline(std::make_unique<MemoryFactory>(&log, 10), 10 * 1600 * 900);
   const LargestFit fit = pipeline->LargestFullScale(16, 9, StereoInput{});
   EXPECT_EQ(fit.width, 1600);
   EXPECT_EQ(fit.height, 900);

@@ -1,13 +1,10 @@
-depth_add_gtest(service_unit_test SOURCES metrics_http_server_test.cc stream_session_test.cc
+# The gRPC edge with fake engines: none of these links LibTorch.
+depth_add_gtest(service_unit_test
+  SOURCES calls_test.cc metrics_http_server_test.cc server_metrics_test.cc stream_session_test.cc
+          warm_start_test.cc
   LIBS depth_service)
-depth_add_gtest(depth_service_test SOURCES depth_service_test.cc LIBS depth_service TIMEOUT 300)
-depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_service TIMEOUT 900)
-depth_add_gtest(stereo_engine_kind_test SOURCES stereo_engine_kind_test.cc
-  LIBS depth_service absl::flags_marshalling)
-depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc LIBS depth_service)
-add_dependencies(depth_server_process_test depth_server)
+depth_add_gtest(depth_service_test SOURCES depth_service_test.cc
+  LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
 depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc LIBS depth_service)
-depth_add_gtest(geometry_service_test SOURCES geometry_service_test.cc LIBS depth_service TIMEOUT 300)
-depth_add_gtest(memory_admission_process_test SOURCES memory_admission_process_test.cc
-  LIBS depth_service TIMEOUT 600)
-add_dependencies(memory_admission_process_test depth_server)
+depth_add_gtest(geometry_service_test SOURCES geometry_service_test.cc
+  LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)

@@ -16,9 +16,9 @@
 #include "absl/strings/str_cat.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/service/depth_server.h"
-#include "server/engines/sgbm_engine.h"
+#include "server/app/depth_server.h"
 #include "tests/server/fake_engines.h"
+#include "tests/server/test_engines.h"
 #include "tests/support/metrics_text.h"
 
 namespace depth::server {
@@ -78,12 +78,17 @@ class DepthServiceTest : public ::testing::Test {
     options.port = 0;
     options.metrics_port = 0;
     stereo_log_.delay_ms = 0;  // no delay during warm-up
-    if (setup.sgbm) {
-      options.stereo_engine = StereoEngineKind::kSgbm;
-    } else {
-      options.stereo_factory = std::make_unique<testing::FakeStereoFactory>(&stereo_log_, setup.needs_mono);
-    }
-    if (setup.with_mono) options.mono_factory = std::make_unique<testing::FakeMonoFactory>(&mono_log_);
+    options.build_engines = testing::BuildWith([this, setup](const EngineContext& context) {
+      PipelineEngines engines;
+      if (setup.sgbm) {
+        engines.stereo = testing::Sgbm(context);
+      } else {
+        engines.stereo =
+            std::make_unique<testing::FakeStereoFactory>(&stereo_log_, setup.needs_mono);
+      }
+      if (setup.with_mono) engines.vfm = std::make_unique<testing::FakeMonoFactory>(&mono_log_);
+      return engines;
+    });
     for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
       pool->batching.max_batch_size = setup.max_batch_size;
       pool->batching.max_queue_delay_us = setup.max_queue_delay_us;

@@ -20,9 +20,10 @@
 #include "absl/strings/str_cat.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "proto/wire/map_codec.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
 #include "tests/server/codec/synthetic_stereo.h"
 #include "tests/server/fake_engines.h"
+#include "tests/server/test_engines.h"
 
 namespace depth::server {
 namespace {
@@ -65,8 +66,12 @@ class GeometryServiceTest : public ::testing::Test {
     options.host = "127.0.0.1";
     options.port = 0;
     options.metrics_port = 0;
-    options.stereo_engine = StereoEngineKind::kSgbm;
-    options.mono_factory = std::make_unique<testing::FakeMonoFactory>(&mono_log_);
+    options.build_engines = testing::BuildWith([this](const EngineContext& context) {
+      PipelineEngines engines;
+      engines.stereo = testing::Sgbm(context);
+      engines.vfm = std::make_unique<testing::FakeMonoFactory>(&mono_log_);
+      return engines;
+    });
     auto server = DepthServer::Start(std::move(options));
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);

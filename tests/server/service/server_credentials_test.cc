@@ -13,7 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
 
 namespace depth::server {
 namespace {

@@ -111,16 +111,16 @@ depth::v1::StereoCalibration RectifiedCalibration(double f) {
 class StreamSessionTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    auto pipeline = DepthPipeline::Create(PipelineOptions{}, &stereo_, nullptr, nullptr);
+    PipelineEngines engines;
+    engines.stereo = std::make_unique<testing::FakeStereoFactory>(&log_, /*needs_mono=*/false);
+    auto pipeline = DepthPipeline::Create(PipelineOptions{}, std::move(engines), nullptr);
     ASSERT_TRUE(pipeline.ok()) << pipeline.status();
     pipeline_ = std::move(*pipeline);
-    env_.pipeline = pipeline_.get();
     auto executor = ThreadPoolExecutor::Create({1});
     ASSERT_TRUE(executor.ok());
     executor_ = std::move(*executor);
-    env_.executor = executor_.get();
-    env_.metrics = &metrics_;
-    env_.info = &info_;
+    env_.call = CallEnvironment{pipeline_.get(), executor_.get(), &metrics_, &info_, &limits_,
+                                &RealClock::Get()};
     env_.stream_window = 2;
   }
 
@@ -131,10 +131,12 @@ class StreamSessionTest : public ::testing::Test {
   }
 
   testing::FakeEngineLog log_;
-  testing::FakeStereoFactory stereo_{&log_, /*needs_mono=*/false};
+  // Declared before the pipeline, whose completions it runs, so that it is
+  // destroyed after the pipeline has drained.
   std::unique_ptr<ThreadPoolExecutor> executor_;
   ServerMetrics metrics_;
   depth::v1::ServerInfo info_;
+  RequestLimits limits_;
   std::unique_ptr<DepthPipeline> pipeline_;
   StreamEnvironment env_;
 };

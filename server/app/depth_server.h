@@ -1,24 +1,30 @@
-// A running depth server: gRPC (DepthService, health, reflection) plus the
-// metrics endpoint, the engines it was configured with and their pools.
-// main.cc wraps it with flags and signals; tests start it in-process.
+// A running depth server, the composition root: gRPC (DepthService, health,
+// reflection) plus the metrics endpoint, the executor, and the pipeline with
+// the engines its EngineBuilder made. main.cc wraps it with flags and signals
+// and builds the real engines (engine_builder.h); tests start it in-process
+// with fakes. LibTorch-free.
 //
 // Start blocks while models load and warm up; health reports NOT_SERVING
-// until then and after Shutdown begins.
-#ifndef DEPTH_SERVER_SERVICE_DEPTH_SERVER_H_
-#define DEPTH_SERVER_SERVICE_DEPTH_SERVER_H_
+// until then and after Shutdown begins. Its errors: INVALID_ARGUMENT naming
+// the flag of a bad option, UNAVAILABLE when it cannot listen, the engine
+// builder's, and warm-up's.
+#ifndef DEPTH_SERVER_APP_DEPTH_SERVER_H_
+#define DEPTH_SERVER_APP_DEPTH_SERVER_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "absl/strings/string_view.h"
 #include "absl/time/time.h"
+#include "server/app/engine_config.h"
+#include "server/base/clock.h"
+#include "server/engine_api/compute_options.h"
+#include "server/engines/torch_mono_engine.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
 #include "server/service/depth_service.h"
-#include "server/engines/engine.h"
-#include "server/engines/torch_mono_engine.h"
 #include "server/service/server_credentials.h"
 #include "server/service/server_metrics.h"
 
@@ -28,18 +34,6 @@ class Server;
 
 namespace depth::server {
 
-enum class StereoEngineKind {
-  kAuto,  // stereoanywhere when stereo_weights is set, else sgbm
-  kSgbm,
-  kStereoAnywhere,
-};
-// "auto", "sgbm", "stereoanywhere"; INVALID_ARGUMENT naming --stereo_engine.
-absl::StatusOr<StereoEngineKind> ParseStereoEngineKind(absl::string_view name);
-std::string StereoEngineKindName(StereoEngineKind kind);
-// Abseil flag support (argument-dependent lookup) for --stereo_engine.
-bool AbslParseFlag(absl::string_view text, StereoEngineKind* kind, std::string* error);
-std::string AbslUnparseFlag(StereoEngineKind kind);
-
 // Batch size and intra-op threads left at this are chosen at start from the
 // engine's device and the machine's cores (DepthServer::Start).
 inline constexpr size_t kAutoBatchSize = 0;
@@ -47,6 +41,18 @@ inline constexpr int kAutoThreads = 0;
 // max_memory_mb at this is 80% of the memory the process may use (its
 // cgroup limit, else MemTotal).
 inline constexpr int64_t kAutoMemoryBudget = -1;
+
+// What an engine builder may use besides the options; outlives the engines.
+struct EngineContext {
+  ServerMetrics* metrics = nullptr;
+  const Clock* clock = nullptr;
+};
+
+struct DepthServerOptions;
+// Makes the engines `options` name (engine_builder.h's BuildEngines, or a
+// test's fakes).
+using EngineBuilder = std::function<absl::StatusOr<PipelineEngines>(
+    const DepthServerOptions& options, const EngineContext& context)>;
 
 // The whole server configuration; each default is written here or in the
 // Options struct it comes from, and depth_server's flags only map onto it.
@@ -76,14 +82,18 @@ struct DepthServerOptions {
   // threads_per_worker of kAutoThreads (the default) is cores / workers.
   PipelineOptions pipeline;
   ServiceOptions service;
-  // Threads decoding requests (and encoding nothing else) off gRPC's threads.
-  int decode_threads = 2;
+  // The executor decoding requests and completing responses off gRPC's
+  // threads and the compute workers (threads, queue bound).
+  ThreadPoolExecutor::Options executor;
   // Memory admission's budget in MiB for the batches computing at once;
   // 0 disables admission. Resolved into pipeline.memory_budget_bytes.
   int64_t max_memory_mb = kAutoMemoryBudget;
-  // Tests inject engines; when set they replace the configured ones.
-  std::unique_ptr<StereoEngineFactory> stereo_factory;
-  std::unique_ptr<MonoEngineFactory> mono_factory;
+  // Required: makes the engines (stereo_engine, stereo_weights, vfm,
+  // compute above are its to read).
+  EngineBuilder build_engines;
+  // Every time of the server is read on it; null = RealClock::Get(). Must
+  // outlive the server.
+  const Clock* clock = nullptr;
 };
 
 class DepthServer {
@@ -105,13 +115,14 @@ class DepthServer {
 
  private:
   DepthServer() = default;
+  // The executor, the service and the gRPC server, listening NOT_SERVING;
+  // completes options.service.limits (response bound, rectifier).
+  absl::Status StartGrpc(DepthServerOptions& options);
 
+  const Clock* clock_ = nullptr;
   std::unique_ptr<ServerMetrics> metrics_;
-  std::unique_ptr<StereoEngineFactory> stereo_factory_;
-  std::unique_ptr<MonoEngineFactory> mono_factory_;
-  // EstimateMono's model (upstream Depth Anything v2); null: mono_factory_.
-  std::unique_ptr<MonoEngineFactory> estimate_mono_factory_;
-  // Outlives the service, whose calls schedule their decoding on it.
+  // Outlives the service, whose calls run their decoding and completion on
+  // it; the service owns the pipeline, which owns the engines.
   std::unique_ptr<ThreadPoolExecutor> executor_;
   std::unique_ptr<DepthServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
@@ -123,4 +134,4 @@ class DepthServer {
 
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_SERVICE_DEPTH_SERVER_H_
+#endif  // DEPTH_SERVER_APP_DEPTH_SERVER_H_

@@ -1,9 +1,10 @@
-// The time source of scheduling: queue delays, deadlines and budgets read it,
-// and waits for a time go through it, so that tests can run the batching,
-// deadline and admission logic on a fake clock instead of sleeping.
+// The server's time source: call starts, deadlines, latency budgets, queue
+// delays and iteration budgets read it, and waits for a time go through it,
+// so that tests can run the service, batching, deadline and admission logic
+// on a fake clock instead of sleeping. One clock serves a whole server.
 // Implementations are thread-safe; RealClock::Get() lives forever.
-#ifndef DEPTH_SERVER_SCHEDULING_CLOCK_H_
-#define DEPTH_SERVER_SCHEDULING_CLOCK_H_
+#ifndef DEPTH_SERVER_BASE_CLOCK_H_
+#define DEPTH_SERVER_BASE_CLOCK_H_
 
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
@@ -44,6 +45,9 @@ class FakeClock final : public Clock {
   absl::Time now_ ABSL_GUARDED_BY(mu_);
 };
 
+// Milliseconds from `start` to `clock`'s now.
+double MillisSince(const Clock& clock, absl::Time start);
+
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_SCHEDULING_CLOCK_H_
+#endif  // DEPTH_SERVER_BASE_CLOCK_H_

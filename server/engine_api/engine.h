@@ -3,8 +3,8 @@
 // into relative inverse depth. The worker pools own engine instances, one per
 // worker thread, so an instance is never called from two threads at once; the
 // instances of one factory may share read-only state (network weights).
-#ifndef DEPTH_SERVER_ENGINES_ENGINE_H_
-#define DEPTH_SERVER_ENGINES_ENGINE_H_
+#ifndef DEPTH_SERVER_ENGINE_API_ENGINE_H_
+#define DEPTH_SERVER_ENGINE_API_ENGINE_H_
 
 #include <cstdint>
 #include <functional>
@@ -18,7 +18,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "absl/types/span.h"
-#include "server/engines/compute_options.h"
+#include "server/engine_api/compute_options.h"
 
 namespace depth::server {
 
@@ -96,6 +96,8 @@ class StereoEngineFactory {
   virtual ~StereoEngineFactory() = default;
   virtual absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() = 0;
   virtual EngineIdentity Identity() const = 0;
+  // Where the instances compute (automatic batch sizes depend on it).
+  virtual ComputeDevice Device() const { return ComputeDevice::Cpu(); }
   // True when inputs must carry mono maps (from the client or the VFM pool).
   virtual bool NeedsMono() const = 0;
   // Called once on each worker thread before its first batch (thread counts).
@@ -112,7 +114,7 @@ class StereoEngineFactory {
   // engine runs at) needs above the idle process, with the options of
   // `options` (vol_downsample, want_right_view, max_disparity); linear in
   // batch. Empty when unknown: admission then reserves nothing for it. The
-  // formulas live in server/scheduling/memory_model.h.
+  // engines' formulas live in server/engines/memory_model.h.
   virtual std::optional<int64_t> EstimatePeakBytes(int width, int height, int batch,
                                                    const StereoInput& options) const {
     return std::nullopt;
@@ -143,4 +145,4 @@ class MonoEngineFactory {
 
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_ENGINES_ENGINE_H_
+#endif  // DEPTH_SERVER_ENGINE_API_ENGINE_H_

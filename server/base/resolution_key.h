@@ -1,8 +1,8 @@
 // What an engine's derived state (configured matchers, padding geometry,
 // grids, cost estimates) depends on: an input size and batch size, plus one
 // engine-specific setting. The key of LruCache<ResolutionKey, ...> caches.
-#ifndef DEPTH_SERVER_SCHEDULING_RESOLUTION_KEY_H_
-#define DEPTH_SERVER_SCHEDULING_RESOLUTION_KEY_H_
+#ifndef DEPTH_SERVER_BASE_RESOLUTION_KEY_H_
+#define DEPTH_SERVER_BASE_RESOLUTION_KEY_H_
 
 #include <utility>
 
@@ -29,4 +29,4 @@ struct ResolutionKey {
 
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_SCHEDULING_RESOLUTION_KEY_H_
+#endif  // DEPTH_SERVER_BASE_RESOLUTION_KEY_H_

@@ -5,7 +5,8 @@
 #include <string>
 
 #include "absl/flags/marshalling.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
+#include "server/app/engine_config.h"
 
 namespace depth::server {
 namespace {

@@ -1,4 +1,4 @@
-#include "server/scheduling/lru_cache.h"
+#include "server/base/lru_cache.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "server/scheduling/resolution_key.h"
+#include "server/base/resolution_key.h"
 
 namespace depth::server {
 namespace {

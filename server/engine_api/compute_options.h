@@ -7,8 +7,8 @@
 //
 // Parsing never blocks; errors are INVALID_ARGUMENT naming the flag and the
 // accepted values.
-#ifndef DEPTH_SERVER_ENGINES_COMPUTE_OPTIONS_H_
-#define DEPTH_SERVER_ENGINES_COMPUTE_OPTIONS_H_
+#ifndef DEPTH_SERVER_ENGINE_API_COMPUTE_OPTIONS_H_
+#define DEPTH_SERVER_ENGINE_API_COMPUTE_OPTIONS_H_
 
 #include <string>
 
@@ -67,4 +67,4 @@ bool AbslParseFlag(absl::string_view text, Precision* precision, std::string* er
 std::string AbslUnparseFlag(Precision precision);
 }  // namespace depth::model
 
-#endif  // DEPTH_SERVER_ENGINES_COMPUTE_OPTIONS_H_
+#endif  // DEPTH_SERVER_ENGINE_API_COMPUTE_OPTIONS_H_

@@ -1,9 +1,9 @@
-#include "server/scheduling/memory_model.h"
+#include "server/engines/memory_model.h"
 
 #include <algorithm>
 #include <cmath>
 
-#include "absl/strings/str_format.h"
+#include "model/stereoanywhere/config.h"
 
 namespace depth::server {
 namespace {
@@ -72,7 +72,7 @@ int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& q) {
   const int64_t batch = int64_t(std::max(q.batch, 1)) * (q.right_view ? 2 : 1);
   const int64_t low_w = padded_w / 4, low_h = padded_h / 4;
   const double volume = double(batch) * double(low_h) * double(low_w) * double(low_w);
-  const double hourglass_scale = std::pow(8.0, -std::clamp(q.vol_downsample, 0, 6));
+  const double hourglass_scale = std::pow(8.0, -std::clamp(q.vol_downsample, 0, model::kMaxVolDownsample));
   const double volume_stage =
       (kFp32VolumesOutsideHourglass + kHourglassVolumes * 8 * hourglass_scale) * volume * 4;
   const double guidance_stage = kGuidanceVolumes * volume * 4;
@@ -102,35 +102,6 @@ int64_t SgbmPeakBytes(int width, int height, int num_disparities, int threads) {
   const double cost_rows =
       kSgbmCostRowsPerThread * padded_w * double(num_disparities) * 2 * std::max(threads, 1);
   return int64_t(std::ceil(2 * cost_rows + kSgbmBytesPerPixel * padded_w * height));
-}
-
-LargestFit LargestSizeWithin(int64_t budget_bytes, int aspect_width, int aspect_height,
-                             const std::function<int64_t(int, int)>& estimate) {
-  const double aspect = double(std::max(aspect_width, 1)) / std::max(aspect_height, 1);
-  const auto size_for = [aspect](int height) {
-    return LargestFit{std::max(1, int(std::lround(height * aspect))), height};
-  };
-  // Estimates grow with the size: bisect the height.
-  int lo = 0, hi = 1;
-  while (hi < (1 << 16) && estimate(size_for(hi).width, hi) <= budget_bytes) {
-    lo = hi;
-    hi *= 2;
-  }
-  if (lo == 0 && estimate(size_for(1).width, 1) > budget_bytes) return {};
-  while (hi - lo > 1) {
-    const int mid = lo + (hi - lo) / 2;
-    if (estimate(size_for(mid).width, mid) <= budget_bytes) {
-      lo = mid;
-    } else {
-      hi = mid;
-    }
-  }
-  return lo == 0 ? LargestFit{} : size_for(lo);
-}
-
-std::string FormatBytes(int64_t bytes) {
-  if (bytes >= (int64_t{1} << 30)) return absl::StrFormat("%.2f GiB", double(bytes) / (1 << 30));
-  return absl::StrFormat("%.0f MiB", double(bytes) / (1 << 20));
 }
 
 }  // namespace depth::server

@@ -8,8 +8,8 @@
 // single thread or holds its own lock around every call (Rectifier,
 // IterationCostModel). No call blocks or fails; on_event and bytes_of run
 // synchronously inside the call that causes them, so under the owner's lock.
-#ifndef DEPTH_SERVER_SCHEDULING_LRU_CACHE_H_
-#define DEPTH_SERVER_SCHEDULING_LRU_CACHE_H_
+#ifndef DEPTH_SERVER_BASE_LRU_CACHE_H_
+#define DEPTH_SERVER_BASE_LRU_CACHE_H_
 
 #include <cassert>
 #include <cstddef>
@@ -126,4 +126,4 @@ class LruCache {
 
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_SCHEDULING_LRU_CACHE_H_
+#endif  // DEPTH_SERVER_BASE_LRU_CACHE_H_

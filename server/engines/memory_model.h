@@ -1,17 +1,16 @@
-// Estimates of the peak memory one batch needs while it computes, above the
-// process's idle size (weights, libraries and allocator state are not part of
-// a request). Pure functions of the shapes: admission (memory_budget.h)
-// reserves them, engines expose them through StereoEngineFactory /
-// MonoEngineFactory::EstimatePeakBytes, bench/memory_bench prints them beside
+// Each engine's estimate of the peak memory one batch needs while it computes,
+// above the process's idle size (weights, libraries and allocator state are
+// not part of a request). Pure functions of the shapes: the engines expose
+// them through StereoEngineFactory / MonoEngineFactory::EstimatePeakBytes,
+// admission (server/scheduling/memory_budget.h) reserves what they say, bench/memory_bench prints them beside
 // measured peaks (VmHWM) so the coefficients below stay checked.
 //
 // Every estimate is linear in the batch: a batch of n items needs n times one
 // item's estimate, which is what lets the batcher cut batches by summing.
-#ifndef DEPTH_SERVER_SCHEDULING_MEMORY_MODEL_H_
-#define DEPTH_SERVER_SCHEDULING_MEMORY_MODEL_H_
+#ifndef DEPTH_SERVER_ENGINES_MEMORY_MODEL_H_
+#define DEPTH_SERVER_ENGINES_MEMORY_MODEL_H_
 
 #include <cstdint>
-#include <functional>
 #include <string>
 
 namespace depth::server {
@@ -56,21 +55,6 @@ int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int
 // plus the engine's grey, disparity and confidence maps.
 int64_t SgbmPeakBytes(int width, int height, int num_disparities, int threads);
 
-// The largest size that fits `budget_bytes` under `estimate` (bytes of one
-// item of width x height), keeping the aspect ratio of aspect_width x
-// aspect_height (16:9 for ServerInfo, the request's own in refusals).
-// Width and height 0 when not even 32 x 32-ish sizes fit.
-struct LargestFit {
-  int width = 0;
-  int height = 0;
-  int64_t pixels() const { return int64_t(width) * height; }
-};
-LargestFit LargestSizeWithin(int64_t budget_bytes, int aspect_width, int aspect_height,
-                             const std::function<int64_t(int width, int height)>& estimate);
-
-// "1.23 GB" style, for messages.
-std::string FormatBytes(int64_t bytes);
-
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_SCHEDULING_MEMORY_MODEL_H_
+#endif  // DEPTH_SERVER_ENGINES_MEMORY_MODEL_H_

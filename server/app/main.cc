@@ -9,8 +9,9 @@
 #include "absl/flags/usage.h"
 #include "absl/time/time.h"
 #include "model/host_memory.h"
-#include "server/engines/compute_options.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
+#include "server/app/engine_builder.h"
+#include "server/engine_api/compute_options.h"
 
 namespace {
 
@@ -53,8 +54,10 @@ ABSL_FLAG(int, stereo_threads, Defaults().pipeline.stereo_pool.threads_per_worke
           "Intra-op threads per stereo worker (0: cores / workers)");
 ABSL_FLAG(int, vfm_threads, Defaults().pipeline.vfm_pool.threads_per_worker,
           "Intra-op threads per VFM worker (0: cores / workers)");
-ABSL_FLAG(int, decode_threads, Defaults().decode_threads,
-          "Threads decoding requests off gRPC's threads");
+ABSL_FLAG(int, decode_threads, Defaults().executor.threads,
+          "Threads decoding requests and completing responses off gRPC's and the workers' threads");
+ABSL_FLAG(uint64_t, max_queued_decodes, Defaults().executor.max_queued,
+          "Requests waiting for decoding beyond which new ones are refused (UNAVAILABLE)");
 ABSL_FLAG(uint64_t, max_pixels, Defaults().service.limits.image.max_pixels,
           "Largest width x height accepted");
 ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes, "Largest gRPC message");
@@ -119,7 +122,8 @@ int main(int argc, char** argv) {
   options.compute.device = absl::GetFlag(FLAGS_device);
   options.compute.precision = absl::GetFlag(FLAGS_precision);
   options.max_message_bytes = absl::GetFlag(FLAGS_max_message_bytes);
-  options.decode_threads = absl::GetFlag(FLAGS_decode_threads);
+  options.executor.threads = absl::GetFlag(FLAGS_decode_threads);
+  options.executor.max_queued = absl::GetFlag(FLAGS_max_queued_decodes);
   options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);
   options.security.tls_key = absl::GetFlag(FLAGS_tls_key);
   options.security.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
@@ -135,6 +139,7 @@ int main(int argc, char** argv) {
   options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
+  options.build_engines = depth::server::BuildEngines;
 
   auto server = depth::server::DepthServer::Start(std::move(options));
   if (!server.ok()) {

@@ -1,6 +1,6 @@
 // The typed compute options' text forms: parse/print round trips, the errors
 // for bad values, and the Abseil flag hooks depth_server's flags use.
-#include "server/engines/compute_options.h"
+#include "server/engine_api/compute_options.h"
 
 #include <gtest/gtest.h>
 

@@ -7,8 +7,8 @@
 // A batch obeys the tightest deadline of its requests: all pairs of a batch
 // run the same iterations, so a request with a generous budget that shares a
 // batch with a tight one gets the tight one's count (and budget_cut set).
-#ifndef DEPTH_SERVER_SCHEDULING_ITERATION_BUDGET_H_
-#define DEPTH_SERVER_SCHEDULING_ITERATION_BUDGET_H_
+#ifndef DEPTH_SERVER_ENGINES_ITERATION_BUDGET_H_
+#define DEPTH_SERVER_ENGINES_ITERATION_BUDGET_H_
 
 #include <functional>
 #include <optional>
@@ -16,9 +16,9 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
-#include "server/scheduling/clock.h"
-#include "server/scheduling/lru_cache.h"
-#include "server/scheduling/resolution_key.h"
+#include "server/base/clock.h"
+#include "server/base/lru_cache.h"
+#include "server/base/resolution_key.h"
 
 namespace depth::server {
 
@@ -88,4 +88,4 @@ BudgetedRun RunWithinBudget(IterationCostModel& model, const ResolutionKey& key,
 
 }  // namespace depth::server
 
-#endif  // DEPTH_SERVER_SCHEDULING_ITERATION_BUDGET_H_
+#endif  // DEPTH_SERVER_ENGINES_ITERATION_BUDGET_H_

@@ -1,4 +1,4 @@
-#include "server/scheduling/iteration_budget.h"
+#include "server/engines/iteration_budget.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "server/scheduling/memory_model.h"
+#include "server/engines/memory_model.h"
 
 #include <gtest/gtest.h>
 
@@ -145,24 +145,6 @@ TEST(MemoryModelTest, SgbmGrowsWithRangeAndSizeAndCoversItsMeasuredPeaks) {
     EXPECT_GE(estimate_mib, mib) << width;
     EXPECT_LE(estimate_mib, 1.35 * mib) << width;
   }
-}
-
-TEST(MemoryModelTest, LargestSizeWithinIsTheLastSizeThatFits) {
-  const auto area = [](int w, int h) { return int64_t(w) * h; };
-  const LargestFit fit = LargestSizeWithin(1600 * 900, 16, 9, area);
-  EXPECT_EQ(fit.width, 1600);
-  EXPECT_EQ(fit.height, 900);
-  const LargestFit stereo = LargestSizeWithin(int64_t(3) << 30, 16, 9, [](int w, int h) {
-    return Stereo(w, h);
-  });
-  EXPECT_LE(Stereo(stereo.width, stereo.height), int64_t(3) << 30);
-  EXPECT_GT(Stereo(stereo.width + 32, stereo.height + 18), int64_t(3) << 30);
-  EXPECT_EQ(LargestSizeWithin(1, 16, 9, area).pixels(), 0);
-}
-
-TEST(MemoryModelTest, FormatBytes) {
-  EXPECT_EQ(FormatBytes(int64_t{3} << 30), "3.00 GiB");
-  EXPECT_EQ(FormatBytes(int64_t{300} << 20), "300 MiB");
 }
 
 }  // namespace

@@ -12,7 +12,8 @@
 #include "absl/strings/str_cat.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "model/checkpoint/checkpoint.h"
-#include "server/service/depth_server.h"
+#include "server/app/depth_server.h"
+#include "server/app/engine_builder.h"
 #include "tests/support/fixtures.h"
 
 namespace depth::server {
@@ -48,6 +49,7 @@ std::unique_ptr<DepthServer> StartServer(DepthServerOptions options) {
   options.host = "127.0.0.1";
   options.port = 0;
   options.metrics_port = 0;
+  options.build_engines = BuildEngines;
   auto server = DepthServer::Start(std::move(options));
   EXPECT_TRUE(server.ok()) << server.status();
   return server.ok() ? std::move(*server) : nullptr;
@@ -132,6 +134,7 @@ absl::Status StartFailure(DepthServerOptions options) {
   options.host = "127.0.0.1";
   options.port = 0;
   options.metrics_port = 0;
+  options.build_engines = BuildEngines;
   return DepthServer::Start(std::move(options)).status();
 }
 

@@ -1,4 +1,4 @@
-#include "server/scheduling/clock.h"
+#include "server/base/clock.h"
 
 #include "absl/time/clock.h"
 
@@ -28,6 +28,10 @@ void FakeClock::WaitUntil(absl::CondVar& cv, absl::Mutex& mu, absl::Time deadlin
 void FakeClock::Advance(absl::Duration d) {
   absl::MutexLock lock(&mu_);
   now_ += d;
+}
+
+double MillisSince(const Clock& clock, absl::Time start) {
+  return absl::ToDoubleMilliseconds(clock.Now() - start);
 }
 
 }  // namespace depth::server

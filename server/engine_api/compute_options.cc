@@ -1,4 +1,4 @@
-#include "server/engines/compute_options.h"
+#include "server/engine_api/compute_options.h"
 
 #include <optional>
 #include <string_view>

@@ -1,0 +1,271 @@
+#include "server/app/depth_server.h"
+
+#include <algorithm>
+#include <future>
+#include <thread>
+#include <utility>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <opencv2/core.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "server/codec/rectifier.h"
+#include "server/scheduling/memory_limit.h"
+
+namespace depth::server {
+namespace {
+
+constexpr char kServiceName[] = "depth.v1.DepthService";
+// The automatic memory budget's share of the process's limit.
+constexpr double kAutoMemoryShare = 0.8;
+
+void FillIdentity(const EngineIdentity& id, depth::v1::ModelIdentity* out) {
+  out->set_engine(id.engine);
+  out->set_model(id.model);
+  out->set_device(id.device);
+  out->set_dtype(id.dtype);
+}
+
+void FillPoolInfo(const WorkerPoolOptions& pool, depth::v1::PoolInfo* out) {
+  out->set_name(pool.name);
+  out->set_workers(uint32_t(pool.workers));
+  out->set_threads_per_worker(uint32_t(pool.threads_per_worker));
+  out->set_max_batch_size(uint32_t(pool.batching.max_batch_size));
+  out->set_max_queue_delay_us(uint64_t(pool.batching.max_queue_delay_us));
+  out->set_max_queue(uint32_t(pool.batching.max_queue));
+}
+
+// Runs one small pair through the pipeline so that first requests do not pay
+// for lazy initialisation. Without a VFM, an engine that needs mono maps gets
+// synthetic ones, as a client would send.
+absl::Status WarmUp(DepthPipeline& pipeline, const ServiceOptions& service) {
+  StereoJob job;
+  cv::Mat left(64, 128, CV_8UC3);
+  cv::randu(left, 0, 255);
+  job.input.left_rgb = left;
+  job.input.right_rgb = left.clone();
+  if (pipeline.stereo_engine().NeedsMono() && !pipeline.has_vfm()) {
+    cv::Mat ramp(64, 128, CV_32F);
+    for (int x = 0; x < ramp.cols; ++x) ramp.col(x).setTo(float(x) / float(ramp.cols - 1));
+    job.input.mono_left = ramp;
+    job.input.mono_right = ramp.clone();
+  }
+  job.input.iterations = int(service.limits.default_iterations);
+  std::promise<absl::Status> done;
+  absl::Status submitted = pipeline.SubmitStereo(
+      std::move(job), [&done](absl::StatusOr<StereoJobResult> r) { done.set_value(r.status()); });
+  if (!submitted.ok()) return submitted;
+  return done.get_future().get();
+}
+
+}  // namespace
+
+DepthServerOptions::DepthServerOptions() {
+  for (WorkerPoolOptions* pool : {&pipeline.stereo_pool, &pipeline.vfm_pool}) {
+    pool->batching.max_batch_size = kAutoBatchSize;
+    pool->threads_per_worker = kAutoThreads;
+  }
+}
+
+namespace {
+
+absl::Status ValidateOptions(const DepthServerOptions& options) {
+  const RequestLimits& limits = options.service.limits;
+  if (limits.min_iterations < 1) return absl::InvalidArgumentError("--min_iters must be >= 1");
+  if (limits.max_iterations < limits.min_iterations) {
+    return absl::InvalidArgumentError("--max_iters must be >= --min_iters");
+  }
+  if (limits.default_iterations < 1 || limits.default_iterations > limits.max_iterations) {
+    return absl::InvalidArgumentError("--iters must be between 1 and --max_iters");
+  }
+  if (limits.image.max_pixels < 1) return absl::InvalidArgumentError("--max_pixels must be >= 1");
+  if (options.max_memory_mb < 0 && options.max_memory_mb != kAutoMemoryBudget) {
+    return absl::InvalidArgumentError("--max_memory_mb must be >= 0 (or -1: automatic)");
+  }
+  if (options.service.stream_window < 1) {
+    return absl::InvalidArgumentError("--stream_window must be >= 1");
+  }
+  if (options.max_message_bytes < 1) {
+    return absl::InvalidArgumentError("--max_message_bytes must be >= 1");
+  }
+  if (options.executor.threads < 1) {
+    return absl::InvalidArgumentError("--decode_threads must be >= 1");
+  }
+  if (options.executor.max_queued < 1) {
+    return absl::InvalidArgumentError("--max_queued_decodes must be >= 1");
+  }
+  if (!options.build_engines) {
+    return absl::InvalidArgumentError("DepthServerOptions.build_engines: required");
+  }
+  return absl::OkStatus();
+}
+
+// The automatic settings, resolved here and nowhere else: the memory budget
+// from the process's limit, batch sizes from the stereo engine's device,
+// intra-op threads from the cores.
+absl::Status ResolveAutomaticSettings(const ComputeDevice& stereo_device,
+                                      DepthServerOptions& options) {
+  if (options.max_memory_mb == kAutoMemoryBudget) {
+    absl::StatusOr<int64_t> limit = ProcessMemoryLimitBytes();
+    if (!limit.ok()) {
+      return absl::Status(limit.status().code(),
+                          absl::StrCat("--max_memory_mb: cannot find this process's memory limit (",
+                                       limit.status().message(), "); set it"));
+    }
+    options.pipeline.memory_budget_bytes = int64_t(double(*limit) * kAutoMemoryShare);
+  } else {
+    options.pipeline.memory_budget_bytes = options.max_memory_mb << 20;
+  }
+  const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
+  for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
+    if (pool->batching.max_batch_size == kAutoBatchSize) {
+      pool->batching.max_batch_size = stereo_device.is_cuda() ? 4 : 1;
+    }
+    if (pool->threads_per_worker == kAutoThreads) {
+      pool->threads_per_worker = std::max(1, cores / std::max(1, pool->workers));
+    }
+  }
+  return absl::OkStatus();
+}
+
+// What GetServerInfo reports: identities, limits, pools and admission.
+depth::v1::ServerInfo BuildServerInfo(const DepthServerOptions& options,
+                                      const DepthPipeline& pipeline) {
+  depth::v1::ServerInfo info;
+  info.set_version(DEPTH_SERVICE_VERSION);
+  FillIdentity(pipeline.stereo_engine().Identity(), info.mutable_stereo_model());
+  if (const MonoEngineFactory* vfm = pipeline.vfm_engine()) {
+    const EngineIdentity vfm_id = vfm->Identity();
+    FillIdentity(vfm_id, info.mutable_vfm_model());
+    info.set_vfm_encoder(vfm_id.encoder);
+    // A TorchScript VFM has one convention, its own, for both uses.
+    const EngineIdentity mono_id = pipeline.estimate_mono_engine()->Identity();
+    info.set_stereo_vfm_convention(vfm_id.convention.empty() ? vfm_id.engine : vfm_id.convention);
+    info.set_mono_convention(mono_id.convention.empty() ? mono_id.engine : mono_id.convention);
+  }
+  const RequestLimits& limits = options.service.limits;
+  info.set_vfm_input_size(uint32_t(options.vfm.input_size));
+  info.set_default_iterations(limits.default_iterations);
+  info.set_min_iterations(limits.min_iterations);
+  info.set_max_iterations(limits.max_iterations);
+  info.set_max_pixels(limits.image.max_pixels);
+  info.set_max_message_bytes(uint64_t(options.max_message_bytes));
+  info.set_stream_window(options.service.stream_window);
+  // Admission: the budget and the largest full-scale 16:9 pair at the
+  // server's default vol_downsample.
+  if (pipeline.memory_budget_bytes() > 0) {
+    info.set_memory_budget_bytes(uint64_t(pipeline.memory_budget_bytes()));
+    StereoInput defaults;
+    defaults.vol_downsample = int(limits.default_vol_downsample);
+    const LargestFit largest = pipeline.LargestFullScale(16, 9, defaults);
+    info.set_max_full_scale_pixels(uint64_t(largest.pixels()));
+    info.set_max_full_scale_width(uint32_t(largest.width));
+    info.set_max_full_scale_height(uint32_t(largest.height));
+  }
+  FillPoolInfo(options.pipeline.stereo_pool, info.add_pools());
+  if (pipeline.has_vfm()) FillPoolInfo(options.pipeline.vfm_pool, info.add_pools());
+  return info;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptions options) {
+  if (absl::Status s = ValidateOptions(options); !s.ok()) return s;
+  std::unique_ptr<DepthServer> server(new DepthServer());
+  const Clock& clock = options.clock ? *options.clock : RealClock::Get();
+  server->clock_ = &clock;
+  server->metrics_ = std::make_unique<ServerMetrics>();
+  if (options.metrics_port != 0) {
+    absl::StatusOr<int> port =
+        server->metrics_->StartExposer(options.host, std::max(0, options.metrics_port));
+    if (!port.ok()) return port.status();
+    server->metrics_port_ = *port;
+  }
+  // Listen first, NOT_SERVING, so that probes see the server while it loads.
+  if (absl::Status s = server->StartGrpc(options); !s.ok()) return s;
+
+  absl::StatusOr<PipelineEngines> engines =
+      options.build_engines(options, EngineContext{server->metrics_.get(), &clock});
+  if (!engines.ok()) return engines.status();
+  if (engines->stereo == nullptr) {
+    return absl::InvalidArgumentError("DepthServerOptions.build_engines: made no stereo engine");
+  }
+  if (absl::Status s = ResolveAutomaticSettings(engines->stereo->Device(), options); !s.ok()) {
+    return s;
+  }
+  options.pipeline.clock = &clock;
+  auto pipeline =
+      DepthPipeline::Create(options.pipeline, *std::move(engines), server->metrics_.get());
+  if (!pipeline.ok()) return pipeline.status();
+  if (absl::Status s = WarmUp(**pipeline, options.service); !s.ok()) {
+    return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
+  }
+
+  server->info_ = BuildServerInfo(options, **pipeline);
+  server->metrics_->SetModelInfo("stereo", (*pipeline)->stereo_engine().Identity());
+  if (const MonoEngineFactory* vfm = (*pipeline)->vfm_engine()) {
+    server->metrics_->SetModelInfo("vfm", vfm->Identity());
+  }
+  server->metrics_->WatchMemory(&(*pipeline)->memory());
+  server->service_->SetReady(*std::move(pipeline), server->info_);
+  grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
+  health->SetServingStatus(true);
+  health->SetServingStatus(kServiceName, true);
+  return server;
+}
+
+absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials =
+      MakeServerCredentials(options.security);
+  if (!credentials.ok()) return credentials.status();
+  options.service.limits.max_response_bytes = options.max_message_bytes;
+  // Remap tables of raw calibrated pairs, shared by every call.
+  Rectifier::Options rectifier;
+  rectifier.on_event = [metrics = metrics_.get()](CacheEvent e) {
+    metrics->RecordRectificationCacheEvent(e);
+  };
+  options.service.limits.rectifier = std::make_shared<Rectifier>(std::move(rectifier));
+  auto executor = ThreadPoolExecutor::Create(options.executor);
+  if (!executor.ok()) return executor.status();
+  executor_ = *std::move(executor);
+  service_ = std::make_unique<DepthServiceImpl>(options.service, metrics_.get(), executor_.get(),
+                                                clock_);
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(absl::StrCat(options.host, ":", options.port), *credentials, &port_);
+  builder.SetMaxReceiveMessageSize(int(options.max_message_bytes));
+  builder.SetMaxSendMessageSize(int(options.max_message_bytes));
+  builder.RegisterService(service_.get());
+  server_ = builder.BuildAndStart();
+  if (!server_ || port_ == 0) {
+    return absl::UnavailableError(
+        absl::StrCat("cannot listen on ", options.host, ":", options.port));
+  }
+  server_->GetHealthCheckService()->SetServingStatus(false);
+  return absl::OkStatus();
+}
+
+void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duck) {
+  if (shut_down_) return;
+  shut_down_ = true;
+  // gRPC's transport keeps wall time.
+  const absl::Time deadline = absl::Now() + drain_timeout;
+  if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
+    health->SetServingStatus(false);
+  }
+  service_->StartDraining();
+  absl::SleepFor(std::min(lame_duck, drain_timeout));
+  server_->Shutdown(absl::ToChronoTime(deadline));
+  metrics_->WatchMemory(nullptr);  // the service's pipeline owns the budget
+  service_->Stop();
+}
+
+DepthServer::~DepthServer() {
+  if (server_) Shutdown(absl::Seconds(5));
+}
+
+}  // namespace depth::server

@@ -1,0 +1,99 @@
+#include "server/service/calls.h"
+
+#include <algorithm>
+#include <memory>
+#include <utility>
+
+#include "server/codec/mono_request.h"
+
+namespace depth::server {
+namespace {
+
+absl::Status CheckCallOpen(const CallEnvironment& env, const CallStart& call) {
+  if (call.is_cancelled && call.is_cancelled()) {
+    return absl::CancelledError("the call was cancelled before its request was decoded");
+  }
+  if (env.clock->Now() >= call.deadline) {
+    return absl::DeadlineExceededError("the call's deadline passed before its request was decoded");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Time BudgetDeadline(const CallStart& call, uint32_t latency_budget_ms) {
+  if (latency_budget_ms == 0) return call.deadline;
+  return std::min(call.deadline, call.start + absl::Milliseconds(latency_budget_ms));
+}
+
+absl::StatusOr<DecodedStereo> DecodeStereo(const CallEnvironment& env,
+                                           const depth::v1::StereoRequest& request,
+                                           const depth::v1::StereoOptions& options,
+                                           const CallStart& call) {
+  if (absl::Status open = CheckCallOpen(env, call); !open.ok()) return open;
+  absl::StatusOr<PreparedStereo> prepared = PrepareStereo(request, options, *env.limits);
+  if (!prepared.ok()) return prepared.status();
+  DecodedStereo decoded{*std::move(prepared), CallTimes{call.start, 0}};
+  decoded.times.decode_ms = MillisSince(*env.clock, call.start);
+  StereoJob& job = decoded.prepared.job;
+  job.deadline = job.input.deadline = BudgetDeadline(call, options.latency_budget_ms());
+  job.is_cancelled = call.is_cancelled;
+  return decoded;
+}
+
+absl::Status SubmitStereo(const CallEnvironment& env, DecodedStereo decoded,
+                          depth::v1::StereoResponse* response,
+                          std::function<void(absl::Status, ComputedState)> done) {
+  // The job moves into the pipeline; the plan and times stay for completion.
+  StereoJob job = std::move(decoded.prepared.job);
+  auto complete = [env, plan = std::move(decoded.prepared.plan), times = decoded.times, response,
+                   done = std::move(done)](absl::StatusOr<StereoJobResult> result) mutable {
+    // On a compute worker: hand over at once.
+    env.executor->Schedule([env, plan = std::move(plan), times, response, done = std::move(done),
+                            result = std::move(result)]() mutable {
+      ComputedState state;
+      absl::Status status = result.status();
+      if (result.ok()) {
+        status = CompleteStereoResponse(*result, plan, times, *env.info, *env.clock, response);
+        state = {result->output.disparity_low, result->inference_scale};
+      }
+      if (status.ok()) env.metrics->RecordStereoCall(response->timings(), *result);
+      done(std::move(status), std::move(state));
+    });
+  };
+  return env.pipeline->SubmitStereo(std::move(job), std::move(complete));
+}
+
+absl::StatusOr<DecodedMono> DecodeMono(const CallEnvironment& env,
+                                       const depth::v1::MonoRequest& request,
+                                       const CallStart& call) {
+  if (absl::Status open = CheckCallOpen(env, call); !open.ok()) return open;
+  absl::StatusOr<cv::Mat> image = PrepareMono(request, *env.limits);
+  if (!image.ok()) return image.status();
+  return DecodedMono{*std::move(image), call.deadline, call.is_cancelled,
+                     CallTimes{call.start, MillisSince(*env.clock, call.start)}};
+}
+
+absl::Status SubmitMono(const CallEnvironment& env, DecodedMono decoded,
+                        const depth::v1::MonoRequest& request,
+                        depth::v1::MonoResponse* response,
+                        std::function<void(absl::Status)> done) {
+  auto complete = [env, encoding = request.encoding(), png16_scale = request.png16_scale(),
+                   times = decoded.times, response,
+                   done = std::move(done)](absl::StatusOr<MonoJobResult> result) mutable {
+    env.executor->Schedule([env, encoding, png16_scale, times, response, done = std::move(done),
+                            result = std::move(result)]() mutable {
+      absl::Status status = result.status();
+      if (result.ok()) {
+        status = CompleteMonoResponse(*result, encoding, png16_scale, times, *env.info,
+                                      *env.clock, response);
+        env.metrics->RecordStage("vfm", result->vfm_ms / 1e3);
+      }
+      done(std::move(status));
+    });
+  };
+  return env.pipeline->SubmitMono(std::move(decoded.image_rgb), decoded.deadline,
+                                  std::move(decoded.is_cancelled), std::move(complete));
+}
+
+}  // namespace depth::server

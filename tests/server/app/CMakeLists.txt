@@ -1,0 +1,12 @@
+# The composition root: flags' types, the real engines behind the service,
+# and depth_server processes.
+depth_add_gtest(engine_config_test SOURCES engine_config_test.cc
+  LIBS depth_server_app absl::flags_marshalling)
+depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_engine_builder
+  TIMEOUT 900)
+depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc
+  LIBS depth_service)
+add_dependencies(depth_server_process_test depth_server)
+depth_add_gtest(memory_admission_process_test SOURCES memory_admission_process_test.cc
+  LIBS depth_service TIMEOUT 600)
+add_dependencies(memory_admission_process_test depth_server)

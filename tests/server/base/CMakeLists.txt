@@ -1,0 +1,1 @@
+depth_add_gtest(server_base_test SOURCES lru_cache_test.cc LIBS depth_server_base)
