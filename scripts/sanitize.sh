@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Sanitizer runs (GCC): ASan + UBSan over the server, client, checkpoint and
-# hardening tests; TSan over the batcher, pools and streaming tests.
-# LibTorch-heavy tests (neural engines, native networks) are left out: they
-# take minutes uninstrumented and only exercise LibTorch under ASan; model/
-# itself is built uninstrumented (see DEPTH_SANITIZE_FLAGS in CMakeLists.txt).
+# Sanitizer runs (GCC): ASan + UBSan and TSan over the tests that
+# tests/CMakeLists.txt lists for each mode (every test by default; the
+# LibTorch-heavy ones opt out: they take minutes uninstrumented and would
+# only exercise LibTorch); model/ itself is built uninstrumented (see
+# DEPTH_SANITIZE_FLAGS in CMakeLists.txt). Builds only what the runs need.
 #   scripts/sanitize.sh [asan|tsan]...   (default: both)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,19 +13,16 @@ JOBS=${BUILD_JOBS:-2}
 ./scripts/install_packages.sh build test sanitize
 source scripts/ccache_env.sh
 
-ASAN_TESTS=(scheduling_test codec_test service_unit_test wire_test sgbm_engine_test depth_service_test depth_server_process_test
-            depth_checkpoint_test client_map_io_test client_channel_test
-            client_depth_client_test client_stereo_stream_test client_cli_test client_depthctl_test
-            bad_input_test fault_test)
-TSAN_TESTS=(scheduling_test service_unit_test depth_service_test fault_test client_stereo_stream_test)
-
-# configure_and_build DIR FLAGS TARGETS...
+# configure_and_build DIR FLAGS MODE: the mode's tests and the binaries they
+# start; prints nothing but errors.
 configure_and_build() {
-  local dir=$1 flags=$2
-  shift 2
+  local dir=$1 flags=$2 mode=$3
   cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DDEPTH_SANITIZE_FLAGS="$flags" >/dev/null
-  cmake --build "$dir" --target "$@" depth_server depthctl -j"$JOBS"
+  cmake --build "$dir" --target "sanitize_${mode}_tests" depth_server depthctl -j"$JOBS" >/dev/null
 }
+
+# tests_of DIR MODE: the mode's test executables, as CMake listed them.
+tests_of() { grep -v '^$' "$1/sanitize_$2_tests.txt"; }
 
 # run_tests DIR TESTS...: runs each test executable, logs in DIR/sanitize-logs.
 run_tests() {
@@ -79,7 +76,8 @@ status=0
 for mode in "${MODES[@]}"; do
   case $mode in
     asan)
-      configure_and_build build-asan "-fsanitize=address,undefined -fno-sanitize-recover=undefined" "${ASAN_TESTS[@]}"
+      configure_and_build build-asan "-fsanitize=address,undefined -fno-sanitize-recover=undefined" asan
+      mapfile -t ASAN_TESTS < <(tests_of build-asan asan)
       # Leak checks on; the suppressions cover one-time allocations of
       # uninstrumented libraries (gRPC, protobuf, OpenCV, LibTorch). OpenCV's
       # gPhoto2 camera probe (libgphoto2 over libusb) leaks on every open of a
@@ -103,7 +101,8 @@ for mode in "${MODES[@]}"; do
       # fails the run (tests/hardening/tsan_triage.py). exitcode=0 leaves
       # that verdict to the triage, also for the depth_server processes the
       # tests start.
-      configure_and_build build-tsan "-fsanitize=thread" "${TSAN_TESTS[@]}"
+      configure_and_build build-tsan "-fsanitize=thread" tsan
+      mapfile -t TSAN_TESTS < <(tests_of build-tsan tsan)
       LD_LIBRARY_PATH=$tsan_abseil${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH} \
       TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=0:second_deadlock_stack=1}" exitcode=0 suppressions=$PWD/tests/hardening/tsan.supp" \
         run_tests build-tsan "${TSAN_TESTS[@]}" || status=1

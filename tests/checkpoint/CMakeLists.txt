@@ -1,3 +1,5 @@
+# Hostile input, no threads: ASan + UBSan only.
+set(DEPTH_TEST_SANITIZE asan)
 # Tests for model/checkpoint.
 depth_add_gtest(depth_checkpoint_test
   SOURCES

@@ -1,3 +1,6 @@
+# Whole CLI runs against real servers: ASan + UBSan (their threads are the
+# servers', whose own tests run under TSan).
+set(DEPTH_TEST_SANITIZE asan)
 # depth_server and depthctl run as processes, checked against the fixtures.
 depth_add_gtest(cli_end_to_end_test SOURCES cli_end_to_end_test.cc
   LIBS depth_client depth_checkpoint ${TORCH_LIBRARIES} ${OpenCV_LIBS} absl::strings absl::str_format

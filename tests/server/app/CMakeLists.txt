@@ -3,7 +3,7 @@
 depth_add_gtest(engine_config_test SOURCES engine_config_test.cc
   LIBS depth_server_app absl::flags_marshalling)
 depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_engine_builder
-  TIMEOUT 900)
+  TIMEOUT 900 SANITIZE)
 depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc
   LIBS depth_service)
 add_dependencies(depth_server_process_test depth_server)

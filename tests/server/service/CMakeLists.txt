@@ -5,6 +5,7 @@ depth_add_gtest(service_unit_test
   LIBS depth_service)
 depth_add_gtest(depth_service_test SOURCES depth_service_test.cc
   LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
-depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc LIBS depth_service)
+depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc
+  LIBS depth_server_app depth_sgbm_engine)
 depth_add_gtest(geometry_service_test SOURCES geometry_service_test.cc
   LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)

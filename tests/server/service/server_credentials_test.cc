@@ -14,6 +14,7 @@
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/app/depth_server.h"
+#include "tests/server/test_engines.h"
 
 namespace depth::server {
 namespace {
@@ -57,6 +58,11 @@ class ServerCredentialsTest : public ::testing::Test {
     options.port = 0;
     options.metrics_port = 0;
     options.security = std::move(security);
+    options.build_engines = testing::BuildWith([](const EngineContext& context) {
+      PipelineEngines engines;
+      engines.stereo = testing::Sgbm(context);
+      return engines;
+    });
     auto server = DepthServer::Start(std::move(options));
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
