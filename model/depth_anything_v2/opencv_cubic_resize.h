@@ -3,7 +3,7 @@
 // coordinate (dst + 0.5) * in / out - 0.5 rounded to float as OpenCV does,
 // float tap weights, replicated borders, horizontal pass then vertical, sums in
 // double (OpenCV's accumulator for 64-bit images). Upstream Depth Anything v2
-// resizes its float64 image this way; tests/depth_anything_v2 checks it
+// resizes its float64 image this way; tests/model/depth_anything_v2 checks it
 // against cv::resize.
 #ifndef DEPTH_MODEL_DEPTH_ANYTHING_V2_OPENCV_CUBIC_RESIZE_H_
 #define DEPTH_MODEL_DEPTH_ANYTHING_V2_OPENCV_CUBIC_RESIZE_H_

@@ -10,10 +10,10 @@ depth_add_gtest(client_channel_test SOURCES channel_test.cc LIBS depth_client)
 depth_add_gtest(client_messages_test SOURCES messages_test.cc LIBS depth_client)
 depth_add_gtest(client_depth_client_test SOURCES depth_client_test.cc LIBS depth_client_fake)
 depth_add_gtest(client_stereo_stream_test SOURCES stereo_stream_test.cc LIBS depth_client_fake)
-depth_add_gtest(client_cli_test SOURCES bench_command_test.cc eval_dataset_test.cc
-  frame_source_test.cc gt_metrics_test.cc LIBS depthctl_commands)
 depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake opencv_videoio)
 add_dependencies(client_depthctl_test depthctl)
+
+add_subdirectory(cli)
 
 # The installed package works for a project outside the tree.
 add_test(NAME client_install_test COMMAND ${CMAKE_COMMAND}
