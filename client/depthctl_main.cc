@@ -133,21 +133,23 @@ v1::MapEncoding EncodingFromFlag() {
 
 depth::client::StereoCallOptions CallFromFlags() {
   depth::client::StereoCallOptions call;
-  call.iterations = absl::GetFlag(FLAGS_iters);
-  call.encoding = EncodingFromFlag();
-  call.focal_baseline = absl::GetFlag(FLAGS_focal_baseline);
-  call.latency_budget_ms = absl::GetFlag(FLAGS_latency_budget_ms);
-  call.min_confidence = static_cast<float>(absl::GetFlag(FLAGS_min_confidence));
-  if (call.min_confidence < 0 || call.min_confidence > 1) {
+  v1::StereoOptions& stereo = call.stereo;
+  stereo.set_iterations(absl::GetFlag(FLAGS_iters));
+  stereo.set_encoding(EncodingFromFlag());
+  stereo.set_focal_baseline(absl::GetFlag(FLAGS_focal_baseline));
+  stereo.set_latency_budget_ms(absl::GetFlag(FLAGS_latency_budget_ms));
+  const float min_confidence = static_cast<float>(absl::GetFlag(FLAGS_min_confidence));
+  if (min_confidence < 0 || min_confidence > 1) {
     throw UsageError{"--min_confidence must be in [0, 1]"};
   }
+  stereo.set_min_confidence(min_confidence);
   if (absl::GetFlag(FLAGS_max_disparity) < 0) throw UsageError{"--max_disparity must be >= 0"};
-  call.max_disparity = static_cast<uint32_t>(absl::GetFlag(FLAGS_max_disparity));
+  stereo.set_max_disparity(static_cast<uint32_t>(absl::GetFlag(FLAGS_max_disparity)));
   const std::string outputs = absl::GetFlag(FLAGS_outputs);
   if (!outputs.empty()) {
     absl::StatusOr<std::vector<v1::Output>> parsed = depth::client::ParseOutputNames(outputs);
     if (!parsed.ok()) throw UsageError{absl::StrCat("--outputs: ", parsed.status().message())};
-    call.outputs = *std::move(parsed);
+    depth::client::SetOutputs(*parsed, &stereo);
   }
   return call;
 }
@@ -207,15 +209,15 @@ absl::Status Stream() {
   o.stream.window = absl::GetFlag(FLAGS_window);
   if (o.stream.window < 1) throw UsageError{"--window must be >= 1"};
   o.call = CallFromFlags();
-  o.call.warm_start = absl::GetFlag(FLAGS_warm_start);
+  o.call.stereo.set_warm_start(absl::GetFlag(FLAGS_warm_start));
   absl::StatusOr<std::optional<depth::client::CalibrationFile>> calibration = CalibrationFromFlag();
   if (!calibration.ok()) return calibration.status();
   o.calibration = *std::move(calibration);
   const std::string policy = absl::GetFlag(FLAGS_policy);
   if (policy == "all") {
-    o.call.frame_policy = v1::FRAME_POLICY_ALL;
+    o.call.stereo.set_frame_policy(v1::FRAME_POLICY_ALL);
   } else if (policy == "latest") {
-    o.call.frame_policy = v1::FRAME_POLICY_LATEST;
+    o.call.stereo.set_frame_policy(v1::FRAME_POLICY_LATEST);
   } else {
     throw UsageError{absl::StrCat("--policy must be all or latest, not ", policy)};
   }

@@ -75,6 +75,11 @@ absl::StatusOr<std::vector<v1::Output>> ParseOutputNames(const std::string& name
   return outputs;
 }
 
+void SetOutputs(const std::vector<v1::Output>& outputs, v1::StereoOptions* options) {
+  options->clear_outputs();
+  options->mutable_outputs()->Add(outputs.begin(), outputs.end());
+}
+
 absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
                                                     const StereoCallOptions& options) {
   v1::StereoRequest request;
@@ -93,21 +98,7 @@ absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
     *request.mutable_mono_left() = *std::move(left);
     *request.mutable_mono_right() = *std::move(right);
   }
-  v1::StereoOptions& wire = *request.mutable_options();
-  for (v1::Output output : options.outputs) wire.add_outputs(output);
-  wire.set_iterations(options.iterations);
-  wire.set_encoding(options.encoding);
-  wire.set_png16_scale(options.png16_scale);
-  wire.set_focal_baseline(options.focal_baseline);
-  wire.set_latency_budget_ms(options.latency_budget_ms);
-  wire.set_frame_policy(options.frame_policy);
-  wire.set_warm_start(options.warm_start);
-  wire.set_warm_start_iterations(options.warm_start_iterations);
-  wire.set_min_confidence(options.min_confidence);
-  wire.set_max_disparity(options.max_disparity);
-  if (options.vol_downsample) wire.set_vol_downsample(*options.vol_downsample);
-  wire.set_inference_scale(options.inference_scale);
-  wire.set_allow_downscale(options.allow_downscale);
+  *request.mutable_options() = options.stereo;
   if (options.calibration) *request.mutable_calibration() = *options.calibration;
   return request;
 }

@@ -2,7 +2,6 @@
 #ifndef DEPTH_CLIENT_MESSAGES_H_
 #define DEPTH_CLIENT_MESSAGES_H_
 
-#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -14,8 +13,9 @@
 
 namespace depth::client {
 
-// One stereo pair: rectified, or raw with StereoCallOptions::calibration. Images come from wire::EncodeImage (raw pixels of a
-// cv::Mat) or ReadEncodedImage (a PNG/JPEG file's bytes).
+// One stereo pair: rectified, or raw with StereoCallOptions::calibration.
+// Images come from wire::EncodeImage (raw pixels of a cv::Mat) or
+// ReadEncodedImage (a PNG/JPEG file's bytes).
 struct StereoFrame {
   v1::Image left;
   v1::Image right;
@@ -29,41 +29,17 @@ struct StereoFrame {
   bool reset_temporal_state = false;
 };
 
-// Mirrors v1::StereoOptions.
+// What a stereo call asks for: the wire's options, sent as they are, and the
+// cameras, which the request carries beside them.
 struct StereoCallOptions {
-  // Maps to return; empty = disparity and confidence (and depth when
-  // focal_baseline > 0).
-  std::vector<v1::Output> outputs;
-  // Refinement iterations of the neural engine; 0 = server default.
-  uint32_t iterations = 0;
-  v1::MapEncoding encoding = v1::MAP_ENCODING_FLOAT32;
-  // PNG16 scale (stored = value x scale); 0 = 256.
-  float png16_scale = 0;
-  // Focal length in pixels x baseline in metres; > 0 enables OUTPUT_DEPTH.
-  double focal_baseline = 0;
-  // Latency budget in ms; 0 = only the deadline bounds the call.
-  uint32_t latency_budget_ms = 0;
-  // Streams only.
-  v1::FramePolicy frame_policy = v1::FRAME_POLICY_ALL;
-  bool warm_start = false;
-  // Iterations of warm-started frames; 0 = `iterations`.
-  uint32_t warm_start_iterations = 0;
+  // Unset fields mean what the proto says: no outputs = disparity and
+  // confidence (and depth with focal_baseline), encoding float32, 0 = the
+  // server's default.
+  v1::StereoOptions stereo;
   // The cameras (calibration_files.h reads them from files): the server
   // rectifies raw pairs (unless `rectified`) and answers depth and points in
   // the unit of the translation. Streams: the first frame's holds throughout.
   std::optional<v1::StereoCalibration> calibration;
-  // Pixels whose stereo confidence is below this are invalid in every
-  // geometric output; 0 = off.
-  float min_confidence = 0;
-  // SGBM's search range in pixels; 0 = the engine's default.
-  uint32_t max_disparity = 0;
-  // Neural engine: mono volume at 1/2^v of the 1/4 resolution; unset = the
-  // server's --vol_downsample.
-  std::optional<uint32_t> vol_downsample;
-  // The network runs on the images shrunk by this factor; 0 or 1 = full size.
-  float inference_scale = 0;
-  // Too large for the memory budget: run downscaled instead of being refused.
-  bool allow_downscale = false;
 };
 
 // Every map decoded to CV_32FC1 (point_cloud CV_32FC3: X, Y, Z); a map the
@@ -111,6 +87,9 @@ std::string OutputName(v1::Output output);
 // Comma-separated output names, e.g. "disparity,depth,point_cloud".
 // INVALID_ARGUMENT naming an unknown or repeated name and listing the known.
 absl::StatusOr<std::vector<v1::Output>> ParseOutputNames(const std::string& names);
+
+// Replaces the outputs `options` asks for.
+void SetOutputs(const std::vector<v1::Output>& outputs, v1::StereoOptions* options);
 
 // INVALID_ARGUMENT when only one mono map is given or one is not CV_32FC1.
 absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,

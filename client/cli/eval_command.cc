@@ -40,8 +40,8 @@ absl::Status RunEval(const EvalCommandOptions& options) {
       if (!frame.ok()) return Named(frame.status(), pair.name);
       frame->tag = pair.name;
       StereoCallOptions call = options.call;
-      call.outputs = {v1::OUTPUT_DISPARITY};
-      if (call.max_disparity == 0) call.max_disparity = pair.disparity_levels;
+      SetOutputs({v1::OUTPUT_DISPARITY}, &call.stereo);
+      if (call.stereo.max_disparity() == 0) call.stereo.set_max_disparity(pair.disparity_levels);
       absl::StatusOr<StereoResult> result = (*client)->EstimateStereo(*frame, call);
       if (!result.ok()) return Named(result.status(), pair.name);
       absl::StatusOr<DisparityErrors> errors = MeasureDisparityErrors(result->disparity, *gt);

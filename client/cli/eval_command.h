@@ -16,7 +16,7 @@ struct EvalCommandOptions {
   ClientOptions client;
   std::string dataset_dir;
   DatasetFormat format = DatasetFormat::kMiddlebury;
-  // `outputs` is overridden (disparity only); max_disparity 0 = each
+  // Its outputs are overridden (disparity only); max_disparity 0 = each
   // Middlebury scene's ndisp when its calib.txt gives one.
   StereoCallOptions call;
 };

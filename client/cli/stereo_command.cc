@@ -45,7 +45,7 @@ absl::Status RunStereo(const StereoCommandOptions& options) {
   if (!client.ok()) return client.status();
   StereoCallOptions call = options.call;
   if (options.calibration) call.calibration = options.calibration->calibration;
-  if (call.outputs.empty()) call.outputs = DefaultStereoOutputs(call);
+  if (call.stereo.outputs().empty()) SetOutputs(DefaultStereoOutputs(call), &call.stereo);
   absl::StatusOr<StereoResult> result = (*client)->EstimateStereo(*frame, call);
   if (!result.ok()) return result.status();
   GeometryFiles geometry;

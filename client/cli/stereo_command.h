@@ -24,7 +24,7 @@ struct StereoCommandOptions {
   // Optional cameras (--calib): sent as call.calibration; depth_mm.png when
   // its unit is metres.
   std::optional<CalibrationFile> calibration;
-  // Empty `call.outputs` = DefaultStereoOutputs(call).
+  // No `call.stereo` outputs = DefaultStereoOutputs(call).
   StereoCallOptions call;
   // Optional Middlebury-style ground truth: disparity = stored / gt_scale.
   std::string gt_path;

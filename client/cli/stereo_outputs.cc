@@ -24,7 +24,7 @@ absl::Status MakeDirectory(const std::string& dir) {
 
 std::vector<v1::Output> DefaultStereoOutputs(const StereoCallOptions& call) {
   std::vector<v1::Output> outputs = AllStereoOutputs();
-  if (call.focal_baseline > 0 || call.calibration) outputs.push_back(v1::OUTPUT_DEPTH);
+  if (call.stereo.focal_baseline() > 0 || call.calibration) outputs.push_back(v1::OUTPUT_DEPTH);
   if (call.calibration) outputs.push_back(v1::OUTPUT_POINT_CLOUD);
   return outputs;
 }

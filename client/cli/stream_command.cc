@@ -69,9 +69,10 @@ absl::Status RunStream(const StreamCommandOptions& options) {
 
   StereoCallOptions call = options.call;
   if (options.calibration) call.calibration = options.calibration->calibration;
-  if (call.outputs.empty()) call.outputs = DefaultStereoOutputs(call);
-  const bool wants_points = std::find(call.outputs.begin(), call.outputs.end(),
-                                      v1::OUTPUT_POINT_CLOUD) != call.outputs.end();
+  if (call.stereo.outputs().empty()) SetOutputs(DefaultStereoOutputs(call), &call.stereo);
+  const bool wants_points =
+      std::find(call.stereo.outputs().begin(), call.stereo.outputs().end(),
+                v1::OUTPUT_POINT_CLOUD) != call.stereo.outputs().end();
   GeometryFiles geometry;
   geometry.depth_in_metres = options.calibration && options.calibration->length_unit == kMetres;
   LeftViewColors left_colors(call.calibration);

@@ -31,7 +31,7 @@ struct StreamCommandOptions {
   // Optional cameras (--calib), sent with the first frame; depth_mm.png when
   // its unit is metres.
   std::optional<CalibrationFile> calibration;
-  // Empty `call.outputs` = DefaultStereoOutputs(call).
+  // No `call.stereo` outputs = DefaultStereoOutputs(call).
   StereoCallOptions call;
   // Disparity preview range; unset bounds come from the first answered frame
   // and stay fixed so that the previews do not flicker.

@@ -60,13 +60,14 @@ TEST_F(DepthClientTest, EstimateStereoReturnsDefaultMapsAsFloat) {
 
 TEST_F(DepthClientTest, DecodesEveryEncodingAndOutput) {
   StereoCallOptions options;
-  options.outputs = AllStereoOutputs();
-  options.outputs.push_back(v1::OUTPUT_DEPTH);
-  options.focal_baseline = 32.0;
-  options.iterations = 7;
+  std::vector<v1::Output> outputs = AllStereoOutputs();
+  outputs.push_back(v1::OUTPUT_DEPTH);
+  SetOutputs(outputs, &options.stereo);
+  options.stereo.set_focal_baseline(32.0);
+  options.stereo.set_iterations(7);
   for (v1::MapEncoding encoding :
        {v1::MAP_ENCODING_FLOAT32, v1::MAP_ENCODING_FLOAT16, v1::MAP_ENCODING_PNG16}) {
-    options.encoding = encoding;
+    options.stereo.set_encoding(encoding);
     absl::StatusOr<StereoResult> result = client_->EstimateStereo(Frame("enc"), options);
     ASSERT_TRUE(result.ok()) << result.status();
     // PNG16 holds multiples of 1/256, float16 about 3 significant digits.
@@ -88,8 +89,8 @@ TEST_F(DepthClientTest, SendsClientMonoMapsAndOptions) {
   frame.mono_left = cv::Mat(kHeight, kWidth, CV_32FC1, cv::Scalar(0.5));
   frame.mono_right = cv::Mat(kHeight, kWidth, CV_32FC1, cv::Scalar(0.25));
   StereoCallOptions options;
-  options.outputs = {v1::OUTPUT_SCALED_MONO_LEFT, v1::OUTPUT_SCALED_MONO_RIGHT};
-  options.latency_budget_ms = 80;
+  SetOutputs({v1::OUTPUT_SCALED_MONO_LEFT, v1::OUTPUT_SCALED_MONO_RIGHT}, &options.stereo);
+  options.stereo.set_latency_budget_ms(80);
   absl::StatusOr<StereoResult> result = client_->EstimateStereo(frame, options);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(MaxDiff(result->scaled_mono_left, cv::Mat(kHeight, kWidth, CV_32FC1, cv::Scalar(5))), 0);

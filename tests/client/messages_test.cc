@@ -20,20 +20,16 @@ StereoFrame Frame() {
   return *frame;
 }
 
-TEST(MakeStereoRequestTest, CopiesEveryOption) {
+TEST(MakeStereoRequestTest, SendsTheFrameAndTheOptionsAsGiven) {
   StereoFrame frame = Frame();
   frame.tag = "t7";
   frame.reset_temporal_state = true;
   StereoCallOptions options;
-  options.outputs = {v1::OUTPUT_DISPARITY, v1::OUTPUT_DEPTH};
-  options.iterations = 12;
-  options.encoding = v1::MAP_ENCODING_PNG16;
-  options.png16_scale = 64;
-  options.focal_baseline = 3.5;
-  options.latency_budget_ms = 40;
-  options.frame_policy = v1::FRAME_POLICY_LATEST;
-  options.warm_start = true;
-  options.warm_start_iterations = 4;
+  SetOutputs({v1::OUTPUT_DISPARITY, v1::OUTPUT_DEPTH}, &options.stereo);
+  options.stereo.set_iterations(12);
+  options.stereo.set_encoding(v1::MAP_ENCODING_PNG16);
+  options.stereo.set_frame_policy(v1::FRAME_POLICY_LATEST);
+  options.stereo.set_vol_downsample(0);  // Set, even to 0, overrides the server's flag.
   absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(frame, options);
   ASSERT_TRUE(request.ok()) << request.status();
   EXPECT_EQ(request->tag(), "t7");
@@ -41,29 +37,15 @@ TEST(MakeStereoRequestTest, CopiesEveryOption) {
   EXPECT_EQ(request->left().data(), std::string(24, '\1'));
   EXPECT_EQ(request->right().data(), std::string(24, '\2'));
   EXPECT_FALSE(request->has_mono_left());
-  const v1::StereoOptions& o = request->options();
-  ASSERT_EQ(o.outputs_size(), 2);
-  EXPECT_EQ(o.outputs(1), v1::OUTPUT_DEPTH);
-  EXPECT_EQ(o.iterations(), 12u);
-  EXPECT_EQ(o.encoding(), v1::MAP_ENCODING_PNG16);
-  EXPECT_EQ(o.png16_scale(), 64.f);
-  EXPECT_EQ(o.focal_baseline(), 3.5);
-  EXPECT_EQ(o.latency_budget_ms(), 40u);
-  EXPECT_EQ(o.frame_policy(), v1::FRAME_POLICY_LATEST);
-  EXPECT_TRUE(o.warm_start());
-  EXPECT_EQ(o.warm_start_iterations(), 4u);
-  // Left at their defaults.
-  EXPECT_FALSE(o.has_vol_downsample());
+  EXPECT_EQ(request->options().SerializeAsString(), options.stereo.SerializeAsString());
+  ASSERT_EQ(request->options().outputs_size(), 2);
+  EXPECT_EQ(request->options().outputs(1), v1::OUTPUT_DEPTH);
+  EXPECT_TRUE(request->options().has_vol_downsample());
   EXPECT_FALSE(request->has_calibration());
 }
 
-TEST(MakeStereoRequestTest, CopiesTheCalibrationAndTheGeometryAndMemoryOptions) {
+TEST(MakeStereoRequestTest, SendsTheCalibrationBesideTheOptions) {
   StereoCallOptions options;
-  options.min_confidence = 0.4f;
-  options.max_disparity = 200;
-  options.vol_downsample = 0;  // Set, even to 0, overrides the server's flag.
-  options.inference_scale = 2;
-  options.allow_downscale = true;
   v1::StereoCalibration calibration;
   calibration.mutable_left()->set_fx(700);
   calibration.add_translation(-0.1);
@@ -71,16 +53,18 @@ TEST(MakeStereoRequestTest, CopiesTheCalibrationAndTheGeometryAndMemoryOptions) 
   options.calibration = calibration;
   absl::StatusOr<v1::StereoRequest> request = MakeStereoRequest(Frame(), options);
   ASSERT_TRUE(request.ok()) << request.status();
-  const v1::StereoOptions& o = request->options();
-  EXPECT_EQ(o.min_confidence(), 0.4f);
-  EXPECT_EQ(o.max_disparity(), 200u);
-  ASSERT_TRUE(o.has_vol_downsample());
-  EXPECT_EQ(o.vol_downsample(), 0u);
-  EXPECT_EQ(o.inference_scale(), 2.f);
-  EXPECT_TRUE(o.allow_downscale());
   ASSERT_TRUE(request->has_calibration());
   EXPECT_EQ(request->calibration().left().fx(), 700);
   EXPECT_TRUE(request->calibration().rectified());
+}
+
+TEST(SetOutputsTest, ReplacesTheOutputs) {
+  v1::StereoOptions options;
+  options.add_outputs(v1::OUTPUT_CONFIDENCE);
+  SetOutputs({v1::OUTPUT_DISPARITY, v1::OUTPUT_POINT_CLOUD}, &options);
+  ASSERT_EQ(options.outputs_size(), 2);
+  EXPECT_EQ(options.outputs(0), v1::OUTPUT_DISPARITY);
+  EXPECT_EQ(options.outputs(1), v1::OUTPUT_POINT_CLOUD);
 }
 
 TEST(OutputNamesTest, ParsesCommaSeparatedNamesAndNamesTheBadOne) {

@@ -102,7 +102,7 @@ TEST_F(StereoStreamTest, WriteBlocksWhileTheWindowIsFull) {
 TEST_F(StereoStreamTest, LatestPolicyAnswersDroppedFramesWithoutMaps) {
   std::unique_ptr<StereoStream> stream = Open(4);
   StereoCallOptions options;
-  options.frame_policy = v1::FRAME_POLICY_LATEST;
+  options.stereo.set_frame_policy(v1::FRAME_POLICY_LATEST);
   ASSERT_TRUE(stream->Write(Frame(0), options).ok());
   ASSERT_TRUE(stream->Write(Frame(1), options).ok());
   ASSERT_TRUE(stream->WritesDone().ok());
@@ -167,7 +167,7 @@ v1::StereoCalibration RectifiedCalibration(double baseline) {
 TEST_F(StereoStreamTest, SendsTheCalibrationWithTheFirstFrameOnlyAndRefusesAChange) {
   std::unique_ptr<StereoStream> stream = Open(4);
   StereoCallOptions options;
-  options.outputs = {v1::OUTPUT_DISPARITY, v1::OUTPUT_DEPTH};
+  SetOutputs({v1::OUTPUT_DISPARITY, v1::OUTPUT_DEPTH}, &options.stereo);
   options.calibration = RectifiedCalibration(0.5);
   ASSERT_TRUE(stream->Write(Frame(0), options).ok());
   ASSERT_TRUE(stream->Write(Frame(1), options).ok());  // The same again: fine, not resent.

@@ -212,8 +212,8 @@ TEST_F(SgbmServerTest, RawChessboardPairWithItsCalibrationNeedsServerCalibration
   std::unique_ptr<client::DepthClient> depth = *client::DepthClient::Create(options);
   client::StereoCallOptions call;
   call.calibration = calib->calibration;
-  call.outputs = {v1::OUTPUT_DISPARITY, v1::OUTPUT_POINT_CLOUD};
-  call.max_disparity = 256;
+  client::SetOutputs({v1::OUTPUT_DISPARITY, v1::OUTPUT_POINT_CLOUD}, &call.stereo);
+  call.stereo.set_max_disparity(256);
   absl::StatusOr<client::StereoResult> result =
       depth->EstimateStereo(*client::StereoFrameFromFiles(left, right), call);
   ASSERT_TRUE(result.ok()) << result.status();
