@@ -17,10 +17,12 @@
 #include "absl/flags/reflection.h"
 #include "absl/flags/usage.h"
 #include "absl/status/status.h"
-#include "absl/strings/str_cat.h"
+#include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
 #include "client/calibration_files.h"
 #include "client/cli/bench_command.h"
 #include "client/cli/calibrate_command.h"
@@ -30,18 +32,48 @@
 #include "client/cli/stereo_command.h"
 #include "client/cli/stream_command.h"
 
+namespace {
+
+// The flags' defaults are the option structs' own, so that each is written once.
+const depth::client::ClientOptions kClientDefaults;
+const depth::client::cli::StereoCommandOptions kStereoDefaults;
+const depth::client::cli::MonoCommandOptions kMonoDefaults;
+const depth::client::cli::StreamCommandOptions kStreamDefaults;
+const depth::client::cli::BenchCommandOptions kBenchDefaults;
+const depth::client::cli::CalibrateCommandOptions kCalibrateDefaults;
+const depth::client::cli::EvalCommandOptions kEvalDefaults;
+
+// As --encoding spells it: "float32" for MAP_ENCODING_FLOAT32.
+std::string EncodingName(depth::v1::MapEncoding encoding) {
+  return absl::AsciiStrToLower(
+      absl::StripPrefix(depth::v1::MapEncoding_Name(encoding), "MAP_ENCODING_"));
+}
+
+}  // namespace
+
 // Connection.
-ABSL_FLAG(std::string, server, "", "Server address: host:port, ipv4:h1:p1,h2:p2 or dns:///name:port");
-ABSL_FLAG(int64_t, deadline_ms, 30000, "Deadline of each call in ms (0 = none; streams: none)");
-ABSL_FLAG(std::string, token, "", "Bearer token sent as 'authorization: Bearer <token>'");
-ABSL_FLAG(bool, tls, false, "Use TLS");
-ABSL_FLAG(std::string, tls_ca, "", "PEM file of the CA that signs the server certificate");
-ABSL_FLAG(std::string, tls_cert, "", "PEM client certificate chain (mutual TLS)");
-ABSL_FLAG(std::string, tls_key, "", "PEM client private key (mutual TLS)");
-ABSL_FLAG(std::string, tls_server_name, "", "Name expected in the server certificate");
-ABSL_FLAG(int, retries, 3, "Attempts per call on UNAVAILABLE, including the first");
-ABSL_FLAG(int, keepalive_ms, 0, "Keepalive ping interval in ms (0 = off)");
-ABSL_FLAG(int, max_message_mb, 64, "Largest message sent or received, MiB");
+ABSL_FLAG(std::string, server, kClientDefaults.target,
+          "Server address: host:port, ipv4:h1:p1,h2:p2 or dns:///name:port");
+ABSL_FLAG(int64_t, deadline_ms, kClientDefaults.deadline_ms,
+          "Deadline of each call in ms (0 = none; streams: none)");
+ABSL_FLAG(std::string, token, kClientDefaults.bearer_token,
+          "Bearer token sent as 'authorization: Bearer <token>'");
+ABSL_FLAG(bool, tls, kClientDefaults.tls.enabled, "Use TLS");
+ABSL_FLAG(std::string, tls_ca, kClientDefaults.tls.root_certs_path,
+          "PEM file of the CA that signs the server certificate");
+ABSL_FLAG(std::string, tls_cert, kClientDefaults.tls.cert_chain_path,
+          "PEM client certificate chain (mutual TLS)");
+ABSL_FLAG(std::string, tls_key, kClientDefaults.tls.private_key_path,
+          "PEM client private key (mutual TLS)");
+ABSL_FLAG(std::string, tls_server_name, kClientDefaults.tls.server_name_override,
+          "Name expected in the server certificate");
+ABSL_FLAG(int, retries, kClientDefaults.retry.max_attempts,
+          "Attempts per call on UNAVAILABLE, including the first");
+ABSL_FLAG(int, keepalive_ms, kClientDefaults.keepalive_time_ms,
+          "Keepalive ping interval in ms (0 = off)");
+// One flag for both directions, which ClientOptions gives the same default.
+ABSL_FLAG(int, max_message_mb, kClientDefaults.max_send_message_bytes >> 20,
+          "Largest message sent or received, MiB");
 // Inputs and outputs.
 ABSL_FLAG(std::string, left, "", "Left image file (PNG/JPEG)");
 ABSL_FLAG(std::string, right, "", "Right image file (PNG/JPEG)");
@@ -50,26 +82,29 @@ ABSL_FLAG(std::string, out_dir, "", "Output folder (created)");
 ABSL_FLAG(std::string, mono_left, "", "Client mono map of the left view (PFM)");
 ABSL_FLAG(std::string, mono_right, "", "Client mono map of the right view (PFM)");
 ABSL_FLAG(std::string, gt, "", "Ground-truth disparity PNG (0 = unknown) for bad-2");
-ABSL_FLAG(double, gt_scale, 1.0, "Ground-truth disparity = stored value / gt_scale");
+ABSL_FLAG(double, gt_scale, kStereoDefaults.gt_scale,
+          "Ground-truth disparity = stored value / gt_scale");
 ABSL_FLAG(std::string, left_glob, "", "Left frames, e.g. 'seq/left/*.png'");
 ABSL_FLAG(std::string, right_glob, "", "Right frames, e.g. 'seq/right/*.png'");
 ABSL_FLAG(std::string, video, "", "Side-by-side stereo video (left half | right half)");
 ABSL_FLAG(std::string, left_video, "", "Video of the left view");
 ABSL_FLAG(std::string, right_video, "", "Video of the right view");
-ABSL_FLAG(int64_t, max_frames, 0, "Stop after this many frames (0 = all)");
+ABSL_FLAG(int64_t, max_frames, kStreamDefaults.max_frames, "Stop after this many frames (0 = all)");
 ABSL_FLAG(double, color_min, -1, "Disparity at the bottom of the preview colormap (<0 = auto)");
 ABSL_FLAG(double, color_max, -1, "Disparity at the top of the preview colormap (<0 = auto)");
 // Call options.
 ABSL_FLAG(int, iters, 0, "Refinement iterations (0 = server default)");
-ABSL_FLAG(std::string, encoding, "float32", "Map encoding on the wire: float32, float16, png16");
+ABSL_FLAG(std::string, encoding, EncodingName(kMonoDefaults.call.encoding),
+          "Map encoding on the wire: float32, float16, png16");
 ABSL_FLAG(double, focal_baseline, 0, "Focal length (px) x baseline (m); > 0 also returns depth");
 ABSL_FLAG(int, latency_budget_ms, 0, "Latency budget per call in ms (0 = none)");
 ABSL_FLAG(std::string, policy, "all", "Stream frame policy: all or latest");
-ABSL_FLAG(int, window, 4, "Stream frames in flight");
+ABSL_FLAG(int, window, kStreamDefaults.stream.window, "Stream frames in flight");
 ABSL_FLAG(bool, warm_start, false, "Stream: start each frame from the previous one");
-ABSL_FLAG(int, concurrency, 1, "Bench: calls in flight");
-ABSL_FLAG(int64_t, requests, 0, "Bench: number of calls");
-ABSL_FLAG(double, duration_s, 0, "Bench: run for this many seconds instead");
+ABSL_FLAG(int, concurrency, kBenchDefaults.concurrency, "Bench: calls in flight");
+ABSL_FLAG(int64_t, requests, kBenchDefaults.requests, "Bench: number of calls");
+ABSL_FLAG(double, duration_s, kBenchDefaults.duration_s,
+          "Bench: run for this many seconds instead");
 ABSL_FLAG(std::string, service, "", "Health: service name ('' = whole server)");
 // Calibrated cameras and geometry.
 ABSL_FLAG(std::string, calib, "",
@@ -82,11 +117,16 @@ ABSL_FLAG(std::string, outputs, "",
           "they can be computed)");
 ABSL_FLAG(double, min_confidence, 0, "Stereo confidence below which pixels are invalid (0 = off)");
 ABSL_FLAG(int, max_disparity, 0, "SGBM search range in pixels (0 = the engine's default)");
-ABSL_FLAG(std::string, board, "9x6", "Calibrate: inner corners of the chessboard, COLSxROWS");
-ABSL_FLAG(double, square, 0.025, "Calibrate: side of a chessboard square in metres");
+ABSL_FLAG(std::string, board,
+          absl::StrCat(kCalibrateDefaults.chessboard.board.width, "x",
+                       kCalibrateDefaults.chessboard.board.height),
+          "Calibrate: inner corners of the chessboard, COLSxROWS");
+ABSL_FLAG(double, square, kCalibrateDefaults.chessboard.square_m,
+          "Calibrate: side of a chessboard square in metres");
 ABSL_FLAG(std::string, out, "calib.yml", "Calibrate: the calibration file written");
 ABSL_FLAG(std::string, dataset, "", "Eval: the dataset folder");
-ABSL_FLAG(std::string, format, "middlebury", "Eval: dataset layout, middlebury (2014) or kitti (2015)");
+ABSL_FLAG(std::string, format, depth::client::cli::DatasetFormatName(kEvalDefaults.format),
+          "Eval: dataset layout, middlebury (2014) or kitti (2015)");
 
 namespace {
 

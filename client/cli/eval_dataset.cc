@@ -70,9 +70,14 @@ absl::StatusOr<std::vector<EvalPair>> ListKitti(const fs::path& dir) {
 
 }  // namespace
 
+std::string DatasetFormatName(DatasetFormat format) {
+  return format == DatasetFormat::kMiddlebury ? "middlebury" : "kitti";
+}
+
 absl::StatusOr<DatasetFormat> ParseDatasetFormat(const std::string& name) {
-  if (name == "middlebury") return DatasetFormat::kMiddlebury;
-  if (name == "kitti") return DatasetFormat::kKitti;
+  for (DatasetFormat format : {DatasetFormat::kMiddlebury, DatasetFormat::kKitti}) {
+    if (name == DatasetFormatName(format)) return format;
+  }
   return absl::InvalidArgumentError(
       absl::StrCat("--format must be middlebury or kitti, not '", name, "'"));
 }

@@ -21,7 +21,9 @@ enum class DatasetFormat {
   kKitti,
 };
 
-// "middlebury" or "kitti"; INVALID_ARGUMENT otherwise.
+// "middlebury" or "kitti", as --format spells it.
+std::string DatasetFormatName(DatasetFormat format);
+// The format DatasetFormatName calls `name`; INVALID_ARGUMENT for another name.
 absl::StatusOr<DatasetFormat> ParseDatasetFormat(const std::string& name);
 
 struct EvalPair {

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
@@ -18,7 +19,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/calibration_files.h"
+#include "client/client_options.h"
 #include "client/map_io.h"
+#include "client/stereo_stream.h"
 #include "tests/client/fake_depth_service.h"
 #include "tests/support/fixtures.h"
 #include "tests/support/test_directory.h"
@@ -271,6 +274,27 @@ TEST_F(DepthctlTest, EveryCommandHasHelp) {
   EXPECT_EQ(calibrate.exit_code, 0);
   EXPECT_TRUE(Contains(calibrate.output, "--board")) << calibrate.output;
   EXPECT_FALSE(Contains(calibrate.output, "--server")) << calibrate.output;
+}
+
+// The default that `help` (a command's --help text) gives for --`flag`.
+std::string HelpDefault(const std::string& help, const std::string& flag) {
+  const size_t line = help.find("  --" + flag + "  ");
+  if (line == std::string::npos) return "(no --" + flag + ")";
+  const size_t start = help.find("(default: \"", line) + 11;
+  return help.substr(start, help.find("\")\n", start) - start);
+}
+
+TEST_F(DepthctlTest, FlagDefaultsAreTheLibraryOptionsDefaults) {
+  const ClientOptions client;
+  const std::string stereo = Depthctl("stereo --help").output;
+  EXPECT_EQ(HelpDefault(stereo, "deadline_ms"), std::to_string(client.deadline_ms)) << stereo;
+  EXPECT_EQ(HelpDefault(stereo, "retries"), std::to_string(client.retry.max_attempts));
+  EXPECT_EQ(HelpDefault(stereo, "keepalive_ms"), std::to_string(client.keepalive_time_ms));
+  EXPECT_EQ(HelpDefault(stereo, "max_message_mb"),
+            std::to_string(client.max_receive_message_bytes >> 20));
+  EXPECT_EQ(HelpDefault(stereo, "encoding"), "float32");
+  EXPECT_EQ(HelpDefault(Depthctl("stream --help").output, "window"),
+            std::to_string(StreamOptions().window));
 }
 
 // A rectified Middlebury-style calib.txt for the 48x32 test images: fx 20,

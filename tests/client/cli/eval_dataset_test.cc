@@ -86,6 +86,9 @@ TEST(EvalDatasetTest, EmptyFoldersAndUnknownFormatsAreNamed) {
             absl::StatusCode::kNotFound);
   EXPECT_EQ(ParseDatasetFormat("eth3d").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(*ParseDatasetFormat("kitti"), DatasetFormat::kKitti);
+  for (DatasetFormat format : {DatasetFormat::kMiddlebury, DatasetFormat::kKitti}) {
+    EXPECT_EQ(*ParseDatasetFormat(DatasetFormatName(format)), format);
+  }
 }
 
 }  // namespace
