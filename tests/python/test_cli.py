@@ -1,5 +1,6 @@
 """python3 -m depth_client writes what depthctl writes and prints what it prints."""
 import os
+import re
 import sys
 
 import cv2
@@ -7,10 +8,22 @@ import numpy as np
 import pytest
 
 from conftest import run
+from depth_client import cli
 
 
 def python_cli(*args):
     return run([sys.executable, "-m", "depth_client", *args])
+
+
+def test_connection_and_encoding_defaults_are_depthctls(depthctl):
+    # Each CLI takes them from its library's options (ClientOptions,
+    # ChannelSettings), which must agree.
+    help_text = run([depthctl, "stereo", "--help"]).stdout
+    cpp = dict(re.findall(r'--(\w+)  .*\(default: "([^"]*)"\)', help_text))
+    args = cli._parser().parse_args(["stereo", "--server=x", "--left=l", "--right=r",
+                                     "--out_dir=o"])
+    for flag in ("deadline_ms", "retries", "keepalive_ms", "max_message_mb", "encoding"):
+        assert str(getattr(args, flag)) == cpp[flag], flag
 
 
 def test_stereo_writes_depthctls_files(server, depthctl, aloe, tmp_path):

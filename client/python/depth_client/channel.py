@@ -1,5 +1,8 @@
 """Channel settings shared by the sync and asyncio clients (as client/channel.cc).
 
+ChannelSettings holds the one copy of each default; the clients and the
+command line take theirs from it.
+
 Targets as in depthctl: "host:port", "ipv4:h1:p1,h2:p2", "dns:///name:port";
 the service config balances several addresses round robin and retries calls
 that fail with UNAVAILABLE.
@@ -18,7 +21,9 @@ SERVICE = "depth.v1.DepthService"
 
 @dataclass(frozen=True)
 class ChannelSettings:
-    target: str
+    # Required: validate() refuses "". The default only lets ChannelSettings()
+    # give the other fields' defaults.
+    target: str = ""
     tls: bool = False
     ca: Optional[str] = None
     cert: Optional[str] = None

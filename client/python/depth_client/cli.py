@@ -15,11 +15,13 @@ from typing import List, Optional
 import numpy as np
 
 from depth_client.calibration import Calibration
+from depth_client.channel import ChannelSettings
 from depth_client.client import DepthClient
 from depth_client.errors import DepthError
 from depth_client.files import (_cv2, read_ground_truth, read_pfm, write_color, write_pfm,
                                 write_png16)
 from depth_client.messages import ALL_STEREO_OUTPUTS, MAP_NAMES, StereoResult
+from depth_client.wire import DEFAULT_ENCODING, ENCODINGS
 
 PROG = "depth_client"
 EXIT_FAILURE = 1
@@ -39,24 +41,28 @@ def _bool(text: str) -> bool:
 
 
 def _connection_flags(parser: argparse.ArgumentParser) -> None:
+    defaults = ChannelSettings()
     group = parser.add_argument_group("connection flags")
     group.add_argument("--server", required=True,
                        help="Server address: host:port, ipv4:h1:p1,h2:p2 or dns:///name:port")
-    group.add_argument("--deadline_ms", type=int, default=30000,
+    group.add_argument("--deadline_ms", type=int, default=round((defaults.deadline_s or 0) * 1000),
                        help="Deadline of each call in ms (0 = none)")
     group.add_argument("--token", default="",
                        help="Bearer token sent as 'authorization: Bearer <token>'")
     # absl style: --tls, --tls=true, --notls.
-    group.add_argument("--tls", type=_bool, nargs="?", const=True, default=False, help="Use TLS")
+    group.add_argument("--tls", type=_bool, nargs="?", const=True, default=defaults.tls,
+                       help="Use TLS")
     group.add_argument("--notls", dest="tls", action="store_false", help=argparse.SUPPRESS)
     group.add_argument("--tls_ca", default="", help="PEM file of the CA that signs the server certificate")
     group.add_argument("--tls_cert", default="", help="PEM client certificate chain (mutual TLS)")
     group.add_argument("--tls_key", default="", help="PEM client private key (mutual TLS)")
     group.add_argument("--tls_server_name", default="", help="Name expected in the server certificate")
-    group.add_argument("--retries", type=int, default=3,
+    group.add_argument("--retries", type=int, default=defaults.retries,
                        help="Attempts per call on UNAVAILABLE, including the first")
-    group.add_argument("--keepalive_ms", type=int, default=0, help="Keepalive ping interval in ms (0 = off)")
-    group.add_argument("--max_message_mb", type=int, default=64, help="Largest message sent or received, MiB")
+    group.add_argument("--keepalive_ms", type=int, default=defaults.keepalive_ms,
+                       help="Keepalive ping interval in ms (0 = off)")
+    group.add_argument("--max_message_mb", type=int, default=defaults.max_message_mb,
+                       help="Largest message sent or received, MiB")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -72,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
     stereo.add_argument("--iters", type=int, default=0, help="Refinement iterations (0 = server default)")
     stereo.add_argument("--mono_left", default="", help="Client mono map of the left view (PFM)")
     stereo.add_argument("--mono_right", default="", help="Client mono map of the right view (PFM)")
-    stereo.add_argument("--encoding", default="float32", choices=("float32", "float16", "png16"),
+    stereo.add_argument("--encoding", default=DEFAULT_ENCODING, choices=tuple(ENCODINGS),
                         help="Map encoding on the wire")
     stereo.add_argument("--focal_baseline", type=float, default=0,
                         help="Focal length (px) x baseline (m); > 0 also returns depth")
@@ -91,7 +97,7 @@ def _parser() -> argparse.ArgumentParser:
         "mono", help="Monocular relative depth of one image; writes mono.pfm, mono_color.png")
     mono.add_argument("--image", required=True, help="Image file (PNG/JPEG)")
     mono.add_argument("--out_dir", required=True, help="Output folder (created)")
-    mono.add_argument("--encoding", default="float32", choices=("float32", "float16", "png16"),
+    mono.add_argument("--encoding", default=DEFAULT_ENCODING, choices=tuple(ENCODINGS),
                       help="Map encoding on the wire")
     _connection_flags(mono)
 

@@ -8,7 +8,8 @@ import numpy as np
 
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
 from depth_client.calibration import Calibration
-from depth_client.wire import ImageInput, decode_map, encode_image, encode_mono_map, encoding_of
+from depth_client.wire import (DEFAULT_ENCODING, ImageInput, decode_map, encode_image,
+                               encode_mono_map, encoding_of)
 
 # Output names accepted by `outputs`, and the StereoResult attribute each fills.
 OUTPUTS = {
@@ -129,12 +130,15 @@ def _output_ids(outputs: Optional[Iterable[Union[str, int]]]) -> List[int]:
     return ids
 
 
-def stereo_options(*, outputs=None, iterations=0, encoding="float32", png16_scale=0.0,
-                   focal_baseline=0.0, min_confidence=0.0, latency_budget_ms=0,
-                   max_disparity=0, inference_scale=0.0, allow_downscale=False,
-                   vol_downsample=None, policy=None, warm_start=False,
-                   warm_start_iterations=0) -> pb.StereoOptions:
-    """StereoOptions from keyword options; ValueError naming a bad one."""
+def stereo_options(*, outputs: Optional[Iterable[Union[str, int]]] = None, iterations: int = 0,
+                   encoding: str = DEFAULT_ENCODING, png16_scale: float = 0.0,
+                   focal_baseline: float = 0.0, min_confidence: float = 0.0,
+                   latency_budget_ms: int = 0, max_disparity: int = 0,
+                   inference_scale: float = 0.0, allow_downscale: bool = False,
+                   vol_downsample: Optional[int] = None, policy: Optional[str] = None,
+                   warm_start: bool = False, warm_start_iterations: int = 0) -> pb.StereoOptions:
+    """StereoOptions from the calls' keyword options (see StereoOptions in the
+    proto; `policy` 'all' or 'latest'); ValueError naming a bad one."""
     options = pb.StereoOptions(
         outputs=_output_ids(outputs),
         iterations=_nonnegative_int(iterations, "iterations"),
@@ -189,8 +193,8 @@ def stereo_request(left: ImageInput, right: ImageInput, *, options: pb.StereoOpt
     return request
 
 
-def mono_request(image: ImageInput, *, encoding="float32", png16_scale=0.0,
-                 tag: str = "") -> pb.MonoRequest:
+def mono_request(image: ImageInput, *, encoding: str = DEFAULT_ENCODING,
+                 png16_scale: float = 0.0, tag: str = "") -> pb.MonoRequest:
     return pb.MonoRequest(tag=tag, image=encode_image(image, "image"),
                           encoding=encoding_of(encoding),
                           png16_scale=_nonnegative(png16_scale, "png16_scale"))

@@ -20,6 +20,9 @@ ImageInput = Union[np.ndarray, bytes, bytearray, memoryview, str, "os.PathLike[s
 # KITTI stores disparity x 256 in 16-bit PNGs; the server's default scale.
 DEFAULT_PNG16_SCALE = 256.0
 
+# What a call's maps are encoded as unless it says.
+DEFAULT_ENCODING = "float32"
+
 ENCODINGS = {
     "float32": pb.MAP_ENCODING_FLOAT32,
     "float16": pb.MAP_ENCODING_FLOAT16,
