@@ -11,15 +11,11 @@ from typing import Any, AsyncIterable, Iterable, Optional, Union
 import grpc
 import grpc.aio
 
+from depth_client._calls import Calls, StreamState, UnaryCall
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
-from depth_client._proto.depth.v1 import depth_service_pb2_grpc as pb_grpc
-from depth_client._proto.grpc.health.v1 import health_pb2, health_pb2_grpc
-from depth_client.channel import ChannelSettings, channel_args
-from depth_client.client import StreamPlan
+from depth_client.channel import ChannelSettings
 from depth_client.errors import DepthError, from_rpc_error
-from depth_client.messages import (MonoResult, StereoResult, StreamStats, decode_mono_response,
-                                   decode_stereo_response, mono_request, stereo_options,
-                                   stereo_request, stream_stats_of)
+from depth_client.messages import MonoResult, StereoResult, StreamStats
 from depth_client.wire import ImageInput
 
 
@@ -31,17 +27,18 @@ class AsyncStereoStream:
     `stats` is set once iteration ended. Frames are pulled from `pairs` only
     while fewer than `window` are unanswered. aclose() cancels the call."""
 
-    def __init__(self, client: "DepthClient", plan: StreamPlan,
-                 pairs: Union[Iterable, AsyncIterable]):
-        self._client = client
-        self._plan = plan
+    def __init__(self, calls: Calls, state: StreamState, pairs: Union[Iterable, AsyncIterable]):
+        self._calls = calls
+        self._state = state
         self._sync_pairs = None if hasattr(pairs, "__aiter__") else iter(pairs)
         self._async_pairs = pairs.__aiter__() if self._sync_pairs is None else None
         self._call = None
-        self._in_flight = 0
         self._exhausted = False
         self._done = False
-        self.stats: Optional[StreamStats] = None
+
+    @property
+    def stats(self) -> Optional[StreamStats]:
+        return self._state.stats
 
     def __aiter__(self) -> "AsyncStereoStream":
         return self
@@ -63,20 +60,19 @@ class AsyncStereoStream:
 
     def _open(self) -> None:
         if self._call is None:
-            self._call = self._client._stub.StreamStereo(metadata=self._client._settings.metadata())
+            self._call = self._calls.open_stream()
 
     async def _fill(self) -> None:
-        while not self._exhausted and self._in_flight < self._plan.window:
+        while not self._exhausted and self._state.has_room():
             pair = await self._next_pair()
             if pair is _END:
                 self._exhausted = True
                 self._open()  # No frames at all: the server still closes with stats.
                 await self._call.done_writing()
                 break
-            request = self._plan.request(pair)
+            request = self._state.request(pair)
             self._open()
             await self._call.write(request)
-            self._in_flight += 1
 
     async def __anext__(self) -> StereoResult:
         if self._done:
@@ -87,19 +83,14 @@ class AsyncStereoStream:
                 response = await self._call.read()
                 if response is grpc.aio.EOF:
                     self._done = True
-                    if self._in_flight:
-                        raise DepthError(grpc.StatusCode.DATA_LOSS, f"the stream ended with "
-                                         f"{self._in_flight} frames unanswered",
-                                         self._client.target)
+                    self._state.check_answered()
                     raise StopAsyncIteration
-                if response.HasField("stream_stats"):
-                    self.stats = stream_stats_of(response.stream_stats)
-                    continue
-                self._in_flight -= 1
-                return decode_stereo_response(response)
+                result = self._state.result(response)
+                if result is not None:
+                    return result
         except grpc.RpcError as e:
             await self.aclose()
-            raise from_rpc_error(e, self._client.target) from None
+            raise from_rpc_error(e, self._calls.target) from None
         except (StopAsyncIteration, DepthError):
             raise
         except BaseException:
@@ -113,27 +104,16 @@ class AsyncStereoStream:
 
 
 class DepthClient:
-    """asyncio client of one DepthService target; `async with` or aclose()."""
+    """asyncio client of one DepthService target; `async with` or aclose().
+    `settings` as depth_client.DepthClient's."""
 
-    def __init__(self, target: str, *, tls: bool = False, ca: Optional[str] = None,
-                 cert: Optional[str] = None, key: Optional[str] = None,
-                 token: Optional[str] = None, deadline_s: Optional[float] = 30.0,
-                 retries: int = 3, max_message_mb: int = 64,
-                 server_name: Optional[str] = None, keepalive_ms: int = 0):
-        self._settings = ChannelSettings(target=target, tls=tls, ca=ca, cert=cert, key=key,
-                                         server_name=server_name, token=token,
-                                         deadline_s=deadline_s, retries=retries,
-                                         max_message_mb=max_message_mb,
-                                         keepalive_ms=keepalive_ms)
-        target, credentials, options = channel_args(self._settings)
-        self._channel = (grpc.aio.secure_channel(target, credentials, options) if credentials
-                         else grpc.aio.insecure_channel(target, options))
-        self._stub = pb_grpc.DepthServiceStub(self._channel)
-        self._health = health_pb2_grpc.HealthStub(self._channel)
+    def __init__(self, target: str, **settings: Any):
+        self._calls = Calls(ChannelSettings(target=target, **settings), grpc.aio.secure_channel,
+                            grpc.aio.insecure_channel)
 
     @property
     def target(self) -> str:
-        return self._settings.target
+        return self._calls.target
 
     async def __aenter__(self) -> "DepthClient":
         return self
@@ -142,45 +122,31 @@ class DepthClient:
         await self.aclose()
 
     async def aclose(self) -> None:
-        await self._channel.close()
+        await self._calls.channel.close()
 
-    async def _unary(self, method, request):
+    async def _run(self, call: UnaryCall) -> Any:
         try:
-            return await method(request, timeout=self._settings.timeout,
-                                metadata=self._settings.metadata())
+            response = await call.start()
         except grpc.RpcError as e:
             raise from_rpc_error(e, self.target) from None
+        return call.decode(response)
 
-    async def estimate_stereo(self, left: ImageInput, right: ImageInput, *, outputs=None,
-                              iterations: int = 0, encoding: str = "float32", mono_left=None,
-                              mono_right=None, calibration=None, focal_baseline: float = 0,
-                              min_confidence: float = 0, latency_budget_ms: int = 0,
-                              tag: str = "", **extra) -> StereoResult:
-        options = stereo_options(outputs=outputs, iterations=iterations, encoding=encoding,
-                                 focal_baseline=focal_baseline, min_confidence=min_confidence,
-                                 latency_budget_ms=latency_budget_ms, **extra)
-        request = stereo_request(left, right, options=options, mono_left=mono_left,
-                                 mono_right=mono_right, calibration=calibration, tag=tag)
-        return decode_stereo_response(await self._unary(self._stub.EstimateStereo, request))
+    async def estimate_stereo(self, left: ImageInput, right: ImageInput,
+                              **options: Any) -> StereoResult:
+        return await self._run(self._calls.stereo(left, right, **options))
 
-    async def estimate_mono(self, image: ImageInput, *, encoding: str = "float32",
-                            png16_scale: float = 0, tag: str = "") -> MonoResult:
-        request = mono_request(image, encoding=encoding, png16_scale=png16_scale, tag=tag)
-        return decode_mono_response(await self._unary(self._stub.EstimateMono, request))
+    async def estimate_mono(self, image: ImageInput, **options: Any) -> MonoResult:
+        return await self._run(self._calls.mono(image, **options))
 
-    def stream_stereo(self, pairs: Union[Iterable, AsyncIterable], *, policy: str = "all",
-                      warm_start: bool = False, warm_start_iterations: int = 0,
-                      window: int = 4, **options: Any) -> AsyncStereoStream:
-        plan = StreamPlan(policy, warm_start, warm_start_iterations, window, options)
-        return AsyncStereoStream(self, plan, pairs)
+    def stream_stereo(self, pairs: Union[Iterable, AsyncIterable],
+                      **options: Any) -> AsyncStereoStream:
+        return AsyncStereoStream(self._calls, StreamState(self.target, **options), pairs)
 
     async def health(self, service: str = "") -> bool:
         return await self.health_status(service) == "SERVING"
 
     async def health_status(self, service: str = "") -> str:
-        response = await self._unary(self._health.Check,
-                                     health_pb2.HealthCheckRequest(service=service))
-        return health_pb2.HealthCheckResponse.ServingStatus.Name(response.status)
+        return await self._run(self._calls.health_status(service))
 
     async def server_info(self) -> pb.ServerInfo:
-        return await self._unary(self._stub.GetServerInfo, pb.ServerInfoRequest())
+        return await self._run(self._calls.server_info())

@@ -13,45 +13,12 @@ from typing import Any, Iterable, Iterator, Optional, Tuple
 
 import grpc
 
+from depth_client._calls import Calls, StreamState, UnaryCall
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
-from depth_client._proto.depth.v1 import depth_service_pb2_grpc as pb_grpc
-from depth_client._proto.grpc.health.v1 import health_pb2, health_pb2_grpc
-from depth_client.channel import ChannelSettings, channel_args
-from depth_client.errors import DepthError, from_rpc_error
-from depth_client.messages import (MonoResult, StereoResult, StreamStats, decode_mono_response,
-                                   decode_stereo_response, mono_request, stereo_options,
-                                   stereo_request, stream_stats_of)
+from depth_client.channel import ChannelSettings
+from depth_client.errors import from_rpc_error
+from depth_client.messages import MonoResult, StereoResult, StreamStats
 from depth_client.wire import ImageInput
-
-
-def check_window(window: Any) -> int:
-    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
-        raise ValueError(f"window: must be an integer >= 1, got {window!r}")
-    return window
-
-
-class StreamPlan:
-    """A stream's settings and its frames turned into requests, one at a time:
-    options and calibration in the first message only, as the server applies
-    them to the whole stream."""
-
-    def __init__(self, policy: str, warm_start: bool, warm_start_iterations: int, window: int,
-                 options: dict):
-        self.window = check_window(window)
-        self.tag = options.pop("tag", "")
-        self.calibration = options.pop("calibration", None)
-        self.options = stereo_options(policy=policy, warm_start=warm_start,
-                                      warm_start_iterations=warm_start_iterations, **options)
-        self.frames_sent = 0
-
-    def request(self, pair) -> pb.StereoRequest:
-        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
-            raise ValueError(f"pairs[{self.frames_sent}]: expected a (left, right) pair")
-        first = self.frames_sent == 0
-        request = stereo_request(pair[0], pair[1], options=self.options if first else None,
-                                 calibration=self.calibration if first else None, tag=self.tag)
-        self.frames_sent += 1
-        return request
 
 
 _HALF_CLOSE = object()
@@ -66,17 +33,19 @@ class StereoStreamIterator:
     close() (or leaving a `with` block) cancels the call.
     """
 
-    def __init__(self, client: "DepthClient", plan: StreamPlan,
+    def __init__(self, calls: Calls, state: StreamState,
                  pairs: Iterable[Tuple[ImageInput, ImageInput]]):
-        self._client = client
-        self._plan = plan
+        self._calls = calls
+        self._state = state
         self._pairs = iter(pairs)
         self._requests: "queue.Queue[Any]" = queue.Queue()
         self._call = None
-        self._in_flight = 0
         self._exhausted = False
         self._done = False
-        self.stats: Optional[StreamStats] = None
+
+    @property
+    def stats(self) -> Optional[StreamStats]:
+        return self._state.stats
 
     def __iter__(self) -> "StereoStreamIterator":
         return self
@@ -98,22 +67,19 @@ class StereoStreamIterator:
             yield request
 
     def _fill(self) -> None:
-        while not self._exhausted and self._in_flight < self._plan.window:
+        while not self._exhausted and self._state.has_room():
             try:
                 pair = next(self._pairs)
             except StopIteration:
                 self._exhausted = True
                 self._requests.put(_HALF_CLOSE)
                 break
-            request = self._plan.request(pair)
+            request = self._state.request(pair)
             if self._call is None:
-                self._call = self._client._stub.StreamStereo(
-                    self._outgoing(), metadata=self._client._settings.metadata())
+                self._call = self._calls.open_stream(self._outgoing())
             self._requests.put(request)
-            self._in_flight += 1
         if self._call is None:  # No frames at all: the server still closes with stats.
-            self._call = self._client._stub.StreamStereo(
-                self._outgoing(), metadata=self._client._settings.metadata())
+            self._call = self._calls.open_stream(self._outgoing())
 
     def _read(self) -> Optional[pb.StereoResponse]:
         try:
@@ -122,7 +88,7 @@ class StereoStreamIterator:
             return None
         except grpc.RpcError as e:
             self.close()
-            raise from_rpc_error(e, self._client.target) from None
+            raise from_rpc_error(e, self._calls.target) from None
 
     def __next__(self) -> StereoResult:
         if self._done:
@@ -136,16 +102,11 @@ class StereoStreamIterator:
             response = self._read()
             if response is None:
                 self._done = True
-                if self._in_flight:
-                    raise DepthError(grpc.StatusCode.DATA_LOSS,
-                                     f"the stream ended with {self._in_flight} frames unanswered",
-                                     self._client.target)
+                self._state.check_answered()
                 raise StopIteration
-            if response.HasField("stream_stats"):
-                self.stats = stream_stats_of(response.stream_stats)
-                continue
-            self._in_flight -= 1
-            return decode_stereo_response(response)
+            result = self._state.result(response)
+            if result is not None:
+                return result
 
     def close(self) -> None:
         """Cancels the call if it is still running; idempotent."""
@@ -157,27 +118,17 @@ class StereoStreamIterator:
 
 class DepthClient:
     """Blocking client of one DepthService target; use as a context manager
-    or call close()."""
+    or call close(). `settings`: the other ChannelSettings fields (tls, ca,
+    cert, key, server_name, token, deadline_s, retries, max_message_mb,
+    keepalive_ms), keyword only."""
 
-    def __init__(self, target: str, *, tls: bool = False, ca: Optional[str] = None,
-                 cert: Optional[str] = None, key: Optional[str] = None,
-                 token: Optional[str] = None, deadline_s: Optional[float] = 30.0,
-                 retries: int = 3, max_message_mb: int = 64,
-                 server_name: Optional[str] = None, keepalive_ms: int = 0):
-        self._settings = ChannelSettings(target=target, tls=tls, ca=ca, cert=cert, key=key,
-                                         server_name=server_name, token=token,
-                                         deadline_s=deadline_s, retries=retries,
-                                         max_message_mb=max_message_mb,
-                                         keepalive_ms=keepalive_ms)
-        target, credentials, options = channel_args(self._settings)
-        self._channel = (grpc.secure_channel(target, credentials, options) if credentials
-                         else grpc.insecure_channel(target, options))
-        self._stub = pb_grpc.DepthServiceStub(self._channel)
-        self._health = health_pb2_grpc.HealthStub(self._channel)
+    def __init__(self, target: str, **settings: Any):
+        self._calls = Calls(ChannelSettings(target=target, **settings), grpc.secure_channel,
+                            grpc.insecure_channel)
 
     @property
     def target(self) -> str:
-        return self._settings.target
+        return self._calls.target
 
     def __enter__(self) -> "DepthClient":
         return self
@@ -186,42 +137,35 @@ class DepthClient:
         self.close()
 
     def close(self) -> None:
-        self._channel.close()
+        self._calls.channel.close()
 
-    def _unary(self, method, request):
+    def _run(self, call: UnaryCall) -> Any:
         try:
-            return method(request, timeout=self._settings.timeout,
-                          metadata=self._settings.metadata())
+            response = call.start()
         except grpc.RpcError as e:
             raise from_rpc_error(e, self.target) from None
+        return call.decode(response)
 
-    def estimate_stereo(self, left: ImageInput, right: ImageInput, *, outputs=None,
-                        iterations: int = 0, encoding: str = "float32", mono_left=None,
-                        mono_right=None, calibration=None, focal_baseline: float = 0,
-                        min_confidence: float = 0, latency_budget_ms: int = 0, tag: str = "",
-                        **extra) -> StereoResult:
-        """One pair. `extra`: png16_scale, max_disparity, inference_scale,
-        allow_downscale, vol_downsample (see StereoOptions in the proto)."""
-        options = stereo_options(outputs=outputs, iterations=iterations, encoding=encoding,
-                                 focal_baseline=focal_baseline, min_confidence=min_confidence,
-                                 latency_budget_ms=latency_budget_ms, **extra)
-        request = stereo_request(left, right, options=options, mono_left=mono_left,
-                                 mono_right=mono_right, calibration=calibration, tag=tag)
-        return decode_stereo_response(self._unary(self._stub.EstimateStereo, request))
+    def estimate_stereo(self, left: ImageInput, right: ImageInput, **options: Any) -> StereoResult:
+        """One pair. `options`: mono_left and mono_right (float32 HxW, both or
+        none), calibration (a Calibration, a StereoCalibration or a file
+        path), tag, and outputs (names of OUTPUTS), iterations, encoding,
+        focal_baseline, min_confidence, latency_budget_ms, png16_scale,
+        max_disparity, inference_scale, allow_downscale, vol_downsample (see
+        StereoOptions in the proto)."""
+        return self._run(self._calls.stereo(left, right, **options))
 
-    def estimate_mono(self, image: ImageInput, *, encoding: str = "float32",
-                      png16_scale: float = 0, tag: str = "") -> MonoResult:
-        request = mono_request(image, encoding=encoding, png16_scale=png16_scale, tag=tag)
-        return decode_mono_response(self._unary(self._stub.EstimateMono, request))
+    def estimate_mono(self, image: ImageInput, **options: Any) -> MonoResult:
+        """`options`: encoding, png16_scale, tag."""
+        return self._run(self._calls.mono(image, **options))
 
-    def stream_stereo(self, pairs: Iterable[Tuple[ImageInput, ImageInput]], *,
-                      policy: str = "all", warm_start: bool = False,
-                      warm_start_iterations: int = 0, window: int = 4,
-                      **options) -> StereoStreamIterator:
-        """Streams (left, right) pairs; `options` as estimate_stereo's (tag and
-        calibration apply to every frame). Not bounded by deadline_s."""
-        plan = StreamPlan(policy, warm_start, warm_start_iterations, window, options)
-        return StereoStreamIterator(self, plan, pairs)
+    def stream_stereo(self, pairs: Iterable[Tuple[ImageInput, ImageInput]],
+                      **options: Any) -> StereoStreamIterator:
+        """Streams (left, right) pairs. `options`: policy ('all' or 'latest'),
+        warm_start, warm_start_iterations, window (frames in flight) and
+        estimate_stereo's but the mono maps (tag and calibration apply to
+        every frame). Not bounded by deadline_s."""
+        return StereoStreamIterator(self._calls, StreamState(self.target, **options), pairs)
 
     def health(self, service: str = "") -> bool:
         """True when the grpc.health.v1 status of `service` ('' = the whole
@@ -230,8 +174,7 @@ class DepthClient:
 
     def health_status(self, service: str = "") -> str:
         """The serving status name (SERVING, NOT_SERVING, ...)."""
-        response = self._unary(self._health.Check, health_pb2.HealthCheckRequest(service=service))
-        return health_pb2.HealthCheckResponse.ServingStatus.Name(response.status)
+        return self._run(self._calls.health_status(service))
 
     def server_info(self) -> pb.ServerInfo:
-        return self._unary(self._stub.GetServerInfo, pb.ServerInfoRequest())
+        return self._run(self._calls.server_info())

@@ -1,0 +1,146 @@
+"""What the blocking and the asyncio clients share: the channel and its stubs,
+each call's request and the decoding of its answer, and a stream's
+bookkeeping. The clients add only the waiting (blocking or awaited)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
+
+import grpc
+
+from depth_client._proto.depth.v1 import depth_service_pb2 as pb
+from depth_client._proto.depth.v1 import depth_service_pb2_grpc as pb_grpc
+from depth_client._proto.grpc.health.v1 import health_pb2, health_pb2_grpc
+from depth_client.channel import ChannelSettings, channel_args
+from depth_client.errors import DepthError
+from depth_client.messages import (StereoResult, StreamStats, decode_mono_response,
+                                   decode_stereo_response, mono_request, stereo_options,
+                                   stereo_request, stream_stats_of)
+from depth_client.wire import ImageInput
+
+
+@dataclass(frozen=True)
+class UnaryCall:
+    """A stub method with its request and call settings, and what turns the
+    response into the call's result."""
+
+    method: Callable[..., Any]
+    request: Any
+    timeout: Optional[float]
+    metadata: Any
+    decode: Callable[[Any], Any]
+
+    def start(self) -> Any:
+        """The blocking stub's response, or the asyncio stub's awaitable call;
+        grpc.RpcError on failure."""
+        return self.method(self.request, timeout=self.timeout, metadata=self.metadata)
+
+
+def _serving_status_name(response: health_pb2.HealthCheckResponse) -> str:
+    return health_pb2.HealthCheckResponse.ServingStatus.Name(response.status)
+
+
+def _unchanged(response: Any) -> Any:
+    return response
+
+
+class Calls:
+    """The channel to one target (made by `grpc` or `grpc.aio`'s channel
+    functions), its stubs, and the calls on them."""
+
+    def __init__(self, settings: ChannelSettings, secure_channel: Callable[..., Any],
+                 insecure_channel: Callable[..., Any]):
+        self.settings = settings
+        target, credentials, options = channel_args(settings)
+        self.channel = (secure_channel(target, credentials, options) if credentials
+                        else insecure_channel(target, options))
+        self.stub = pb_grpc.DepthServiceStub(self.channel)
+        self._health = health_pb2_grpc.HealthStub(self.channel)
+
+    @property
+    def target(self) -> str:
+        return self.settings.target
+
+    def _unary(self, method: Callable[..., Any], request: Any,
+               decode: Callable[[Any], Any]) -> UnaryCall:
+        return UnaryCall(method, request, self.settings.timeout, self.settings.metadata(),
+                         decode)
+
+    def stereo(self, left: ImageInput, right: ImageInput, *, mono_left=None, mono_right=None,
+               calibration=None, tag: str = "", **options: Any) -> UnaryCall:
+        """`options`: stereo_options' keywords."""
+        request = stereo_request(left, right, options=stereo_options(**options),
+                                 mono_left=mono_left, mono_right=mono_right,
+                                 calibration=calibration, tag=tag)
+        return self._unary(self.stub.EstimateStereo, request, decode_stereo_response)
+
+    def mono(self, image: ImageInput, **options: Any) -> UnaryCall:
+        """`options`: mono_request's keywords."""
+        return self._unary(self.stub.EstimateMono, mono_request(image, **options),
+                           decode_mono_response)
+
+    def health_status(self, service: str) -> UnaryCall:
+        return self._unary(self._health.Check, health_pb2.HealthCheckRequest(service=service),
+                           _serving_status_name)
+
+    def server_info(self) -> UnaryCall:
+        return self._unary(self.stub.GetServerInfo, pb.ServerInfoRequest(), _unchanged)
+
+    def open_stream(self, *request_iterator: Any) -> Any:
+        """A StreamStereo call (not bounded by the deadline); the blocking stub
+        takes the iterator of its requests, the asyncio one is written to."""
+        return self.stub.StreamStereo(*request_iterator, metadata=self.settings.metadata())
+
+
+def check_window(window: Any) -> int:
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+        raise ValueError(f"window: must be an integer >= 1, got {window!r}")
+    return window
+
+
+class StreamState:
+    """A stream's frames turned into requests and its answers into results:
+    options and calibration go in the first message only, as the server
+    applies them to the whole stream. `options`: stereo_options' keywords."""
+
+    def __init__(self, target: str, *, policy: str = "all", window: int = 4,
+                 calibration=None, tag: str = "", **options: Any):
+        self.target = target
+        self.window = check_window(window)
+        self.tag = tag
+        self.calibration = calibration
+        self.options = stereo_options(policy=policy, **options)
+        self.frames_sent = 0
+        self.in_flight = 0
+        self.stats: Optional[StreamStats] = None
+
+    def has_room(self) -> bool:
+        return self.in_flight < self.window
+
+    def request(self, pair: Any) -> pb.StereoRequest:
+        """The request of the next frame, counted as in flight."""
+        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+            raise ValueError(f"pairs[{self.frames_sent}]: expected a (left, right) pair")
+        first = self.frames_sent == 0
+        request = stereo_request(pair[0], pair[1], options=self.options if first else None,
+                                 calibration=self.calibration if first else None, tag=self.tag)
+        self.frames_sent += 1
+        self.in_flight += 1
+        return request
+
+    def result(self, response: pb.StereoResponse) -> Optional[StereoResult]:
+        """The answer to the oldest frame in flight, or None for the closing
+        statistics (then in `stats`)."""
+        if response.HasField("stream_stats"):
+            self.stats = stream_stats_of(response.stream_stats)
+            return None
+        self.in_flight -= 1
+        return decode_stereo_response(response)
+
+    def check_answered(self) -> None:
+        """Once the server closed the stream: DepthError(DATA_LOSS) unless
+        every frame was answered."""
+        if self.in_flight:
+            raise DepthError(grpc.StatusCode.DATA_LOSS,
+                             f"the stream ended with {self.in_flight} frames unanswered",
+                             self.target)
