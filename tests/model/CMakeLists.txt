@@ -1,6 +1,10 @@
-# LibTorch-heavy: no sanitizer runs (see depth_add_gtest).
+# Tests for model/: precision here, each part in its folder. LibTorch-heavy:
+# no sanitizer runs (see depth_add_gtest), but for checkpoint/'s own.
 set(DEPTH_TEST_SANITIZE "")
-# Tests for model/ outside the two networks.
 depth_add_gtest(precision_test
   SOURCES precision_test.cc
   LIBS depth_precision)
+
+add_subdirectory(checkpoint)
+add_subdirectory(stereoanywhere)
+add_subdirectory(depth_anything_v2)
