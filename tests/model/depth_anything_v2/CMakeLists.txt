@@ -1,5 +1,3 @@
-# LibTorch-heavy: no sanitizer runs (see depth_add_gtest).
-set(DEPTH_TEST_SANITIZE "")
 # Tests for model/depth_anything_v2.
 depth_add_gtest(vfm_preprocess_test SOURCES preprocess_test.cc LIBS depth_vfm)
 depth_add_gtest(vfm_dinov2_layers_test SOURCES dinov2_layers_test.cc LIBS depth_vfm)

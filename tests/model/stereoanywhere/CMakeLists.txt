@@ -1,5 +1,3 @@
-# LibTorch-heavy: no sanitizer runs (see depth_add_gtest).
-set(DEPTH_TEST_SANITIZE "")
 # Tests for model/stereoanywhere.
 depth_add_gtest(stereo_anywhere_test
   SOURCES stereo_anywhere_test.cc
