@@ -395,11 +395,6 @@ StereoOutputs StereoAnywhereRun::Finish() {
   return outputs;
 }
 
-void CheckVolDownsample(int vol_downsample, int64_t height, int64_t width) {
-  const std::array<int64_t, 4> pad = PaddingFor(height, width);
-  CheckPaddedVolDownsample(vol_downsample, height + pad[2] + pad[3], width + pad[0] + pad[1]);
-}
-
 StereoOutputs Infer(const StereoAnywhere& model, const StereoInputs& inputs,
                     int iterations) {
   StereoAnywhereRun run(model, inputs);

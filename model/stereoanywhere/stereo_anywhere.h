@@ -174,11 +174,6 @@ class StereoAnywhereRun {
   StereoIntermediates intermediates_;
 };
 
-// Throws StereoAnywhereError, naming PrepareOptions.vol_downsample, when an
-// H x W pair cannot run with that vol_downsample (what StereoAnywhereRun
-// checks first; callers can refuse a request before queueing it).
-void CheckVolDownsample(int vol_downsample, int64_t height, int64_t width);
-
 // Prepare + Iterate(iterations) + Finish.
 StereoOutputs Infer(const StereoAnywhere& model, const StereoInputs& inputs,
                     int iterations);

@@ -66,11 +66,6 @@ class StereoAnywhereEngine final : public StereoEngine {
     model::PrepareOptions prepare;
     prepare.right_view = batch.front()->want_right_view;
     prepare.vol_downsample = batch.front()->vol_downsample;
-    try {
-      model::CheckVolDownsample(prepare.vol_downsample, inputs.left.size(2), inputs.left.size(3));
-    } catch (const model::StereoAnywhereError& e) {
-      return absl::InvalidArgumentError(e.what());
-    }
     if (!batch.front()->initial_disparity_low.empty()) {
       std::vector<const cv::Mat*> initial;
       for (const StereoInput* in : batch) initial.push_back(&in->initial_disparity_low);
@@ -84,24 +79,31 @@ class StereoAnywhereEngine final : public StereoEngine {
     const int minimum = std::min(requested, batch.front()->min_iterations);
     std::optional<model::StereoAnywhereRun> run;
     model::StereoOutputs result;
-    const BudgetedRun budgeted = RunWithinBudget(
-        *costs_,
-        CostKey(int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0)),
-                *batch.front()),
-        deadline, requested, minimum,
-        {[&] {
-           run.emplace(net_, inputs, prepare);
-           WaitFor(stream_);
-         },
-         [&] {
-           run->Iterate(1);
-           WaitFor(stream_);
-         },
-         [&] {
-           result = run->Finish();
-           WaitFor(stream_);
-         }},
-        clock_);
+    BudgetedRun budgeted;
+    try {
+      budgeted = RunWithinBudget(
+          *costs_,
+          CostKey(int(inputs.left.size(3)), int(inputs.left.size(2)), int(inputs.left.size(0)),
+                  *batch.front()),
+          deadline, requested, minimum,
+          {[&] {
+             run.emplace(net_, inputs, prepare);
+             WaitFor(stream_);
+           },
+           [&] {
+             run->Iterate(1);
+             WaitFor(stream_);
+           },
+           [&] {
+             result = run->Finish();
+             WaitFor(stream_);
+           }},
+          clock_);
+    } catch (const model::StereoAnywhereError& e) {
+      // The network's documented refusal of its inputs or options: what the
+      // request asked for (sizes, vol_downsample), not a compute failure.
+      return absl::InvalidArgumentError(e.what());
+    }
     const torch::Tensor disparity_low = run->disparity_low();
     std::vector<StereoOutput> out(batch.size());
     for (size_t i = 0; i < batch.size(); ++i) {

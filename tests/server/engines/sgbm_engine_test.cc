@@ -173,5 +173,25 @@ TEST(SgbmEngineTest, CreateValidatesOptions) {
   EXPECT_EQ(SgbmEngineFactory::Create(range).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+// Whatever size a request may carry (the codec only bounds it from above),
+// the engine computes it or says why; it never fails as an internal error.
+TEST(SgbmEngineTest, TinyPairsAndWideSearchRangesNeverFailAsInternal) {
+  std::unique_ptr<StereoEngine> engine = MakeEngine();
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(2, 2), cv::Size(3, 7), cv::Size(7, 3),
+                              cv::Size(16, 1), cv::Size(1, 16)}) {
+    for (int max_disparity : {0, 16, 256}) {
+      StereoInput input;
+      input.left_rgb = cv::Mat(size, CV_8UC3, cv::Scalar(10, 200, 90));
+      input.right_rgb = input.left_rgb.clone();
+      input.max_disparity = max_disparity;
+      const StereoInput* batch[] = {&input};
+      absl::StatusOr<std::vector<StereoOutput>> out = engine->Run(batch);
+      EXPECT_NE(out.status().code(), absl::StatusCode::kInternal)
+          << size << " max_disparity " << max_disparity << ": " << out.status();
+      if (out.ok()) EXPECT_EQ((*out)[0].disparity.size(), size);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace depth::server
