@@ -7,6 +7,8 @@ depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_en
 depth_add_gtest(depth_server_process_test SOURCES depth_server_process_test.cc
   LIBS depth_service)
 add_dependencies(depth_server_process_test depth_server)
+# It measures the server's resident memory and how fast a refusal comes,
+# both of which the sanitizers inflate: no sanitizer runs.
 depth_add_gtest(memory_admission_process_test SOURCES memory_admission_process_test.cc
-  LIBS depth_service TIMEOUT 600)
+  LIBS depth_service TIMEOUT 600 SANITIZE)
 add_dependencies(memory_admission_process_test depth_server)
