@@ -8,12 +8,12 @@
 #include <deque>
 #include <functional>
 #include <memory>
-#include <string>
 
 #include <opencv2/core.hpp>
 
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
+#include "proto/wire/image_codec.h"
 #include "tests/server/fake_engines.h"
 
 namespace depth::server {
@@ -50,14 +50,10 @@ class ManualExecutor final : public Executor {
 };
 
 depth::v1::StereoRequest PairRequest(int width, int height) {
+  const cv::Mat rgb(height, width, CV_8UC3, cv::Scalar(40, 80, 120));
   depth::v1::StereoRequest request;
-  for (depth::v1::Image* image : {request.mutable_left(), request.mutable_right()}) {
-    cv::Mat rgb(height, width, CV_8UC3, cv::Scalar(40, 80, 120));
-    image->set_format(depth::v1::PIXEL_FORMAT_RGB8);
-    image->set_width(uint32_t(width));
-    image->set_height(uint32_t(height));
-    image->set_data(std::string(reinterpret_cast<const char*>(rgb.data), rgb.total() * 3));
-  }
+  *request.mutable_left() = *wire::EncodeImage(rgb);
+  *request.mutable_right() = *wire::EncodeImage(rgb);
   return request;
 }
 
