@@ -1,5 +1,6 @@
 // Deterministic engines for server tests: cheap maps computed from the input,
-// a configurable delay per batch, and a record of every batch.
+// a gate that can hold their batches, a configurable delay per batch, and a
+// record of every batch.
 #ifndef DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
 #define DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
 
@@ -10,11 +11,50 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "server/engine_api/engine.h"
 
 namespace depth::server::testing {
+
+// Holds the engines' batches while a test keeps it closed, so that a test
+// orders events by what has happened instead of by how long things take:
+// close it, start the call that will occupy the worker, AwaitArrivals(1),
+// do what must happen while the worker is busy, then open it. Open by
+// default, so that warm-up and tests that never close it pass straight on.
+class Gate {
+ public:
+  void Close() {
+    absl::MutexLock lock(&mu_);
+    open_ = false;
+  }
+
+  void Open() {
+    absl::MutexLock lock(&mu_);
+    open_ = true;
+  }
+
+  // Blocks until `n` batches are waiting at the closed gate.
+  void AwaitArrivals(int n) {
+    absl::MutexLock lock(&mu_);
+    const auto arrived = [this, n]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) { return waiting_ >= n; };
+    mu_.Await(absl::Condition(&arrived));
+  }
+
+  // Called by the engines at the start of each batch: blocks while closed.
+  void Pass() {
+    absl::MutexLock lock(&mu_);
+    ++waiting_;
+    mu_.Await(absl::Condition(&open_));
+    --waiting_;
+  }
+
+ private:
+  absl::Mutex mu_;
+  bool open_ ABSL_GUARDED_BY(mu_) = true;
+  int waiting_ ABSL_GUARDED_BY(mu_) = 0;
+};
 
 struct FakeEngineLog {
   absl::Mutex mu;
@@ -22,6 +62,7 @@ struct FakeEngineLog {
   std::atomic<int> items{0};
   std::atomic<int> warm_items{0};  // stereo inputs given an initial disparity
   std::atomic<int> delay_ms{0};
+  Gate gate;
 
   size_t batches() {
     absl::MutexLock lock(&mu);
@@ -29,7 +70,9 @@ struct FakeEngineLog {
   }
 };
 
+// Waits at the gate, then records the batch: items counts what was computed.
 inline void RecordBatch(FakeEngineLog* log, size_t size) {
+  log->gate.Pass();
   {
     absl::MutexLock lock(&log->mu);
     log->batch_sizes.push_back(size);
