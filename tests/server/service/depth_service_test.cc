@@ -5,7 +5,6 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include <atomic>
 #include <cstring>
 #include <optional>
 #include <thread>
@@ -14,6 +13,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/app/depth_server.h"
@@ -59,7 +60,6 @@ cv::Mat MapOf(const depth::v1::Map& map) {
 }
 
 struct ServerSetup {
-  int stereo_delay_ms = 0;
   bool sgbm = false;
   bool with_mono = true;
   bool needs_mono = false;
@@ -68,6 +68,63 @@ struct ServerSetup {
   size_t max_queue = 64;
   uint32_t stream_window = 4;
   uint64_t max_pixels = 4096ull * 4096ull;
+  // The server's clock: real, or the fixture's fake one.
+  bool fake_clock = false;
+};
+
+// Two calls race for the one place in the stereo queue (max_queue 1) behind
+// a held worker: one is refused at once, and once its answer is in, the other
+// is known to be queued.
+class QueuedCall {
+ public:
+  explicit QueuedCall(depth::v1::DepthService::Stub* stub) {
+    for (int i = 0; i < 2; ++i) {
+      callers_[i] = std::thread([this, stub, i] {
+        contexts_[i].set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(60)));
+        StereoResponse response;
+        grpc::Status status =
+            stub->EstimateStereo(&contexts_[i], PairRequest(16, 16, 2), &response);
+        absl::MutexLock lock(&mu_);
+        statuses_[i] = std::move(status);
+        if (first_answered_ < 0) first_answered_ = i;
+      });
+    }
+    absl::MutexLock lock(&mu_);
+    const auto one_answered = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+      return first_answered_ >= 0;
+    };
+    mu_.Await(absl::Condition(&one_answered));
+    queued_ = 1 - first_answered_;
+  }
+
+  ~QueuedCall() {
+    for (std::thread& caller : callers_) {
+      if (caller.joinable()) caller.join();
+    }
+  }
+
+  grpc::Status refusal() {
+    absl::MutexLock lock(&mu_);
+    return statuses_[1 - queued_];
+  }
+
+  // The queued call's.
+  grpc::ClientContext& context() { return contexts_[queued_]; }
+
+  // Waits for the queued call's answer.
+  grpc::Status Answer() {
+    callers_[queued_].join();
+    absl::MutexLock lock(&mu_);
+    return statuses_[queued_];
+  }
+
+ private:
+  absl::Mutex mu_;
+  grpc::ClientContext contexts_[2];
+  grpc::Status statuses_[2] ABSL_GUARDED_BY(mu_);
+  int first_answered_ ABSL_GUARDED_BY(mu_) = -1;
+  int queued_ = 0;
+  std::thread callers_[2];
 };
 
 class DepthServiceTest : public ::testing::Test {
@@ -77,7 +134,6 @@ class DepthServiceTest : public ::testing::Test {
     options.host = "127.0.0.1";
     options.port = 0;
     options.metrics_port = 0;
-    stereo_log_.delay_ms = 0;  // no delay during warm-up
     options.build_engines = testing::BuildWith([this, setup](const EngineContext& context) {
       PipelineEngines engines;
       if (setup.sgbm) {
@@ -96,10 +152,10 @@ class DepthServiceTest : public ::testing::Test {
     }
     options.service.stream_window = setup.stream_window;
     options.service.limits.image.max_pixels = setup.max_pixels;
+    if (setup.fake_clock) options.clock = &clock_;
     auto server = DepthServer::Start(std::move(options));
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
-    stereo_log_.delay_ms = setup.stereo_delay_ms;
     channel_ = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server_->port()),
                                    grpc::InsecureChannelCredentials());
     stub_ = depth::v1::DepthService::NewStub(channel_);
@@ -112,7 +168,54 @@ class DepthServiceTest : public ::testing::Test {
     return stub_->EstimateStereo(&context, request, response);
   }
 
+  // Closes the stereo gate and starts a call whose batch it then holds: the
+  // stereo worker is busy until the test opens the gate. The call must
+  // succeed once it does.
+  std::thread OccupyStereoWorker() {
+    stereo_log_.gate.Close();
+    std::thread caller([this] {
+      StereoResponse response;
+      grpc::Status status = Stereo(PairRequest(16, 16, 1), &response);
+      EXPECT_TRUE(status.ok()) << status.error_message();
+    });
+    stereo_log_.gate.AwaitArrivals(1);
+    return caller;
+  }
+
+  // The stereo queue is FIFO and takes one item per batch, so this call is
+  // answered only once every item queued before it was computed or dropped.
+  void AwaitStereoQueueDrained() {
+    StereoResponse response;
+    ASSERT_TRUE(Stereo(PairRequest(16, 16, 3), &response).ok());
+  }
+
+  // Polls the server's count of dropped stream frames until it is `frames`
+  // (true) or 10 s pass (false).
+  bool DroppedFramesReach(double frames) {
+    for (int i = 0; i < 1000; ++i) {
+      const std::optional<double> dropped = depth::testing::MetricValue(
+          server_->metrics().Serialize(), "depth_stream_frames_dropped_total");
+      if (dropped == frames) return true;
+      absl::SleepFor(absl::Milliseconds(10));
+    }
+    return false;
+  }
+
+  // Shuts the server down. gRPC returns from it only once every call's
+  // reactor is done (OnDone, where the open-streams gauge drops), so the
+  // gauge has settled; a stream left open would hold it until the drain
+  // deadline, where gRPC cancels it, so returning sooner shows that nothing
+  // was left open.
+  void ShutDownExpectingNoOpenStream() {
+    const absl::Duration drain = absl::Seconds(30);
+    const absl::Time start = absl::Now();
+    server_->Shutdown(drain);
+    EXPECT_LT(absl::Now() - start, drain);
+    EXPECT_NE(server_->metrics().Serialize().find("depth_inflight_streams 0"), std::string::npos);
+  }
+
   FakeEngineLog stereo_log_, mono_log_;
+  FakeClock clock_;
   std::unique_ptr<DepthServer> server_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<depth::v1::DepthService::Stub> stub_;
@@ -250,70 +353,92 @@ TEST_F(DepthServiceTest, BatchingIsObservableAndDoesNotChangeResults) {
   EXPECT_LT(*count, 16.0);
 }
 
+// With the worker held and room for one queued item, of the concurrent calls
+// exactly one is queued (and answered once the worker is free) and the others
+// are refused without waiting for the worker.
 TEST_F(DepthServiceTest, FullQueueIsUnavailableRightAway) {
   ServerSetup setup;
-  setup.stereo_delay_ms = 400;
   setup.max_queue = 1;
   StartServer(setup);
+  std::thread busy = OccupyStereoWorker();
+  constexpr int kCalls = 5;
+  absl::Mutex mu;
+  int answered = 0, ok = 0, unavailable = 0;
   std::vector<std::thread> clients;
-  std::atomic<int> ok{0}, unavailable{0};
-  for (int i = 0; i < 6; ++i) {
+  for (int i = 0; i < kCalls; ++i) {
     clients.emplace_back([&] {
       StereoResponse response;
-      grpc::Status s = Stereo(PairRequest(16, 16, 1), &response);
-      if (s.ok()) ++ok;
+      grpc::Status s = Stereo(PairRequest(16, 16, 2), &response);
       if (s.error_code() == grpc::StatusCode::UNAVAILABLE) {
-        EXPECT_NE(s.error_message().find("queue full"), std::string::npos);
-        ++unavailable;
+        EXPECT_NE(s.error_message().find("queue full"), std::string::npos) << s.error_message();
       }
+      absl::MutexLock lock(&mu);
+      ++answered;
+      ok += s.ok();
+      unavailable += s.error_code() == grpc::StatusCode::UNAVAILABLE;
     });
   }
+  {
+    absl::MutexLock lock(&mu);
+    const auto refusals_answered = [&] { return answered == kCalls - 1; };
+    mu.Await(absl::Condition(&refusals_answered));
+    EXPECT_EQ(unavailable, kCalls - 1);
+  }
+  stereo_log_.gate.Open();
   for (std::thread& t : clients) t.join();
-  EXPECT_GE(ok.load(), 1);
-  EXPECT_GE(unavailable.load(), 1);
-  EXPECT_EQ(ok.load() + unavailable.load(), 6);
+  busy.join();
+  EXPECT_EQ(ok, 1);
+  EXPECT_EQ(unavailable, kCalls - 1);
 }
 
+// The queued call's deadline passes on the server's (fake) clock, which
+// gRPC's deadline is read on, so no real time has to pass.
 TEST_F(DepthServiceTest, DeadlineExpiringInQueueIsNeverComputed) {
   ServerSetup setup;
-  setup.stereo_delay_ms = 300;
+  setup.max_queue = 1;
+  setup.fake_clock = true;
   StartServer(setup);
   const int items_before = stereo_log_.items.load();
-  std::thread busy([&] {
-    StereoResponse r;
-    EXPECT_TRUE(Stereo(PairRequest(16, 16, 1), &r).ok());
-  });
-  absl::SleepFor(absl::Milliseconds(50));
-  StereoResponse response;
-  grpc::Status s = Stereo(PairRequest(16, 16, 2), &response, absl::Milliseconds(100));
+  std::thread busy = OccupyStereoWorker();
+  QueuedCall queued(stub_.get());
+  EXPECT_NE(queued.refusal().error_message().find("queue full"), std::string::npos)
+      << queued.refusal().error_message();
+  clock_.Advance(absl::Minutes(2));  // past its 60 s
+  stereo_log_.gate.Open();
+  const grpc::Status s = queued.Answer();
   EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_NE(s.error_message().find("deadline passed while queued"), std::string::npos)
+      << s.error_message();
   busy.join();
-  absl::SleepFor(absl::Milliseconds(100));
-  EXPECT_EQ(stereo_log_.items.load(), items_before + 1);
+  AwaitStereoQueueDrained();
+  // The busy call and the last one.
+  EXPECT_EQ(stereo_log_.items.load(), items_before + 2);
 }
 
+// The gate orders everything but one step: gRPC hands the client's
+// cancellation to the server's side of the call on its own threads, and
+// nothing the server sends tells the test when that is done (opening the gate
+// right after a round trip computed the cancelled call in about 2% of runs).
+// So the test waits, many times the 1 ms that sufficed in hundreds of runs.
 TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
   ServerSetup setup;
-  setup.stereo_delay_ms = 300;
+  setup.max_queue = 1;
   StartServer(setup);
   const int items_before = stereo_log_.items.load();
-  std::thread busy([&] {
-    StereoResponse r;
-    EXPECT_TRUE(Stereo(PairRequest(16, 16, 1), &r).ok());
-  });
-  absl::SleepFor(absl::Milliseconds(50));
-  grpc::ClientContext context;
-  StereoResponse response;
-  std::thread canceller([&] {
-    absl::SleepFor(absl::Milliseconds(50));
-    context.TryCancel();
-  });
-  grpc::Status s = stub_->EstimateStereo(&context, PairRequest(16, 16, 2), &response);
-  EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED);
-  canceller.join();
-  busy.join();
+  std::thread busy = OccupyStereoWorker();
+  QueuedCall queued(stub_.get());
+  EXPECT_NE(queued.refusal().error_message().find("queue full"), std::string::npos)
+      << queued.refusal().error_message();
+  queued.context().TryCancel();
+  EXPECT_EQ(queued.Answer().error_code(), grpc::StatusCode::CANCELLED);
   absl::SleepFor(absl::Milliseconds(100));
-  EXPECT_EQ(stereo_log_.items.load(), items_before + 1);
+  stereo_log_.gate.Open();
+  busy.join();
+  // Its client has its answer already, so nothing says when the worker has
+  // popped it; Shutdown returns only once the queue is empty (and a call sent
+  // now could find it still full).
+  server_->Shutdown(absl::Seconds(10));
+  EXPECT_EQ(stereo_log_.items.load(), items_before + 1);  // the busy call only
 }
 
 TEST_F(DepthServiceTest, BadInputsAreInvalidArgumentNamingTheField) {
@@ -368,8 +493,7 @@ TEST_F(DepthServiceTest, BadInputsAreInvalidArgumentNamingTheField) {
 
 // Runs a stream of `frames` frames, returning every response (stats last).
 std::vector<StereoResponse> RunStream(depth::v1::DepthService::Stub* stub, int frames,
-                                      depth::v1::FramePolicy policy, grpc::Status* status,
-                                      absl::Duration gap = absl::ZeroDuration()) {
+                                      depth::v1::FramePolicy policy, grpc::Status* status) {
   grpc::ClientContext context;
   auto stream = stub->StreamStereo(&context);
   std::vector<StereoResponse> responses;
@@ -381,7 +505,6 @@ std::vector<StereoResponse> RunStream(depth::v1::DepthService::Stub* stub, int f
     StereoRequest request = PairRequest(24, 16, i, absl::StrCat("frame-", i));
     if (i == 0) request.mutable_options()->set_frame_policy(policy);
     if (!stream->Write(request)) break;
-    if (gap > absl::ZeroDuration()) absl::SleepFor(gap);
   }
   stream->WritesDone();
   reader.join();
@@ -407,55 +530,87 @@ TEST_F(DepthServiceTest, StreamAnswersThirtyFramesInOrderThenStats) {
   EXPECT_GT(responses.back().stream_stats().mean_timings().total_ms(), 0.0);
 }
 
+// Frame 0 is held at the gate while the client writes the other 19 and
+// half-closes. The window (8) lets the server read frames 1..7 before frame 0
+// is answered; LATEST keeps one frame computing and one waiting, so each of
+// them replaces the one before, answered dropped: 1..6 are dropped and 7 is
+// computed next (frame 8 is read only once frame 0's answer is written, after
+// 7 was submitted). What follows depends on timing, but the newest frame is
+// always computed.
+//
+// The answers of 1..6 wait behind frame 0, so nothing the stream returns can
+// tell the test that the server has read them: the server's count of dropped
+// frames is the only sign, and the test polls it before opening the gate.
+// Opening without it, about 0.4% of runs had read too little to drop any.
 TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
   ServerSetup setup;
-  setup.stereo_delay_ms = 60;
   setup.stream_window = 8;
   StartServer(setup);
-  grpc::Status status;
-  std::vector<StereoResponse> responses =
-      RunStream(stub_.get(), 20, depth::v1::FRAME_POLICY_LATEST, &status, absl::Milliseconds(5));
+  stereo_log_.gate.Close();
+  grpc::ClientContext context;
+  auto stream = stub_->StreamStereo(&context);
+  std::vector<StereoResponse> responses;
+  std::thread reader([&] {
+    StereoResponse r;
+    while (stream->Read(&r)) responses.push_back(r);
+  });
+  for (int i = 0; i < 20; ++i) {
+    StereoRequest request = PairRequest(24, 16, i, absl::StrCat("frame-", i));
+    if (i == 0) request.mutable_options()->set_frame_policy(depth::v1::FRAME_POLICY_LATEST);
+    if (!stream->Write(request)) {
+      ADD_FAILURE() << "frame " << i << " not written";
+      break;
+    }
+    if (i == 0) stereo_log_.gate.AwaitArrivals(1);
+  }
+  stream->WritesDone();
+  EXPECT_TRUE(DroppedFramesReach(6));
+  stereo_log_.gate.Open();
+  reader.join();
+  const grpc::Status status = stream->Finish();
   ASSERT_TRUE(status.ok()) << status.error_message();
   ASSERT_EQ(responses.size(), 21u);
   uint64_t dropped = 0;
   for (int i = 0; i < 20; ++i) {
     EXPECT_EQ(responses[i].frame_index(), uint64_t(i));
+    EXPECT_EQ(responses[i].tag(), absl::StrCat("frame-", i));
     dropped += responses[i].dropped();
     EXPECT_EQ(responses[i].dropped(), !responses[i].has_disparity());
   }
+  EXPECT_FALSE(responses[0].dropped());
+  for (int i = 1; i <= 6; ++i) EXPECT_TRUE(responses[i].dropped()) << i;
+  EXPECT_FALSE(responses[7].dropped());
   EXPECT_GT(dropped, 0u);
   EXPECT_FALSE(responses[19].dropped());  // the newest frame is always computed
   EXPECT_EQ(responses.back().stream_stats().dropped(), dropped);
 }
 
+// That the server's work stays bounded is a claim about time: the stream's
+// deadline (2 s) is the span in which an unbounded server would go on
+// computing the client's 40 frames. Counting after the server has shut down
+// (its pools joined) sees everything it ever computed for the stream.
 TEST_F(DepthServiceTest, AClientThatStopsReadingBoundsTheServersWork) {
   ServerSetup setup;
   setup.stream_window = 2;
   StartServer(setup);
   const int computed_before = stereo_log_.items.load();
-  auto context = std::make_unique<grpc::ClientContext>();
-  auto stream = stub_->StreamStereo(context.get());
+  grpc::ClientContext context;
+  context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(2)));
+  auto stream = stub_->StreamStereo(&context);
   // 512x512 float maps (2 MB per response) quickly fill HTTP/2 flow control.
-  std::thread writer([&] {
-    for (int i = 0; i < 40; ++i) {
-      if (!stream->Write(PairRequest(512, 512, i))) break;
-    }
-  });
-  absl::SleepFor(absl::Seconds(2));
+  // Writes block once the server stops reading, until the deadline ends the
+  // stream.
+  for (int i = 0; i < 40; ++i) {
+    if (!stream->Write(PairRequest(512, 512, i))) break;
+  }
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  // Ending the stream frees it: the in-flight gauge returns to 0.
+  ShutDownExpectingNoOpenStream();
   const int computed = stereo_log_.items.load() - computed_before;
   EXPECT_GE(computed, 1);
   // The window (2 unanswered frames) plus responses already handed to the
   // transport before it pushed back.
   EXPECT_LE(computed, 8);
-  context->TryCancel();
-  writer.join();
-  stream->Finish();
-  // Cancelling frees the stream: the in-flight gauge returns to 0.
-  for (int i = 0; i < 100 && server_->metrics().Serialize().find("depth_inflight_streams 0") ==
-                                 std::string::npos; ++i) {
-    absl::SleepFor(absl::Milliseconds(20));
-  }
-  EXPECT_NE(server_->metrics().Serialize().find("depth_inflight_streams 0"), std::string::npos);
 }
 
 TEST_F(DepthServiceTest, StreamWithChangingFrameSizeFails) {
@@ -516,17 +671,26 @@ TEST_F(DepthServiceTest, AutomaticBatchSizeIsOneOffAGpu) {
   EXPECT_EQ(info.pools(1).max_batch_size(), 1u);
 }
 
+// The call is held in the worker until health has turned NOT_SERVING, the
+// first thing Shutdown does, so it is still being computed while the server
+// shuts down.
 TEST_F(DepthServiceTest, ShutdownFinishesAcceptedCallsAndRefusesNewOnes) {
-  ServerSetup setup;
-  setup.stereo_delay_ms = 300;
-  StartServer(setup);
-  StereoResponse in_flight;
-  grpc::Status in_flight_status;
-  std::thread caller([&] { in_flight_status = Stereo(PairRequest(16, 16, 1), &in_flight); });
-  absl::SleepFor(absl::Milliseconds(100));
-  server_->Shutdown(absl::Seconds(10));
-  caller.join();
-  EXPECT_TRUE(in_flight_status.ok()) << in_flight_status.error_message();
+  StartServer({});
+  std::thread in_flight = OccupyStereoWorker();
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  grpc::ClientContext watch_context;
+  auto watch = health->Watch(&watch_context, {});
+  grpc::health::v1::HealthCheckResponse health_status;
+  EXPECT_TRUE(watch->Read(&health_status));
+  EXPECT_EQ(health_status.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  std::thread shutdown([this] { server_->Shutdown(absl::Seconds(10)); });
+  EXPECT_TRUE(watch->Read(&health_status));
+  EXPECT_EQ(health_status.status(), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  watch_context.TryCancel();
+  watch->Finish();
+  stereo_log_.gate.Open();
+  in_flight.join();  // it asserts that the call succeeded
+  shutdown.join();
   StereoResponse late;
   EXPECT_FALSE(Stereo(PairRequest(16, 16, 1), &late, absl::Seconds(2)).ok());
 }
