@@ -71,61 +71,87 @@ StereoRequest PoisonedPair() {
   return request;
 }
 
+struct ServerSetup {
+  bool throwing = false;
+  size_t max_batch_size = 1;
+  size_t max_queue = 64;
+  // The server's clock: real, or the fixture's fake one.
+  bool fake_clock = false;
+};
+
 class FaultTest : public ::testing::Test {
  protected:
-  // A fake (optionally throwing) stereo engine taking `delay_ms` per batch.
-  void StartServer(int delay_ms, bool throwing = false, size_t max_batch_size = 1) {
+  // A fake (optionally throwing) stereo engine behind log_.gate.
+  void StartServer(const ServerSetup& setup = {}) {
     server::DepthServerOptions options;
-    options.build_engines = server::testing::BuildWith([this, throwing](const server::EngineContext&) {
+    options.build_engines = server::testing::BuildWith([this, setup](const server::EngineContext&) {
       server::PipelineEngines engines;
-      if (throwing) {
+      if (setup.throwing) {
         engines.stereo = std::make_unique<ThrowingStereoFactory>(&log_);
       } else {
         engines.stereo = std::make_unique<server::testing::FakeStereoFactory>(&log_, false);
       }
       return engines;
     });
-    options.pipeline.stereo_pool.batching.max_batch_size = max_batch_size;
-    options.pipeline.stereo_pool.batching.max_queue_delay_us = max_batch_size > 1 ? 50000 : 0;
+    server::BatchingOptions& batching = options.pipeline.stereo_pool.batching;
+    batching.max_batch_size = setup.max_batch_size;
+    batching.max_queue_delay_us = setup.max_batch_size > 1 ? 50000 : 0;
+    batching.max_queue = setup.max_queue;
+    if (setup.fake_clock) options.clock = &clock_;
     server_ = std::make_unique<InProcessServer>(std::move(options));
     ASSERT_TRUE(server_->ok());
-    log_.delay_ms = delay_ms;
   }
 
-  // Polls `series` until it equals `value` (true) or 10 s pass (false).
-  bool MetricReaches(const std::string& series, double value) {
-    for (int i = 0; i < 200; ++i) {
-      if (server_->Metric(series) == value) return true;
-      absl::SleepFor(absl::Milliseconds(50));
-    }
-    return false;
+  // Shuts the server down. gRPC returns from it only once every call's
+  // reactor is done (OnDone, where the open-streams gauge drops), so the
+  // gauge has settled; a stream that a fault left open would hold it until
+  // the drain deadline, where gRPC cancels it, so returning sooner shows that
+  // the fault closed the stream itself.
+  void ShutDownExpectingNoOpenStream() {
+    const absl::Duration drain = absl::Seconds(30);
+    const absl::Time start = absl::Now();
+    server_->server().Shutdown(drain);
+    EXPECT_LT(absl::Now() - start, drain);
+    EXPECT_EQ(server_->Metric(kOpenStreams), 0.0);
   }
 
   FakeEngineLog log_;
+  server::FakeClock clock_;
   std::unique_ptr<InProcessServer> server_;
 };
 
+// The client cancels after its first answer, while frame 1 is held in the
+// worker and frames 2 and 3 wait behind it.
 TEST_F(FaultTest, ClientCancellingMidStreamClosesTheStream) {
-  StartServer(/*delay_ms=*/100);
+  StartServer();
   grpc::ClientContext context;
   auto stream = server_->stub()->StreamStereo(&context);
-  for (int i = 0; i < 4; ++i) ASSERT_TRUE(stream->Write(RawPair(24, 16, i)));
+  ASSERT_TRUE(stream->Write(RawPair(24, 16, 0)));
   StereoResponse first;
   ASSERT_TRUE(stream->Read(&first));
+  log_.gate.Close();
+  for (int i = 1; i < 4; ++i) EXPECT_TRUE(stream->Write(RawPair(24, 16, i)));
+  log_.gate.AwaitArrivals(1);
+  // The stream opened before its first frame was read and cannot close
+  // while a frame is computing.
   EXPECT_EQ(server_->Metric(kOpenStreams), 1.0);
   context.TryCancel();
   StereoResponse r;
   while (stream->Read(&r)) {
   }
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
-  EXPECT_TRUE(MetricReaches(kOpenStreams, 0.0)) << server_->Metric(kOpenStreams);
+  log_.gate.Open();
   EXPECT_TRUE(server_->Serving());
   StereoResponse response;
   EXPECT_TRUE(server_->Stereo(RawPair(24, 16, 9), &response).ok());
+  ShutDownExpectingNoOpenStream();
 }
 
+// depthctl is killed while its first frame is held in the worker and the
+// frames it wrote after it wait behind it.
 TEST_F(FaultTest, ClientProcessKilledMidStreamClosesTheStream) {
-  StartServer(/*delay_ms=*/200);
+  StartServer();
+  log_.gate.Close();
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / absl::StrCat("harden_vanish_", getpid());
   for (const char* side : {"left", "right"}) {
@@ -140,55 +166,90 @@ TEST_F(FaultTest, ClientProcessKilledMidStreamClosesTheStream) {
                      "--right_glob=" + (dir / "right" / "*.png").string(),
                      "--out_dir=" + (dir / "out").string()});
   ASSERT_TRUE(client.started());
-  ASSERT_TRUE(MetricReaches(kOpenStreams, 1.0)) << client.output();
-  absl::SleepFor(absl::Milliseconds(500));  // frames in flight
+  log_.gate.AwaitArrivals(1);
+  EXPECT_EQ(server_->Metric(kOpenStreams), 1.0) << client.output();
   client.Signal(SIGKILL);
   EXPECT_EQ(client.Wait(), 128 + SIGKILL);
-  EXPECT_TRUE(MetricReaches(kOpenStreams, 0.0)) << server_->Metric(kOpenStreams);
+  log_.gate.Open();
   EXPECT_TRUE(server_->Serving());
+  ShutDownExpectingNoOpenStream();
   std::filesystem::remove_all(dir);
 }
 
+// The gate holds the stream's frames until its deadline has passed, so none
+// is answered.
 TEST_F(FaultTest, StreamDeadlinePassingWhileFramesQueueEndsTheStream) {
-  StartServer(/*delay_ms=*/150);
+  StartServer();
+  log_.gate.Close();
   grpc::ClientContext context;
-  context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Milliseconds(400)));
+  context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Milliseconds(100)));
   auto stream = server_->stub()->StreamStereo(&context);
   for (int i = 0; i < 4; ++i) stream->Write(RawPair(24, 16, i));
   StereoResponse r;
   int answered = 0;
   while (stream->Read(&r)) ++answered;
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
-  EXPECT_LT(answered, 4);
-  EXPECT_TRUE(MetricReaches(kOpenStreams, 0.0));
+  EXPECT_EQ(answered, 0);
+  log_.gate.Open();
   EXPECT_TRUE(server_->Serving());
+  ShutDownExpectingNoOpenStream();
 }
 
+// Five late calls race for the four places in the queue behind the held
+// worker: once the refused one is answered, four are queued. Their deadlines
+// then pass on the server's (fake) clock, which gRPC's deadline is read on.
 TEST_F(FaultTest, UnaryDeadlinePassingInTheQueueIsNeverComputed) {
-  StartServer(/*delay_ms=*/300);
+  constexpr int kQueued = 4;
+  ServerSetup setup;
+  setup.max_queue = kQueued;
+  setup.fake_clock = true;
+  StartServer(setup);
   const int items_before = log_.items.load();
+  log_.gate.Close();
   std::thread busy([&] {
     StereoResponse r;
     EXPECT_TRUE(server_->Stereo(RawPair(16, 16, 1), &r).ok());
   });
-  absl::SleepFor(absl::Milliseconds(50));
+  log_.gate.AwaitArrivals(1);
+  absl::Mutex mu;
+  std::vector<grpc::Status> answers;  // in the order they come
   std::vector<std::thread> late;
-  for (int i = 0; i < 4; ++i) {
+  for (int i = 0; i <= kQueued; ++i) {
     late.emplace_back([&] {
       StereoResponse r;
-      EXPECT_EQ(server_->Stereo(RawPair(16, 16, 2), &r, absl::Milliseconds(100)).error_code(),
-                grpc::StatusCode::DEADLINE_EXCEEDED);
+      const grpc::Status s = server_->Stereo(RawPair(16, 16, 2), &r, absl::Seconds(60));
+      absl::MutexLock lock(&mu);
+      answers.push_back(s);
     });
   }
+  {
+    absl::MutexLock lock(&mu);
+    const auto refused = [&] { return !answers.empty(); };
+    mu.Await(absl::Condition(&refused));
+    EXPECT_EQ(answers[0].error_code(), grpc::StatusCode::UNAVAILABLE);
+    EXPECT_NE(answers[0].error_message().find("queue full"), std::string::npos)
+        << answers[0].error_message();
+  }
+  clock_.Advance(absl::Minutes(2));  // past their 60 s
+  log_.gate.Open();
   for (std::thread& t : late) t.join();
   busy.join();
-  absl::SleepFor(absl::Milliseconds(200));
-  EXPECT_EQ(log_.items.load(), items_before + 1);
+  for (int i = 1; i <= kQueued; ++i) {
+    EXPECT_EQ(answers[i].error_code(), grpc::StatusCode::DEADLINE_EXCEEDED)
+        << answers[i].error_message();
+  }
+  // The queue is FIFO with batches of 1: once this is answered, every late
+  // call was popped.
+  StereoResponse last;
+  EXPECT_TRUE(server_->Stereo(RawPair(16, 16, 3), &last).ok());
+  EXPECT_EQ(log_.items.load(), items_before + 2);  // the busy call and the last
   EXPECT_TRUE(server_->Serving());
 }
 
 TEST_F(FaultTest, ThrowingWorkerFailsOnlyItsBatchWithInternal) {
-  StartServer(/*delay_ms=*/0, /*throwing=*/true);
+  ServerSetup setup;
+  setup.throwing = true;
+  StartServer(setup);
   for (int round = 0; round < 3; ++round) {
     StereoResponse response;
     const grpc::Status s = server_->Stereo(PoisonedPair(), &response);
@@ -211,12 +272,15 @@ TEST_F(FaultTest, ThrowingWorkerFailsOnlyItsBatchWithInternal) {
   const grpc::Status s = stream->Finish();
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL);
   EXPECT_NE(s.error_message().find("frame 1"), std::string::npos) << s.error_message();
-  EXPECT_TRUE(MetricReaches(kOpenStreams, 0.0));
   EXPECT_TRUE(server_->Serving());
+  ShutDownExpectingNoOpenStream();
 }
 
 TEST_F(FaultTest, ThrowingBatchSparesTheNextBatch) {
-  StartServer(/*delay_ms=*/0, /*throwing=*/true, /*max_batch_size=*/4);
+  ServerSetup setup;
+  setup.throwing = true;
+  setup.max_batch_size = 4;
+  StartServer(setup);
   std::vector<grpc::Status> statuses(4);
   std::vector<std::thread> callers;
   for (int i = 0; i < 4; ++i) {
@@ -245,11 +309,12 @@ TEST(ServerProcessFaultTest, SigtermUnderLoadAnswersAcceptedCallsAndExitsZero) {
   auto stub = depth::v1::DepthService::NewStub(
       grpc::CreateChannel("127.0.0.1:" + *port, grpc::InsecureChannelCredentials()));
 
+  constexpr int kClients = 8;
   absl::Mutex mu;
   std::map<grpc::StatusCode, int> by_code;
   std::atomic<bool> signalled{false};
   std::vector<std::thread> clients;
-  for (int c = 0; c < 8; ++c) {
+  for (int c = 0; c < kClients; ++c) {
     clients.emplace_back([&, c] {
       const StereoRequest request = RawPair(96, 64, c);
       // Until the first refusal after the signal.
@@ -267,13 +332,18 @@ TEST(ServerProcessFaultTest, SigtermUnderLoadAnswersAcceptedCallsAndExitsZero) {
       }
     });
   }
-  absl::SleepFor(absl::Seconds(1));
+  {
+    // Under load: the clients have been answered twice over before the signal.
+    absl::MutexLock lock(&mu);
+    const auto loaded = [&] { return by_code[grpc::StatusCode::OK] >= 2 * kClients; };
+    mu.Await(absl::Condition(&loaded));
+  }
   signalled = true;
   server.Signal(SIGTERM);
   for (std::thread& t : clients) t.join();
   EXPECT_EQ(server.Wait(), 0) << server.output();
   absl::MutexLock lock(&mu);
-  EXPECT_GT(by_code[grpc::StatusCode::OK], 8);
+  EXPECT_GT(by_code[grpc::StatusCode::OK], kClients);
   for (const auto& [code, count] : by_code) {
     EXPECT_TRUE(code == grpc::StatusCode::OK || code == grpc::StatusCode::UNAVAILABLE)
         << "status " << code << " x" << count;
