@@ -1,6 +1,5 @@
 // Deterministic engines for server tests: cheap maps computed from the input,
-// a gate that can hold their batches, a configurable delay per batch, and a
-// record of every batch.
+// a gate that can hold their batches, and a record of every batch.
 #ifndef DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
 #define DEPTH_TESTS_SERVER_FAKE_ENGINES_H_
 
@@ -13,7 +12,6 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
-#include "absl/time/clock.h"
 #include "server/engine_api/engine.h"
 
 namespace depth::server::testing {
@@ -61,7 +59,6 @@ struct FakeEngineLog {
   std::vector<size_t> batch_sizes ABSL_GUARDED_BY(mu);
   std::atomic<int> items{0};
   std::atomic<int> warm_items{0};  // stereo inputs given an initial disparity
-  std::atomic<int> delay_ms{0};
   Gate gate;
 
   size_t batches() {
@@ -78,7 +75,6 @@ inline void RecordBatch(FakeEngineLog* log, size_t size) {
     log->batch_sizes.push_back(size);
   }
   log->items += int(size);
-  if (log->delay_ms > 0) absl::SleepFor(absl::Milliseconds(log->delay_ms.load()));
 }
 
 // Gray level of the left view / 8 as disparity, and of the mono map when given.

@@ -306,7 +306,9 @@ TEST(DepthPipelineMemoryTest, PairsThatFitOnlyOneAtATimeWaitForEachOther) {
   const int64_t budget = 10 * 100 * 50 * 10 / 6;
   auto pipeline =
       MakeBudgetedPipeline(std::make_unique<MemoryFactory>(&log, 10), budget, /*workers=*/2);
-  log.delay_ms = 20;
+  // The first pair computes, holding its room, while the other worker waits
+  // for room.
+  log.gate.Close();
   std::vector<std::promise<absl::StatusOr<StereoJobResult>>> promises(4);
   for (auto& promise : promises) {
     ASSERT_TRUE(pipeline
@@ -316,6 +318,9 @@ TEST(DepthPipelineMemoryTest, PairsThatFitOnlyOneAtATimeWaitForEachOther) {
                                    })
                     .ok());
   }
+  log.gate.AwaitArrivals(1);
+  EXPECT_EQ(pipeline->memory().in_use(), 10 * 100 * 50);
+  log.gate.Open();
   for (auto& promise : promises) EXPECT_TRUE(promise.get_future().get().ok());
   EXPECT_EQ(pipeline->memory().peak_in_use(), 10 * 100 * 50);
   EXPECT_EQ(pipeline->memory().in_use(), 0);
