@@ -7,5 +7,9 @@ depth_add_gtest(depth_service_test SOURCES depth_service_test.cc
   LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
 depth_add_gtest(server_credentials_test SOURCES server_credentials_test.cc
   LIBS depth_server_app depth_sgbm_engine)
+# Its test bodies run OpenCV's TBB and OpenBLAS's OpenMP thread pools beside
+# the server's, whose uninstrumented synchronisation TSan misjudges (stack
+# mutexes of OpenCV's parallel loops, libgomp's barriers): ASan only. The
+# server's threads are depth_service_test's under TSan.
 depth_add_gtest(geometry_service_test SOURCES geometry_service_test.cc
-  LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
+  LIBS depth_server_app depth_sgbm_engine TIMEOUT 300 SANITIZE asan)
