@@ -19,6 +19,16 @@ absl::Status CheckCallOpen(const CallEnvironment& env, const CallStart& call) {
   return absl::OkStatus();
 }
 
+// `done` moved onto the executor: the pipeline calls back on a compute
+// worker, which must only hand the result over.
+template <typename Result>
+std::function<void(absl::StatusOr<Result>)> OnExecutor(
+    Executor* executor, std::function<void(absl::StatusOr<Result>)> done) {
+  return [executor, done = std::move(done)](absl::StatusOr<Result> result) {
+    executor->Schedule([done, result = std::move(result)]() mutable { done(std::move(result)); });
+  };
+}
+
 }  // namespace
 
 absl::Time BudgetDeadline(const CallStart& call, uint32_t latency_budget_ms) {
@@ -46,22 +56,19 @@ absl::Status SubmitStereo(const CallEnvironment& env, DecodedStereo decoded,
                           std::function<void(absl::Status, ComputedState)> done) {
   // The job moves into the pipeline; the plan and times stay for completion.
   StereoJob job = std::move(decoded.prepared.job);
-  auto complete = [env, plan = std::move(decoded.prepared.plan), times = decoded.times, response,
-                   done = std::move(done)](absl::StatusOr<StereoJobResult> result) mutable {
-    // On a compute worker: hand over at once.
-    env.executor->Schedule([env, plan = std::move(plan), times, response, done = std::move(done),
-                            result = std::move(result)]() mutable {
-      ComputedState state;
-      absl::Status status = result.status();
-      if (result.ok()) {
-        status = CompleteStereoResponse(*result, plan, times, *env.info, *env.clock, response);
-        state = {result->output.disparity_low, result->inference_scale};
-      }
-      if (status.ok()) env.metrics->RecordStereoCall(response->timings(), *result);
-      done(std::move(status), std::move(state));
-    });
-  };
-  return env.pipeline->SubmitStereo(std::move(job), std::move(complete));
+  std::function<void(absl::StatusOr<StereoJobResult>)> complete =
+      [env, plan = std::move(decoded.prepared.plan), times = decoded.times, response,
+       done = std::move(done)](absl::StatusOr<StereoJobResult> result) {
+        ComputedState state;
+        absl::Status status = result.status();
+        if (result.ok()) {
+          status = CompleteStereoResponse(*result, plan, times, *env.info, *env.clock, response);
+          state = {result->output.disparity_low, result->inference_scale};
+        }
+        if (status.ok()) env.metrics->RecordStereoCall(response->timings(), *result);
+        done(std::move(status), std::move(state));
+      };
+  return env.pipeline->SubmitStereo(std::move(job), OnExecutor(env.executor, std::move(complete)));
 }
 
 absl::StatusOr<DecodedMono> DecodeMono(const CallEnvironment& env,
@@ -78,22 +85,21 @@ absl::Status SubmitMono(const CallEnvironment& env, DecodedMono decoded,
                         const depth::v1::MonoRequest& request,
                         depth::v1::MonoResponse* response,
                         std::function<void(absl::Status)> done) {
-  auto complete = [env, encoding = request.encoding(), png16_scale = request.png16_scale(),
-                   times = decoded.times, response,
-                   done = std::move(done)](absl::StatusOr<MonoJobResult> result) mutable {
-    env.executor->Schedule([env, encoding, png16_scale, times, response, done = std::move(done),
-                            result = std::move(result)]() mutable {
-      absl::Status status = result.status();
-      if (result.ok()) {
-        status = CompleteMonoResponse(*result, encoding, png16_scale, times, *env.info,
-                                      *env.clock, response);
-        env.metrics->RecordStage("vfm", result->vfm_ms / 1e3);
-      }
-      done(std::move(status));
-    });
-  };
+  std::function<void(absl::StatusOr<MonoJobResult>)> complete =
+      [env, encoding = request.encoding(), png16_scale = request.png16_scale(),
+       times = decoded.times, response,
+       done = std::move(done)](absl::StatusOr<MonoJobResult> result) {
+        absl::Status status = result.status();
+        if (result.ok()) {
+          status = CompleteMonoResponse(*result, encoding, png16_scale, times, *env.info,
+                                        *env.clock, response);
+          env.metrics->RecordStage("vfm", result->vfm_ms / 1e3);
+        }
+        done(std::move(status));
+      };
   return env.pipeline->SubmitMono(std::move(decoded.image_rgb), decoded.deadline,
-                                  std::move(decoded.is_cancelled), std::move(complete));
+                                  std::move(decoded.is_cancelled),
+                                  OnExecutor(env.executor, std::move(complete)));
 }
 
 }  // namespace depth::server
