@@ -45,6 +45,10 @@ struct ClientOptions {
   int keepalive_timeout_ms = 20000;
   // Sent as "authorization: Bearer <token>" on every call; "" = none.
   std::string bearer_token;
+  // Sent as "depth-client-id" on every call: the server shares its queues
+  // fairly between callers, and without tokens it tells them apart by this
+  // id (at most 128 characters), else by their address; "" = none.
+  std::string client_id;
   TlsOptions tls;
   RetryOptions retry;
 };

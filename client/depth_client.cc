@@ -66,6 +66,7 @@ std::unique_ptr<grpc::ClientContext> DepthClient::NewContext(bool bounded) const
   if (!options_.bearer_token.empty()) {
     context->AddMetadata("authorization", absl::StrCat("Bearer ", options_.bearer_token));
   }
+  if (!options_.client_id.empty()) context->AddMetadata("depth-client-id", options_.client_id);
   return context;
 }
 
@@ -119,6 +120,7 @@ absl::StatusOr<MonoResult> DepthClient::EstimateMono(const v1::Image& image,
   *request.mutable_image() = image;
   request.set_encoding(options.encoding);
   request.set_png16_scale(options.png16_scale);
+  request.set_priority(options.priority);
   std::unique_ptr<grpc::ClientContext> context = NewContext(true);
   v1::MonoResponse response;
   const grpc::Status status = stub_->EstimateMono(context.get(), request, &response);

@@ -26,6 +26,8 @@ struct MonoCallOptions {
   v1::MapEncoding encoding = v1::MAP_ENCODING_FLOAT32;
   // PNG16 scale; 0 = 256.
   float png16_scale = 0;
+  // Scheduling class (server README: flows, classes and limits).
+  v1::Priority priority = v1::PRIORITY_UNSPECIFIED;
   std::string tag;
 };
 

@@ -58,6 +58,8 @@ ABSL_FLAG(int64_t, deadline_ms, kClientDefaults.deadline_ms,
           "Deadline of each call in ms (0 = none; streams: none)");
 ABSL_FLAG(std::string, token, kClientDefaults.bearer_token,
           "Bearer token sent as 'authorization: Bearer <token>'");
+ABSL_FLAG(std::string, client_id, kClientDefaults.client_id,
+          "Sent as depth-client-id: the caller the server shares its queues fairly with");
 ABSL_FLAG(bool, tls, kClientDefaults.tls.enabled, "Use TLS");
 ABSL_FLAG(std::string, tls_ca, kClientDefaults.tls.root_certs_path,
           "PEM file of the CA that signs the server certificate");
@@ -98,6 +100,8 @@ ABSL_FLAG(std::string, encoding, EncodingName(kMonoDefaults.call.encoding),
           "Map encoding on the wire: float32, float16, png16");
 ABSL_FLAG(double, focal_baseline, 0, "Focal length (px) x baseline (m); > 0 also returns depth");
 ABSL_FLAG(int, latency_budget_ms, 0, "Latency budget per call in ms (0 = none)");
+ABSL_FLAG(std::string, priority, "normal",
+          "Scheduling class: high, normal or background (stereo, stream, bench, mono)");
 ABSL_FLAG(std::string, policy, "all", "Stream frame policy: all or latest");
 ABSL_FLAG(int, window, kStreamDefaults.stream.window, "Stream frames in flight");
 ABSL_FLAG(bool, warm_start, false, "Stream: start each frame from the previous one");
@@ -142,7 +146,7 @@ struct UsageError {
 };
 
 const std::vector<std::string> kConnectionFlags = {
-    "server", "deadline_ms", "token", "tls", "tls_ca", "tls_cert",
+    "server", "deadline_ms", "token", "client_id", "tls", "tls_ca", "tls_cert",
     "tls_key", "tls_server_name", "retries", "keepalive_ms", "max_message_mb"};
 
 ClientOptions ClientFromFlags() {
@@ -150,6 +154,7 @@ ClientOptions ClientFromFlags() {
   o.target = absl::GetFlag(FLAGS_server);
   o.deadline_ms = absl::GetFlag(FLAGS_deadline_ms);
   o.bearer_token = absl::GetFlag(FLAGS_token);
+  o.client_id = absl::GetFlag(FLAGS_client_id);
   o.tls.enabled = absl::GetFlag(FLAGS_tls);
   o.tls.root_certs_path = absl::GetFlag(FLAGS_tls_ca);
   o.tls.cert_chain_path = absl::GetFlag(FLAGS_tls_cert);
@@ -171,9 +176,18 @@ v1::MapEncoding EncodingFromFlag() {
   throw UsageError{absl::StrCat("--encoding must be float32, float16 or png16, not ", name)};
 }
 
+v1::Priority PriorityFromFlag() {
+  const std::string name = absl::GetFlag(FLAGS_priority);
+  if (name == "normal") return v1::PRIORITY_NORMAL;
+  if (name == "high") return v1::PRIORITY_HIGH;
+  if (name == "background") return v1::PRIORITY_BACKGROUND;
+  throw UsageError{absl::StrCat("--priority must be high, normal or background, not ", name)};
+}
+
 depth::client::StereoCallOptions CallFromFlags() {
   depth::client::StereoCallOptions call;
   v1::StereoOptions& stereo = call.stereo;
+  stereo.set_priority(PriorityFromFlag());
   stereo.set_iterations(absl::GetFlag(FLAGS_iters));
   stereo.set_encoding(EncodingFromFlag());
   stereo.set_focal_baseline(absl::GetFlag(FLAGS_focal_baseline));
@@ -233,6 +247,7 @@ absl::Status Mono() {
   o.image_path = Required(FLAGS_image, "image");
   o.out_dir = Required(FLAGS_out_dir, "out_dir");
   o.call.encoding = EncodingFromFlag();
+  o.call.priority = PriorityFromFlag();
   return cli::RunMono(o);
 }
 
@@ -326,20 +341,20 @@ const std::vector<Command>& Commands() {
       {"stereo", "Estimate disparity of one pair; writes PFM/PNG maps to --out_dir",
        {"left", "right", "out_dir", "iters", "mono_left", "mono_right", "encoding",
         "focal_baseline", "latency_budget_ms", "gt", "gt_scale", "calib", "outputs",
-        "min_confidence", "max_disparity"},
+        "min_confidence", "max_disparity", "priority"},
        Stereo},
       {"mono", "Monocular relative depth of one image; writes mono.pfm, mono_color.png",
-       {"image", "out_dir", "encoding"},
+       {"image", "out_dir", "encoding", "priority"},
        Mono},
       {"stream", "Stream a sequence; writes <out_dir>/<frame>/ per answered frame",
        {"left_glob", "right_glob", "video", "left_video", "right_video", "out_dir", "max_frames",
         "policy", "window", "iters", "encoding", "focal_baseline", "latency_budget_ms",
         "warm_start", "color_min", "color_max", "calib", "outputs", "min_confidence",
-        "max_disparity"},
+        "max_disparity", "priority"},
        Stream},
       {"bench", "Load test: send one pair repeatedly with --concurrency calls in flight",
        {"left", "right", "concurrency", "requests", "duration_s", "iters", "encoding",
-        "latency_budget_ms"},
+        "latency_budget_ms", "priority"},
        Bench},
       {"eval", "Score every pair of a Middlebury 2014 or KITTI 2015 folder (bad-1/2/3, EPE, D1)",
        {"dataset", "format", "iters", "encoding", "latency_budget_ms", "max_disparity"},

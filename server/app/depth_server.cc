@@ -218,9 +218,9 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
 }
 
 absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
-  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials =
-      MakeServerCredentials(options.security);
-  if (!credentials.ok()) return credentials.status();
+  absl::StatusOr<ServerSecurity> security = MakeServerSecurity(options.security);
+  if (!security.ok()) return security.status();
+  options.service.tenants = security->tenants;
   options.service.limits.max_response_bytes = options.max_message_bytes;
   // Remap tables of raw calibrated pairs, shared by every call.
   Rectifier::Options rectifier;
@@ -236,7 +236,8 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(absl::StrCat(options.host, ":", options.port), *credentials, &port_);
+  builder.AddListeningPort(absl::StrCat(options.host, ":", options.port), security->credentials,
+                           &port_);
   builder.SetMaxReceiveMessageSize(int(options.max_message_bytes));
   builder.SetMaxSendMessageSize(int(options.max_message_bytes));
   builder.RegisterService(service_.get());

@@ -63,6 +63,9 @@ ABSL_FLAG(uint64_t, max_pixels, Defaults().service.limits.image.max_pixels,
 ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes, "Largest gRPC message");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
+ABSL_FLAG(uint32_t, max_inflight_per_client, Defaults().service.max_inflight_per_client,
+          "Unary calls and stream frames one caller (token tenant, depth-client-id or peer "
+          "address) may have in flight; beyond it RESOURCE_EXHAUSTED. 0 = no limit");
 ABSL_FLAG(int64_t, max_memory_mb, Defaults().max_memory_mb,
           "Memory budget in MiB for the batches computing at once: a request reserves its "
           "estimated peak while it computes, waits while others hold the room and is refused "
@@ -78,7 +81,9 @@ ABSL_FLAG(depth::model::Precision, precision, Defaults().compute.precision,
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate chain (enables TLS)");
 ABSL_FLAG(std::string, tls_key, "", "PEM server private key");
 ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certificates (mTLS)");
-ABSL_FLAG(std::string, auth_token_file, "", "Accepted bearer tokens, one per line (needs TLS)");
+ABSL_FLAG(std::string, auth_token_file, "",
+          "Accepted bearer tokens, one per line: TOKEN [TENANT [WEIGHT [MAX_PRIORITY]]] "
+          "(needs TLS)");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
 ABSL_FLAG(int, lame_duck_ms, 1000,
           "On SIGTERM, how long new calls are refused with UNAVAILABLE (retryable on another "
@@ -137,6 +142,7 @@ int main(int argc, char** argv) {
   options.service.limits.max_iterations = absl::GetFlag(FLAGS_max_iters);
   options.service.limits.image.max_pixels = absl::GetFlag(FLAGS_max_pixels);
   options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
+  options.service.max_inflight_per_client = absl::GetFlag(FLAGS_max_inflight_per_client);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
   options.build_engines = depth::server::BuildEngines;

@@ -4,6 +4,7 @@ add_library(depth_scheduling STATIC
   batch_queue.cc
   depth_pipeline.cc
   executor.cc
+  flow.cc
   largest_fit.cc
   memory_budget.cc
   memory_limit.cc)

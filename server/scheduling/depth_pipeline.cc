@@ -323,6 +323,7 @@ absl::Status DepthPipeline::SubmitStereo(StereoJob job,
   item.memory_bytes = VfmBytes(size.width, size.height, 2);
   item.deadline = job.deadline;
   item.is_cancelled = job.is_cancelled;
+  item.flow = job.flow;
   item.done = [this, job = std::move(job), partial = std::move(partial),
                done = std::move(done)](absl::StatusOr<VfmOutput> raw,
                                        const ItemTiming& timing) mutable {
@@ -377,6 +378,7 @@ absl::Status DepthPipeline::SubmitStereoStage(
   item.input = std::move(job.input);
   item.deadline = job.deadline;
   item.is_cancelled = std::move(job.is_cancelled);
+  item.flow = std::move(job.flow);
   item.done = [partial = std::move(partial), done = std::move(done)](
                   absl::StatusOr<StereoOutput> out, const ItemTiming& timing) mutable {
     if (!out.ok()) {
@@ -391,9 +393,9 @@ absl::Status DepthPipeline::SubmitStereoStage(
   return stereo_pool_->Submit(std::move(item));
 }
 
-absl::Status DepthPipeline::SubmitMono(cv::Mat image_rgb, absl::Time deadline,
-                                       std::function<bool()> is_cancelled,
+absl::Status DepthPipeline::SubmitMono(MonoJob job,
                                        std::function<void(absl::StatusOr<MonoJobResult>)> done) {
+  const cv::Mat& image_rgb = job.image_rgb;
   if (!has_vfm()) {
     return absl::FailedPreconditionError(
         "this server has no monocular model: start it with --vfm_weights or --vfm_torchscript");
@@ -408,10 +410,11 @@ absl::Status DepthPipeline::SubmitMono(cv::Mat image_rgb, absl::Time deadline,
   VfmPool::Item item;
   item.batch_key = absl::StrCat(SizeKey(image_rgb), "/mono");
   item.memory_bytes = bytes;
-  item.input.images = {std::move(image_rgb)};
+  item.input.images = {std::move(job.image_rgb)};
   item.input.estimate_mono = true;
-  item.deadline = deadline;
-  item.is_cancelled = std::move(is_cancelled);
+  item.deadline = job.deadline;
+  item.is_cancelled = std::move(job.is_cancelled);
+  item.flow = std::move(job.flow);
   item.done = [done = std::move(done)](absl::StatusOr<VfmOutput> raw, const ItemTiming& timing) {
     if (!raw.ok()) {
       done(raw.status());

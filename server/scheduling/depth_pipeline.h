@@ -40,8 +40,9 @@
 #include "absl/time/time.h"
 #include "server/engine_api/engine.h"
 #include "server/base/clock.h"
-#include "server/scheduling/memory_budget.h"
+#include "server/scheduling/flow.h"
 #include "server/scheduling/largest_fit.h"
+#include "server/scheduling/memory_budget.h"
 #include "server/scheduling/worker_pool.h"
 
 namespace depth::server {
@@ -63,6 +64,15 @@ struct StereoJob {
   // Too large for the memory budget: run at the smallest scale that fits
   // instead of RESOURCE_EXHAUSTED.
   bool allow_downscale = false;
+  // Its class and fair share in both pools.
+  Flow flow;
+};
+
+struct MonoJob {
+  cv::Mat image_rgb;
+  absl::Time deadline = absl::InfiniteFuture();
+  std::function<bool()> is_cancelled;
+  Flow flow;
 };
 
 struct StereoJobResult {
@@ -126,9 +136,7 @@ class DepthPipeline {
 
   absl::Status SubmitStereo(StereoJob job,
                             std::function<void(absl::StatusOr<StereoJobResult>)> done);
-  absl::Status SubmitMono(cv::Mat image_rgb, absl::Time deadline,
-                          std::function<bool()> is_cancelled,
-                          std::function<void(absl::StatusOr<MonoJobResult>)> done);
+  absl::Status SubmitMono(MonoJob job, std::function<void(absl::StatusOr<MonoJobResult>)> done);
 
   // The inference scale SubmitStereo would run `job` at (a function of its
   // size and options alone), or the RESOURCE_EXHAUSTED it would return. A

@@ -6,12 +6,13 @@
 // limit; Schedule for the completion of work already admitted, always taken
 // (the pipeline's queues bound how much of it there can be). Neither blocks.
 // Every task taken runs exactly once, also those still queued when the
-// executor is destroyed.
+// executor is destroyed. Waiting tasks run in batch_queue.h's order of their
+// flows: strict between classes, fair between flows, so one caller's flood of
+// decodes does not delay another caller's frame.
 #ifndef DEPTH_SERVER_SCHEDULING_EXECUTOR_H_
 #define DEPTH_SERVER_SCHEDULING_EXECUTOR_H_
 
 #include <cstddef>
-#include <deque>
 #include <functional>
 #include <memory>
 #include <thread>
@@ -21,6 +22,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "server/scheduling/batch_queue.h"
+#include "server/scheduling/flow.h"
 
 namespace depth::server {
 
@@ -29,9 +32,9 @@ class Executor {
   virtual ~Executor() = default;
   // UNAVAILABLE (retryable: the load is transient, another replica may have
   // room) when the queue is full; the task is then dropped unrun.
-  virtual absl::Status TrySchedule(std::function<void()> task) = 0;
+  virtual absl::Status TrySchedule(std::function<void()> task, const Flow& flow) = 0;
   // Always taken.
-  virtual void Schedule(std::function<void()> task) = 0;
+  virtual void Schedule(std::function<void()> task, const Flow& flow) = 0;
 };
 
 class ThreadPoolExecutor final : public Executor {
@@ -47,8 +50,8 @@ class ThreadPoolExecutor final : public Executor {
   // Runs what is queued, then joins the threads.
   ~ThreadPoolExecutor() override;
 
-  absl::Status TrySchedule(std::function<void()> task) override;
-  void Schedule(std::function<void()> task) override;
+  absl::Status TrySchedule(std::function<void()> task, const Flow& flow) override;
+  void Schedule(std::function<void()> task, const Flow& flow) override;
 
  private:
   explicit ThreadPoolExecutor(const Options& options);
@@ -56,7 +59,8 @@ class ThreadPoolExecutor final : public Executor {
 
   const size_t max_queued_;
   absl::Mutex mu_;
-  std::deque<std::function<void()>> tasks_ ABSL_GUARDED_BY(mu_);
+  // Tasks are ready at once: one per batch, no delay, no bound of its own.
+  BatchQueue<std::function<void()>> tasks_ ABSL_GUARDED_BY(mu_);
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::vector<std::thread> threads_;
 };

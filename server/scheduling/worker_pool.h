@@ -9,6 +9,9 @@
 // queued (it is then never computed), or with the batch's error (a runner
 // that throws fails only its batch, with INTERNAL).
 //
+// Batches are picked by batch_queue.h's policy: strict between the items'
+// classes, fair between their flows.
+//
 // With a memory budget, a batch is cut so that its items' memory_bytes sum to
 // at most the budget's capacity, and the worker reserves that sum before it
 // computes (waiting, in arrival order, while other batches hold the room; the
@@ -30,8 +33,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
-#include "server/scheduling/batch_queue.h"
 #include "server/base/clock.h"
+#include "server/scheduling/batch_queue.h"
+#include "server/scheduling/flow.h"
 #include "server/scheduling/memory_budget.h"
 
 namespace depth::server {
@@ -47,6 +51,8 @@ struct WorkItem {
   In input;
   // Items with different keys never share a batch.
   std::string batch_key;
+  // Whose item it is: its class and fair share (batch_queue.h).
+  Flow flow;
   absl::Time deadline = absl::InfiniteFuture();
   // Least compute time the item needs: it is dropped when its batch would
   // start later than deadline - min_compute.
@@ -74,6 +80,8 @@ class PoolObserver {
   virtual void OnBatch(const std::string& pool, size_t batch_size) {}
   virtual void OnQueueDepth(const std::string& pool, size_t depth) {}
   virtual void OnDropped(const std::string& pool, absl::StatusCode code) {}
+  // How long an item of `priority` waited in the queue, computed or dropped.
+  virtual void OnQueueWait(const std::string& pool, Priority priority, absl::Duration wait) {}
 };
 
 struct WorkerPoolOptions {
@@ -121,8 +129,9 @@ class WorkerPool {
     absl::MutexLock lock(&mu_);
     if (stopping_) return absl::UnavailableError(options_.name + " pool is shutting down");
     const std::string key = item.batch_key;
+    const Flow flow = item.flow;
     const absl::Time now = clock_.Now();
-    if (absl::Status s = queue_.Push(Queued{std::move(item), now}, key, now); !s.ok()) {
+    if (absl::Status s = queue_.Push(Queued{std::move(item), now}, key, flow, now); !s.ok()) {
       return absl::UnavailableError(absl::StrCat(options_.name, " ", s.message()));
     }
     ReportDepth();
@@ -221,6 +230,7 @@ class WorkerPool {
     const absl::Time start = clock_.Now();
     std::vector<Queued*> live;
     for (Queued& q : batch) {
+      if (observer_) observer_->OnQueueWait(options_.name, q.item.flow.priority, start - q.enqueued);
       ItemTiming timing{absl::ToDoubleMilliseconds(start - q.enqueued), 0};
       if (q.item.is_cancelled && q.item.is_cancelled()) {
         Drop(q, absl::CancelledError("cancelled while queued"), timing);

@@ -1,15 +1,18 @@
 # The gRPC edge: the service, its calls and streams, credentials, metrics and
 # their endpoint. No LibTorch: the engines come in through the pipeline.
 add_library(depth_service STATIC
+  callers.cc
   calls.cc
   depth_service.cc
+  inflight_limiter.cc
   metrics_http_server.cc
   server_credentials.cc
   server_metrics.cc
   stream_session.cc
+  tenants.cc
   warm_start.cc)
 target_link_libraries(depth_service PUBLIC
   depth_codec depth_scheduling depth_engine_api depth_proto
-  gRPC::grpc++ prometheus-cpp::core
+  gRPC::grpc++ prometheus-cpp::core OpenSSL::Crypto
   absl::status absl::statusor absl::strings absl::synchronization absl::time
-  absl::flat_hash_set Threads::Threads)
+  absl::flat_hash_map Threads::Threads)

@@ -23,13 +23,20 @@ absl::Status CheckCallOpen(const CallEnvironment& env, const CallStart& call) {
 // worker, which must only hand the result over.
 template <typename Result>
 std::function<void(absl::StatusOr<Result>)> OnExecutor(
-    Executor* executor, std::function<void(absl::StatusOr<Result>)> done) {
-  return [executor, done = std::move(done)](absl::StatusOr<Result> result) {
-    executor->Schedule([done, result = std::move(result)]() mutable { done(std::move(result)); });
+    Executor* executor, Flow flow, std::function<void(absl::StatusOr<Result>)> done) {
+  return [executor, flow = std::move(flow), done = std::move(done)](absl::StatusOr<Result> result) {
+    executor->Schedule([done, result = std::move(result)]() mutable { done(std::move(result)); },
+                       flow);
   };
 }
 
 }  // namespace
+
+Flow ExecutorFlow(const CallStart& call, int requested_priority) {
+  return Flow{call.flow_id,
+              AdmitPriority(call.caller, requested_priority, "").value_or(Priority::kNormal),
+              call.caller.weight};
+}
 
 absl::Time BudgetDeadline(const CallStart& call, uint32_t latency_budget_ms) {
   if (latency_budget_ms == 0) return call.deadline;
@@ -41,6 +48,9 @@ absl::StatusOr<DecodedStereo> DecodeStereo(const CallEnvironment& env,
                                            const depth::v1::StereoOptions& options,
                                            const CallStart& call) {
   if (absl::Status open = CheckCallOpen(env, call); !open.ok()) return open;
+  absl::StatusOr<Priority> priority =
+      AdmitPriority(call.caller, options.priority(), "options.priority");
+  if (!priority.ok()) return priority.status();
   absl::StatusOr<PreparedStereo> prepared = PrepareStereo(request, options, *env.limits);
   if (!prepared.ok()) return prepared.status();
   DecodedStereo decoded{*std::move(prepared), CallTimes{call.start, 0}};
@@ -48,6 +58,7 @@ absl::StatusOr<DecodedStereo> DecodeStereo(const CallEnvironment& env,
   StereoJob& job = decoded.prepared.job;
   job.deadline = job.input.deadline = BudgetDeadline(call, options.latency_budget_ms());
   job.is_cancelled = call.is_cancelled;
+  job.flow = Flow{call.flow_id, *priority, call.caller.weight};
   return decoded;
 }
 
@@ -56,6 +67,7 @@ absl::Status SubmitStereo(const CallEnvironment& env, DecodedStereo decoded,
                           std::function<void(absl::Status, ComputedState)> done) {
   // The job moves into the pipeline; the plan and times stay for completion.
   StereoJob job = std::move(decoded.prepared.job);
+  Flow flow = job.flow;
   std::function<void(absl::StatusOr<StereoJobResult>)> complete =
       [env, plan = std::move(decoded.prepared.plan), times = decoded.times, response,
        done = std::move(done)](absl::StatusOr<StereoJobResult> result) {
@@ -68,17 +80,22 @@ absl::Status SubmitStereo(const CallEnvironment& env, DecodedStereo decoded,
         if (status.ok()) env.metrics->RecordStereoCall(response->timings(), *result);
         done(std::move(status), std::move(state));
       };
-  return env.pipeline->SubmitStereo(std::move(job), OnExecutor(env.executor, std::move(complete)));
+  return env.pipeline->SubmitStereo(
+      std::move(job), OnExecutor(env.executor, std::move(flow), std::move(complete)));
 }
 
 absl::StatusOr<DecodedMono> DecodeMono(const CallEnvironment& env,
                                        const depth::v1::MonoRequest& request,
                                        const CallStart& call) {
   if (absl::Status open = CheckCallOpen(env, call); !open.ok()) return open;
+  absl::StatusOr<Priority> priority = AdmitPriority(call.caller, request.priority(), "priority");
+  if (!priority.ok()) return priority.status();
   absl::StatusOr<cv::Mat> image = PrepareMono(request, *env.limits);
   if (!image.ok()) return image.status();
-  return DecodedMono{*std::move(image), call.deadline, call.is_cancelled,
-                     CallTimes{call.start, MillisSince(*env.clock, call.start)}};
+  return DecodedMono{
+      MonoJob{*std::move(image), call.deadline, call.is_cancelled,
+              Flow{call.flow_id, *priority, call.caller.weight}},
+      CallTimes{call.start, MillisSince(*env.clock, call.start)}};
 }
 
 absl::Status SubmitMono(const CallEnvironment& env, DecodedMono decoded,
@@ -97,9 +114,9 @@ absl::Status SubmitMono(const CallEnvironment& env, DecodedMono decoded,
         }
         done(std::move(status));
       };
-  return env.pipeline->SubmitMono(std::move(decoded.image_rgb), decoded.deadline,
-                                  std::move(decoded.is_cancelled),
-                                  OnExecutor(env.executor, std::move(complete)));
+  Flow flow = decoded.job.flow;
+  return env.pipeline->SubmitMono(std::move(decoded.job),
+                                  OnExecutor(env.executor, std::move(flow), std::move(complete)));
 }
 
 }  // namespace depth::server

@@ -17,6 +17,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <string>
 
 #include <opencv2/core/mat.hpp>
 
@@ -29,6 +30,7 @@
 #include "server/codec/stereo_request.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
+#include "server/service/callers.h"
 #include "server/service/server_metrics.h"
 
 namespace depth::server {
@@ -50,7 +52,16 @@ struct CallStart {
   absl::Time deadline = absl::InfiniteFuture();
   // True once the caller has gone; may be empty.
   std::function<bool()> is_cancelled;
+  Caller caller;
+  // The fair-share flow of its jobs: the caller's id for unary calls, one
+  // of its own for each stream.
+  std::string flow_id;
 };
+
+// The flow of a call's tasks on the executor, before its priority is
+// checked: a class the call may not ask for counts as NORMAL until decoding
+// refuses it.
+Flow ExecutorFlow(const CallStart& call, int requested_priority);
 
 // The deadline of a request started at `start`: the call's, tightened by a
 // latency budget (0 = none).
@@ -64,7 +75,8 @@ struct DecodedStereo {
 };
 
 // CANCELLED or DEADLINE_EXCEEDED when the call is already over; else
-// PrepareStereo's result (INVALID_ARGUMENT naming the field, ...).
+// PrepareStereo's result (INVALID_ARGUMENT naming the field, ...), and
+// AdmitPriority's for options.priority (the job's flow).
 absl::StatusOr<DecodedStereo> DecodeStereo(const CallEnvironment& env,
                                            const depth::v1::StereoRequest& request,
                                            const depth::v1::StereoOptions& options,
@@ -84,9 +96,7 @@ absl::Status SubmitStereo(const CallEnvironment& env, DecodedStereo decoded,
                           std::function<void(absl::Status, ComputedState)> done);
 
 struct DecodedMono {
-  cv::Mat image_rgb;
-  absl::Time deadline = absl::InfiniteFuture();
-  std::function<bool()> is_cancelled;
+  MonoJob job;
   CallTimes times;
 };
 

@@ -4,7 +4,9 @@
 #include <chrono>
 #include <utility>
 
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "server/service/server_credentials.h"
 #include "server/service/stream_session.h"
 
 namespace depth::server {
@@ -32,7 +34,8 @@ DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics*
     : options_(options),
       metrics_(metrics),
       executor_(executor),
-      clock_(clock ? *clock : RealClock::Get()) {}
+      clock_(clock ? *clock : RealClock::Get()),
+      limiter_(options.max_inflight_per_client) {}
 
 DepthServiceImpl::~DepthServiceImpl() { Stop(); }
 
@@ -51,19 +54,59 @@ void DepthServiceImpl::Stop() {
   if (pipeline_) pipeline_->Shutdown();
 }
 
-std::function<void(const absl::Status&)> DepthServiceImpl::UnaryFinisher(
-    const char* rpc, grpc::ServerUnaryReactor* reactor, absl::Time start) const {
+DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
+                                                           grpc::CallbackServerContext* context,
+                                                           int requested_priority) {
+  UnaryCall unary;
+  absl::StatusOr<CallStart> call = StartOf(context);
+  unary.call.start = clock_.Now();
+  unary.accepted = CheckAccepting();
+  if (unary.accepted.ok()) unary.accepted = call.status();
+  RequestLabels labels{std::string(PriorityLabel(requested_priority))};
+  auto slot = std::make_shared<InflightLimiter::Slot>();
+  if (unary.accepted.ok()) {
+    unary.call = *std::move(call);
+    labels.tenant = unary.call.caller.metrics_tenant;
+    absl::StatusOr<InflightLimiter::Slot> acquired = limiter_.Acquire(unary.call.caller.id);
+    if (acquired.ok()) {
+      *slot = *std::move(acquired);
+    } else {
+      unary.accepted = acquired.status();
+    }
+  }
   metrics_->UnaryStarted(rpc);
-  return [metrics = metrics_, &clock = clock_, rpc, reactor, start](const absl::Status& status) {
-    metrics->RecordRequest(rpc, status.code(), MillisSince(clock, start) / 1e3);
+  unary.reactor = context->DefaultReactor();
+  unary.finish = [metrics = metrics_, &clock = clock_, rpc, reactor = unary.reactor,
+                  start = unary.call.start,
+                  labels = std::move(labels), slot](const absl::Status& status) {
+    slot->Release();
+    metrics->RecordRequest(rpc, status.code(), MillisSince(clock, start) / 1e3, labels);
     metrics->UnaryFinished(rpc);
     reactor->Finish(ToGrpcStatus(status));
   };
+  return unary;
 }
 
-CallStart DepthServiceImpl::StartOf(grpc::CallbackServerContext* context) const {
-  return CallStart{clock_.Now(), TransportDeadline(context, clock_),
-                   [context] { return context->IsCancelled(); }};
+absl::StatusOr<CallStart> DepthServiceImpl::StartOf(grpc::CallbackServerContext* context) const {
+  const Tenant* tenant = nullptr;
+  if (options_.tenants != nullptr) {
+    // The token processor has checked the token and named its tenant.
+    for (const grpc::string_ref& name : context->auth_context()->FindPropertyValues(kTenantProperty)) {
+      tenant = options_.tenants->FindByName(absl::string_view(name.data(), name.size()));
+    }
+    if (tenant == nullptr) return absl::UnauthenticatedError("the call carries no known tenant");
+  }
+  absl::string_view client_id;
+  const auto& metadata = context->client_metadata();
+  if (auto it = metadata.find(kClientIdMetadata); it != metadata.end()) {
+    client_id = absl::string_view(it->second.data(), it->second.size());
+  }
+  absl::StatusOr<Caller> caller = IdentifyCaller(tenant, client_id, context->peer());
+  if (!caller.ok()) return caller.status();
+  CallStart call{clock_.Now(), TransportDeadline(context, clock_),
+                 [context] { return context->IsCancelled(); }, *std::move(caller)};
+  call.flow_id = call.caller.id;
+  return call;
 }
 
 absl::Status DepthServiceImpl::CheckAccepting() const {
@@ -77,12 +120,11 @@ absl::Status DepthServiceImpl::CheckAccepting() const {
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerContext* context,
                                                            const StereoRequest* request,
                                                            StereoResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const CallStart call = StartOf(context);
-  auto finish = UnaryFinisher("EstimateStereo", reactor, call.start);
-  absl::Status accepted = CheckAccepting();
-  if (accepted.ok()) {
-    accepted = executor_->TrySchedule([this, call, request, response, finish] {
+  UnaryCall unary = AcceptUnary("EstimateStereo", context, request->options().priority());
+  if (unary.accepted.ok()) {
+    const Flow flow = ExecutorFlow(unary.call, request->options().priority());
+    unary.accepted = executor_->TrySchedule([this, call = unary.call, request, response,
+                                             finish = unary.finish] {
       absl::StatusOr<DecodedStereo> decoded =
           DecodeStereo(env_, *request, request->options(), call);
       if (!decoded.ok()) {
@@ -94,21 +136,20 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerC
           env_, *std::move(decoded), response,
           [finish](absl::Status status, ComputedState) { finish(status); });
       if (!submitted.ok()) finish(submitted);
-    });
+    }, flow);
   }
-  if (!accepted.ok()) finish(accepted);
-  return reactor;
+  if (!unary.accepted.ok()) unary.finish(unary.accepted);
+  return unary.reactor;
 }
 
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerContext* context,
                                                          const depth::v1::MonoRequest* request,
                                                          depth::v1::MonoResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const CallStart call = StartOf(context);
-  auto finish = UnaryFinisher("EstimateMono", reactor, call.start);
-  absl::Status accepted = CheckAccepting();
-  if (accepted.ok()) {
-    accepted = executor_->TrySchedule([this, call, request, response, finish] {
+  UnaryCall unary = AcceptUnary("EstimateMono", context, request->priority());
+  if (unary.accepted.ok()) {
+    const Flow flow = ExecutorFlow(unary.call, request->priority());
+    unary.accepted = executor_->TrySchedule([this, call = unary.call, request, response,
+                                             finish = unary.finish] {
       absl::StatusOr<DecodedMono> decoded = DecodeMono(env_, *request, call);
       if (!decoded.ok()) {
         finish(decoded.status());
@@ -117,10 +158,10 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerCon
       response->set_tag(request->tag());
       absl::Status submitted = SubmitMono(env_, *std::move(decoded), *request, response, finish);
       if (!submitted.ok()) finish(submitted);
-    });
+    }, flow);
   }
-  if (!accepted.ok()) finish(accepted);
-  return reactor;
+  if (!unary.accepted.ok()) unary.finish(unary.accepted);
+  return unary.reactor;
 }
 
 grpc::ServerUnaryReactor* DepthServiceImpl::GetServerInfo(grpc::CallbackServerContext* context,
@@ -143,13 +184,13 @@ class DepthServiceImpl::StreamReactor final
       private StreamSink {
  public:
   // `accepting` is read before the session's environment: SetReady publishes
-  // the pipeline before the flag.
-  StreamReactor(DepthServiceImpl* service, grpc::CallbackServerContext* context,
-                const absl::Status& accepting)
+  // the pipeline before the flag. An error in `call` fails the stream.
+  StreamReactor(DepthServiceImpl* service, const absl::Status& accepting,
+                absl::StatusOr<CallStart> call)
       : service_(service),
-        session_(Environment(*service), this, TransportDeadline(context, service->clock_)) {
+        session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
-    session_.Start(accepting);
+    session_.Start(accepting.ok() ? call.status() : accepting);
   }
 
   void OnReadDone(bool ok) override { session_.OnReadDone(ok); }
@@ -161,8 +202,8 @@ class DepthServiceImpl::StreamReactor final
   }
 
  private:
-  static StreamEnvironment Environment(const DepthServiceImpl& service) {
-    return StreamEnvironment{service.env_, service.options_.stream_window};
+  static StreamEnvironment Environment(DepthServiceImpl& service) {
+    return StreamEnvironment{service.env_, service.options_.stream_window, &service.limiter_};
   }
 
   void StartRead(StereoRequest* request) override { ServerBidiReactor::StartRead(request); }
@@ -180,7 +221,10 @@ class DepthServiceImpl::StreamReactor final
 grpc::ServerBidiReactor<StereoRequest, StereoResponse>* DepthServiceImpl::StreamStereo(
     grpc::CallbackServerContext* context) {
   const absl::Status accepting = CheckAccepting();
-  return new StreamReactor(this, context, accepting);
+  absl::StatusOr<CallStart> call = StartOf(context);
+  // Each stream is a flow of its own.
+  if (call.ok()) absl::StrAppend(&call->flow_id, "/stream-", streams_started_.fetch_add(1));
+  return new StreamReactor(this, accepting, std::move(call));
 }
 
 }  // namespace depth::server

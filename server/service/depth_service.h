@@ -6,6 +6,10 @@
 // the stream's logic. absl::Status from inside becomes grpc::Status here and
 // nowhere else.
 //
+// Each call's caller (callers.h) is its token's tenant, else its
+// depth-client-id metadata, else its peer's address: the caller's unary calls
+// share one fair-share flow, each stream has its own.
+//
 // Until SetReady is called (models loaded and warm) and after StartDraining,
 // new calls are answered UNAVAILABLE.
 #ifndef DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
@@ -23,7 +27,9 @@
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
 #include "server/service/calls.h"
+#include "server/service/inflight_limiter.h"
 #include "server/service/server_metrics.h"
+#include "server/service/tenants.h"
 
 namespace depth::server {
 
@@ -32,6 +38,11 @@ struct ServiceOptions {
   // Frames of one stream read but not yet answered; the server stops reading
   // the stream while this many are outstanding.
   uint32_t stream_window = 4;
+  // Unary calls and stream frames one caller (callers.h) may have in flight;
+  // beyond it RESOURCE_EXHAUSTED. 0 = no limit.
+  uint32_t max_inflight_per_client = 0;
+  // The token file's tenants (server_credentials.h); null without tokens.
+  std::shared_ptr<const TenantTable> tenants;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);
@@ -69,13 +80,20 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
 
   // OK when calls are accepted now.
   absl::Status CheckAccepting() const;
-  // Counts a unary call in flight; the returned function (call it once) ends
-  // it with `status`, recording it in the metrics.
-  std::function<void(const absl::Status&)> UnaryFinisher(const char* rpc,
-                                                         grpc::ServerUnaryReactor* reactor,
-                                                         absl::Time start) const;
-  // What a call of `context` arriving now knows of itself.
-  CallStart StartOf(grpc::CallbackServerContext* context) const;
+  // A unary call as accepted: `accepted` is OK when it may go on to the
+  // executor; `finish` (call it once, also when not accepted) ends it with a
+  // status, recording it in the metrics and releasing its in-flight slot.
+  struct UnaryCall {
+    grpc::ServerUnaryReactor* reactor = nullptr;  // the context's default
+    CallStart call;
+    std::function<void(const absl::Status&)> finish;
+    absl::Status accepted;
+  };
+  UnaryCall AcceptUnary(const char* rpc, grpc::CallbackServerContext* context,
+                        int requested_priority);
+  // What a call of `context` arriving now knows of itself (its flow is the
+  // caller's), or the error identifying its caller.
+  absl::StatusOr<CallStart> StartOf(grpc::CallbackServerContext* context) const;
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;
@@ -85,6 +103,8 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   depth::v1::ServerInfo info_;
   // Set by SetReady, read-only after it.
   CallEnvironment env_;
+  InflightLimiter limiter_;
+  std::atomic<uint64_t> streams_started_{0};
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};
 };

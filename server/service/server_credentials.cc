@@ -7,10 +7,8 @@
 
 #include <grpcpp/security/auth_metadata_processor.h>
 
-#include "absl/container/flat_hash_set.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/strip.h"
 
 namespace depth::server {
 namespace {
@@ -25,13 +23,13 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) 
 
 class BearerTokenProcessor final : public grpc::AuthMetadataProcessor {
  public:
-  explicit BearerTokenProcessor(absl::flat_hash_set<std::string> tokens)
-      : tokens_(std::move(tokens)) {}
+  explicit BearerTokenProcessor(std::shared_ptr<const TenantTable> tenants)
+      : tenants_(std::move(tenants)) {}
 
   // Compares strings only: no need for a separate thread.
   bool IsBlocking() const override { return false; }
 
-  grpc::Status Process(const InputMetadata& metadata, grpc::AuthContext*,
+  grpc::Status Process(const InputMetadata& metadata, grpc::AuthContext* context,
                        OutputMetadata* consumed, OutputMetadata*) override {
     if (auto path = metadata.find(":path");
         path != metadata.end() &&
@@ -44,37 +42,27 @@ class BearerTokenProcessor final : public grpc::AuthMetadataProcessor {
       return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing bearer token");
     }
     absl::string_view value(header->second.data(), header->second.size());
-    if (!absl::ConsumePrefix(&value, "Bearer ") || !tokens_.contains(value)) {
+    // RFC 7235: the scheme is case-insensitive.
+    const Tenant* tenant = nullptr;
+    if (absl::StartsWithIgnoreCase(value, "bearer ")) {
+      tenant = tenants_->FindByToken(value.substr(7));
+    }
+    if (tenant == nullptr) {
       return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "invalid bearer token");
     }
+    context->AddProperty(kTenantProperty, tenant->name);
     consumed->insert(std::make_pair(std::string(header->first.data(), header->first.size()),
                                     std::string(header->second.data(), header->second.size())));
     return grpc::Status::OK;
   }
 
  private:
-  const absl::flat_hash_set<std::string> tokens_;
+  const std::shared_ptr<const TenantTable> tenants_;
 };
-
-absl::StatusOr<absl::flat_hash_set<std::string>> ReadTokens(const std::string& path) {
-  absl::StatusOr<std::string> text = ReadFile(path, "--auth_token_file");
-  if (!text.ok()) return text.status();
-  absl::flat_hash_set<std::string> tokens;
-  std::istringstream lines(*text);
-  for (std::string line; std::getline(lines, line);) {
-    absl::string_view token = absl::StripAsciiWhitespace(line);
-    if (!token.empty() && token[0] != '#') tokens.insert(std::string(token));
-  }
-  if (tokens.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("--auth_token_file: no token in ", path));
-  }
-  return tokens;
-}
 
 }  // namespace
 
-absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
-    const SecurityOptions& options) {
+absl::StatusOr<ServerSecurity> MakeServerSecurity(const SecurityOptions& options) {
   const bool tls = !options.tls_cert.empty() || !options.tls_key.empty();
   if (!tls) {
     if (!options.tls_client_ca.empty()) {
@@ -84,7 +72,7 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
       return absl::InvalidArgumentError(
           "--auth_token_file needs TLS (--tls_cert, --tls_key): tokens must not travel in clear text");
     }
-    return grpc::InsecureServerCredentials();
+    return ServerSecurity{grpc::InsecureServerCredentials(), nullptr};
   }
   if (options.tls_cert.empty() || options.tls_key.empty()) {
     return absl::InvalidArgumentError("give both --tls_cert and --tls_key");
@@ -101,14 +89,18 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
     ssl.pem_root_certs = *ca;
     ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
   }
-  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::SslServerCredentials(ssl);
+  ServerSecurity security{grpc::SslServerCredentials(ssl), nullptr};
   if (!options.auth_token_file.empty()) {
-    absl::StatusOr<absl::flat_hash_set<std::string>> tokens = ReadTokens(options.auth_token_file);
-    if (!tokens.ok()) return tokens.status();
-    credentials->SetAuthMetadataProcessor(
-        std::make_shared<BearerTokenProcessor>(*std::move(tokens)));
+    absl::StatusOr<std::string> text = ReadFile(options.auth_token_file, "--auth_token_file");
+    if (!text.ok()) return text.status();
+    absl::StatusOr<TenantTable> tenants =
+        TenantTable::Parse(*text, absl::StrCat("--auth_token_file ", options.auth_token_file));
+    if (!tenants.ok()) return tenants.status();
+    security.tenants = std::make_shared<const TenantTable>(*std::move(tenants));
+    security.credentials->SetAuthMetadataProcessor(
+        std::make_shared<BearerTokenProcessor>(security.tenants));
   }
-  return credentials;
+  return security;
 }
 
 }  // namespace depth::server

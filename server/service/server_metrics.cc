@@ -38,8 +38,18 @@ const char* CacheEventName(CacheEvent event) {
 ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry>()) {
   requests_ = &prometheus::BuildCounter()
                    .Name("depth_requests_total")
-                   .Help("Finished RPCs (streams count each frame) by method and status code")
+                   .Help("Finished RPCs (streams count each frame) by method, status code and "
+                         "the priority asked for")
                    .Register(*registry_);
+  tenant_requests_ = &prometheus::BuildCounter()
+                          .Name("depth_tenant_requests_total")
+                          .Help("Finished RPCs (streams count each frame) by tenant of the token "
+                                "file (\"other\" for tenants it does not name) and status code")
+                          .Register(*registry_);
+  queue_wait_ = &prometheus::BuildHistogram()
+                     .Name("depth_queue_wait_seconds")
+                     .Help("Time a request waited in a pool's queue, by pool and priority class")
+                     .Register(*registry_);
   request_latency_ = &prometheus::BuildHistogram()
                           .Name("depth_request_latency_seconds")
                           .Help("End-to-end latency of an RPC (per frame for streams)")
@@ -125,8 +135,13 @@ absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& host, int por
   return exposer_->port();
 }
 
-void ServerMetrics::RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds) {
-  requests_->Add({{"rpc", rpc}, {"code", CodeName(code)}}).Increment();
+void ServerMetrics::RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds,
+                                  const RequestLabels& labels) {
+  requests_->Add({{"rpc", rpc}, {"code", CodeName(code)}, {"priority", labels.priority}})
+      .Increment();
+  if (!labels.tenant.empty()) {
+    tenant_requests_->Add({{"tenant", labels.tenant}, {"code", CodeName(code)}}).Increment();
+  }
   request_latency_->Add({{"rpc", rpc}}, LatencyBuckets()).Observe(seconds);
 }
 
@@ -187,6 +202,12 @@ void ServerMetrics::OnBatch(const std::string& pool, size_t batch_size) {
 
 void ServerMetrics::OnQueueDepth(const std::string& pool, size_t depth) {
   queue_depth_->Add({{"pool", pool}}).Set(double(depth));
+}
+
+void ServerMetrics::OnQueueWait(const std::string& pool, Priority priority, absl::Duration wait) {
+  queue_wait_->Add({{"pool", pool}, {"priority", std::string(PriorityName(priority))}},
+                   LatencyBuckets())
+      .Observe(absl::ToDoubleSeconds(wait));
 }
 
 void ServerMetrics::OnDropped(const std::string& pool, absl::StatusCode code) {

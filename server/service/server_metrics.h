@@ -12,8 +12,9 @@
 #include "absl/synchronization/mutex.h"
 #include "depth/v1/depth_service.pb.h"
 #include "server/engine_api/engine.h"
-#include "server/scheduling/depth_pipeline.h"
 #include "server/base/lru_cache.h"
+#include "server/scheduling/depth_pipeline.h"
+#include "server/scheduling/flow.h"
 #include "server/scheduling/memory_budget.h"
 #include "server/scheduling/worker_pool.h"
 #include "server/service/metrics_http_server.h"
@@ -29,6 +30,14 @@ class Histogram;
 
 namespace depth::server {
 
+// A finished request's labels, each bounded by the API or the configuration.
+struct RequestLabels {
+  // callers.h's PriorityLabel of the class it asked for.
+  std::string priority = "normal";
+  // Caller::metrics_tenant; empty: not counted per tenant.
+  std::string tenant;
+};
+
 class ServerMetrics final : public PoolObserver {
  public:
   ServerMetrics();
@@ -37,7 +46,8 @@ class ServerMetrics final : public PoolObserver {
   // Serves /metrics on host:port (port 0 picks one). Returns the bound port.
   absl::StatusOr<int> StartExposer(const std::string& host, int port);
 
-  void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds);
+  void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds,
+                     const RequestLabels& labels = {});
   void RecordStage(const std::string& stage, double seconds);
   void RecordCacheEvent(const std::string& engine, CacheEvent event);
   // The shared rectification tables' cache (server/codec/rectifier.h).
@@ -59,6 +69,7 @@ class ServerMetrics final : public PoolObserver {
   void OnBatch(const std::string& pool, size_t batch_size) override;
   void OnQueueDepth(const std::string& pool, size_t depth) override;
   void OnDropped(const std::string& pool, absl::StatusCode code) override;
+  void OnQueueWait(const std::string& pool, Priority priority, absl::Duration wait) override;
 
   // Reports `budget`'s capacity, bytes reserved (now and at most) and
   // waiting reservations, read at each scrape; null stops it. The budget must
@@ -72,6 +83,8 @@ class ServerMetrics final : public PoolObserver {
   std::shared_ptr<prometheus::Registry> registry_;
   std::unique_ptr<MetricsHttpServer> exposer_;
   prometheus::Family<prometheus::Counter>* requests_;
+  prometheus::Family<prometheus::Counter>* tenant_requests_;
+  prometheus::Family<prometheus::Histogram>* queue_wait_;
   prometheus::Family<prometheus::Histogram>* request_latency_;
   prometheus::Family<prometheus::Histogram>* stage_latency_;
   prometheus::Family<prometheus::Histogram>* batch_size_;

@@ -20,8 +20,8 @@ absl::Status InFrame(uint64_t index, const absl::Status& status) {
 }  // namespace
 
 StreamSession::StreamSession(const StreamEnvironment& environment, StreamSink* sink,
-                             absl::Time call_deadline)
-    : env_(environment), sink_(sink), call_deadline_(call_deadline) {}
+                             CallStart call)
+    : env_(environment), sink_(sink), call_(std::move(call)) {}
 
 StreamSession::~StreamSession() {
   // Finish may come from the executor, whose thread may still hold mu_ when
@@ -79,6 +79,14 @@ void StreamSession::OnReadDone(bool ok) {
     } else if (has_calibration_) {
       *read.request.mutable_calibration() = stream_calibration_;
     }
+    if (failed_.ok() && env_.limiter != nullptr) {
+      absl::StatusOr<InflightLimiter::Slot> slot = env_.limiter->Acquire(call_.caller.id);
+      if (slot.ok()) {
+        in_flight_.emplace(read.index, *std::move(slot));
+      } else {
+        FailLocked(InFrame(read.index, slot.status()));
+      }
+    }
     ++frames_read_;
     if (failed_.ok()) {
       to_decode_.push_back(std::move(read));
@@ -94,8 +102,9 @@ void StreamSession::MaybeDecodeLocked() {
   auto read = std::make_shared<ReadFrame>(std::move(to_decode_.front()));
   to_decode_.pop_front();
   const uint64_t index = read->index;
-  absl::Status scheduled =
-      env_.call.executor->TrySchedule([this, read] { Decode(std::move(*read)); });
+  absl::Status scheduled = env_.call.executor->TrySchedule(
+      [this, read] { Decode(std::move(*read)); },
+      ExecutorFlow(call_, stream_options_.priority()));
   if (scheduled.ok()) {
     decoding_ = true;
   } else {
@@ -112,7 +121,8 @@ void StreamSession::Decode(ReadFrame read) {
     warm_start = stream_options_.warm_start();
   }
   // The expensive part, outside the lock.
-  const CallStart call{read.start, call_deadline_, [this] { return Failed(); }};
+  const CallStart call{read.start, call_.deadline, [this] { return Failed(); }, call_.caller,
+                       call_.flow_id};
   absl::StatusOr<DecodedStereo> decoded = DecodeStereo(env_.call, read.request, options, call);
   Frame frame;
   if (decoded.ok() && warm_start) {
@@ -139,6 +149,7 @@ void StreamSession::Decode(ReadFrame read) {
       } else {
         frame.index = read.index;
         frame.tag = read.request.tag();
+        frame.priority = options.priority();
         frame.decoded = *std::move(decoded);
         frame.reset_temporal_state = read.request.reset_temporal_state();
         AcceptFrameLocked(std::move(frame), to_submit);
@@ -205,8 +216,9 @@ void StreamSession::Submit(ToSubmit frames) {
 
 void StreamSession::OnFrameComputed(const std::shared_ptr<Frame>& frame, absl::Status status,
                                     ComputedState state) {
-  env_.call.metrics->RecordRequest("StreamStereo", status.code(),
-                                   MillisSince(*env_.call.clock, frame->decoded.times.start) / 1e3);
+  env_.call.metrics->RecordRequest(
+      "StreamStereo", status.code(), MillisSince(*env_.call.clock, frame->decoded.times.start) / 1e3,
+      RequestLabels{std::string(PriorityLabel(frame->priority)), call_.caller.metrics_tenant});
   ToSubmit to_submit;
   {
     absl::MutexLock lock(&mu_);
@@ -251,6 +263,7 @@ void StreamSession::OnWriteDone(bool ok) {
   if (!ok) {
     FailLocked(absl::CancelledError("the client stopped receiving"));
   } else if (!stats_written_pending_) {
+    in_flight_.erase(next_write_);
     pending_.erase(next_write_++);
   }
   WriteNextLocked();
@@ -276,6 +289,7 @@ void StreamSession::FailLocked(absl::Status status) {
   if (failed_.ok()) failed_ = std::move(status);
   waiting_.clear();
   to_decode_.clear();
+  in_flight_.clear();  // nothing more is answered
 }
 
 void StreamSession::MaybeFinishLocked() {

@@ -16,7 +16,8 @@
 // state, so frames are computed one after the other. Responses are written
 // one at a time in frame order; after the client half-closes and every frame
 // is answered, one last message carries the stats. Errors end the stream with
-// a status naming the frame.
+// a status naming the frame; so does a frame beyond the caller's
+// --max_inflight_per_client (RESOURCE_EXHAUSTED).
 //
 // Thread-safety: every method may be called from any thread. The session's
 // lock guards bookkeeping only: decoding, submitting and completing a frame
@@ -43,6 +44,7 @@
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.pb.h"
 #include "server/service/calls.h"
+#include "server/service/inflight_limiter.h"
 #include "server/service/warm_start.h"
 
 namespace depth::server {
@@ -63,12 +65,15 @@ struct StreamEnvironment {
   CallEnvironment call;
   // Frames read but not yet answered (ServiceOptions::stream_window).
   uint32_t stream_window = 0;
+  // Counts each read frame until it is answered; null: no limit.
+  InflightLimiter* limiter = nullptr;
 };
 
 class StreamSession {
  public:
-  // `call_deadline` bounds every frame (with each frame's latency budget).
-  StreamSession(const StreamEnvironment& environment, StreamSink* sink, absl::Time call_deadline);
+  // `call`'s deadline bounds every frame (with each frame's latency budget);
+  // its caller and flow are every frame's.
+  StreamSession(const StreamEnvironment& environment, StreamSink* sink, CallStart call);
   ~StreamSession();
 
   // Starts reading, or finishes at once with `accepting` when it is an error.
@@ -81,6 +86,7 @@ class StreamSession {
   struct Frame {
     uint64_t index = 0;
     std::string tag;
+    int priority = 0;  // as requested (metric label)
     DecodedStereo decoded;
     // Warm start only: the left view's thumbnail and the scale it runs at.
     cv::Mat thumbnail;
@@ -118,7 +124,7 @@ class StreamSession {
 
   const StreamEnvironment env_;
   StreamSink* const sink_;
-  const absl::Time call_deadline_;
+  const CallStart call_;
   absl::Mutex mu_;
   depth::v1::StereoRequest request_ ABSL_GUARDED_BY(mu_);
   // The first message's settings, which hold for the whole stream.
@@ -139,6 +145,8 @@ class StreamSession {
   std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
   WarmStart warm_start_ ABSL_GUARDED_BY(mu_);
   std::map<uint64_t, depth::v1::StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
+  // The limiter's hold on each frame read and not yet answered.
+  std::map<uint64_t, InflightLimiter::Slot> in_flight_ ABSL_GUARDED_BY(mu_);
   depth::v1::Timings timing_sum_ ABSL_GUARDED_BY(mu_);
   depth::v1::StereoResponse stats_message_ ABSL_GUARDED_BY(mu_);
   bool reading_ ABSL_GUARDED_BY(mu_) = false;

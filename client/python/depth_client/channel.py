@@ -30,6 +30,9 @@ class ChannelSettings:
     key: Optional[str] = None
     server_name: Optional[str] = None
     token: Optional[str] = None
+    # Sent as depth-client-id: without tokens the server tells callers apart
+    # by it (else by their address) to share its queues fairly.
+    client_id: Optional[str] = None
     # Deadline of each unary call; None or 0 = none. Streams are not bounded.
     deadline_s: Optional[float] = 30.0
     # Attempts per call on UNAVAILABLE, including the first; 1 = no retries.
@@ -44,6 +47,12 @@ class ChannelSettings:
             raise ValueError("cert, key: mutual TLS needs both a client certificate and its key")
         if (self.ca or self.cert or self.server_name) and not self.tls:
             raise ValueError("ca, cert, key, server_name: need tls=True")
+        if self.client_id is not None and (not isinstance(self.client_id, str)
+                                           or not 0 < len(self.client_id) <= 128
+                                           or not self.client_id.isprintable()
+                                           or not self.client_id.isascii()):
+            raise ValueError("client_id: must be 1 to 128 printable ASCII characters, "
+                             f"got {self.client_id!r}")
         if self.deadline_s is not None and not self.deadline_s >= 0:
             raise ValueError(f"deadline_s: must be >= 0 or None, got {self.deadline_s!r}")
         if not isinstance(self.retries, int) or self.retries < 1:
@@ -60,7 +69,12 @@ class ChannelSettings:
     def metadata(self) -> Optional[Tuple[Tuple[str, str], ...]]:
         # Per-call metadata rather than call credentials, which gRPC refuses
         # on insecure channels (trusted networks, tests).
-        return (("authorization", f"Bearer {self.token}"),) if self.token else None
+        metadata = []
+        if self.token:
+            metadata.append(("authorization", f"Bearer {self.token}"))
+        if self.client_id:
+            metadata.append(("depth-client-id", self.client_id))
+        return tuple(metadata) or None
 
     def service_config(self) -> str:
         config = {"loadBalancingConfig": [{"round_robin": {}}]}

@@ -20,7 +20,7 @@ from depth_client.client import DepthClient
 from depth_client.errors import DepthError
 from depth_client.files import (_cv2, read_ground_truth, read_pfm, write_color, write_pfm,
                                 write_png16)
-from depth_client.messages import ALL_STEREO_OUTPUTS, MAP_NAMES, StereoResult
+from depth_client.messages import ALL_STEREO_OUTPUTS, MAP_NAMES, PRIORITIES, StereoResult
 from depth_client.wire import DEFAULT_ENCODING, ENCODINGS
 
 PROG = "depth_client"
@@ -50,6 +50,9 @@ def _connection_flags(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--token", default="",
                        help="Bearer token sent as 'authorization: Bearer <token>'")
     # absl style: --tls, --tls=true, --notls.
+    group.add_argument("--client_id", default="",
+                       help="Sent as depth-client-id: the caller the server shares its queues "
+                            "fairly with")
     group.add_argument("--tls", type=_bool, nargs="?", const=True, default=defaults.tls,
                        help="Use TLS")
     group.add_argument("--notls", dest="tls", action="store_false", help=argparse.SUPPRESS)
@@ -82,6 +85,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="Map encoding on the wire")
     stereo.add_argument("--focal_baseline", type=float, default=0,
                         help="Focal length (px) x baseline (m); > 0 also returns depth")
+    stereo.add_argument("--priority", default="normal", choices=tuple(PRIORITIES),
+                        help="Scheduling class")
     stereo.add_argument("--latency_budget_ms", type=int, default=0,
                         help="Latency budget per call in ms (0 = none)")
     stereo.add_argument("--gt", default="", help="Ground-truth disparity PNG (0 = unknown) for bad-2")
@@ -99,6 +104,8 @@ def _parser() -> argparse.ArgumentParser:
     mono.add_argument("--out_dir", required=True, help="Output folder (created)")
     mono.add_argument("--encoding", default=DEFAULT_ENCODING, choices=tuple(ENCODINGS),
                       help="Map encoding on the wire")
+    mono.add_argument("--priority", default="normal", choices=tuple(PRIORITIES),
+                      help="Scheduling class")
     _connection_flags(mono)
 
     health = commands.add_parser("health", help="grpc.health.v1 check; exit 0 only when SERVING")
@@ -113,7 +120,8 @@ def _parser() -> argparse.ArgumentParser:
 def _client(args: argparse.Namespace) -> DepthClient:
     return DepthClient(args.server, tls=args.tls, ca=args.tls_ca or None,
                        cert=args.tls_cert or None, key=args.tls_key or None,
-                       token=args.token or None, deadline_s=args.deadline_ms / 1000.0,
+                       token=args.token or None, client_id=args.client_id or None,
+                       deadline_s=args.deadline_ms / 1000.0,
                        retries=args.retries, max_message_mb=args.max_message_mb,
                        server_name=args.tls_server_name or None, keepalive_ms=args.keepalive_ms)
 
@@ -253,7 +261,7 @@ def run_stereo(args: argparse.Namespace) -> None:
             args.left, args.right, outputs=outputs, iterations=args.iters,
             encoding=args.encoding, mono_left=mono_left, mono_right=mono_right,
             calibration=calibration, focal_baseline=args.focal_baseline,
-            latency_budget_ms=args.latency_budget_ms, tag="stereo")
+            latency_budget_ms=args.latency_budget_ms, priority=args.priority, tag="stereo")
     write_stereo_outputs(result, args.out_dir)
     if result.depth is not None and args.calib and calibration_in_metres(args.calib):
         write_depth_mm(os.path.join(args.out_dir, "depth_mm.png"), result.depth)
@@ -270,7 +278,8 @@ def run_stereo(args: argparse.Namespace) -> None:
 
 def run_mono(args: argparse.Namespace) -> None:
     with _client(args) as client:
-        result = client.estimate_mono(args.image, encoding=args.encoding, tag="mono")
+        result = client.estimate_mono(args.image, encoding=args.encoding,
+                                      priority=args.priority, tag="mono")
     os.makedirs(args.out_dir, exist_ok=True)
     write_pfm(os.path.join(args.out_dir, "mono.pfm"), result.mono)
     # 0 is the farthest point, not a hole.

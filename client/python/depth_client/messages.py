@@ -27,6 +27,8 @@ OUTPUTS = {
 MAP_NAMES = tuple(OUTPUTS)
 
 POLICIES = {"all": pb.FRAME_POLICY_ALL, "latest": pb.FRAME_POLICY_LATEST}
+PRIORITIES = {"normal": pb.PRIORITY_NORMAL, "high": pb.PRIORITY_HIGH,
+              "background": pb.PRIORITY_BACKGROUND}
 
 # What `python -m depth_client stereo` (like depthctl stereo) asks for.
 ALL_STEREO_OUTPUTS = ("disparity", "confidence", "scaled_mono_left", "scaled_mono_right",
@@ -112,6 +114,12 @@ def _nonnegative(value: Any, name: str) -> float:
     return float(value)
 
 
+def priority_of(priority: str) -> int:
+    if priority not in PRIORITIES:
+        raise ValueError(f"priority: must be 'high', 'normal' or 'background', not {priority!r}")
+    return PRIORITIES[priority]
+
+
 def _output_ids(outputs: Optional[Iterable[Union[str, int]]]) -> List[int]:
     if outputs is None:
         return []
@@ -136,9 +144,11 @@ def stereo_options(*, outputs: Optional[Iterable[Union[str, int]]] = None, itera
                    latency_budget_ms: int = 0, max_disparity: int = 0,
                    inference_scale: float = 0.0, allow_downscale: bool = False,
                    vol_downsample: Optional[int] = None, policy: Optional[str] = None,
-                   warm_start: bool = False, warm_start_iterations: int = 0) -> pb.StereoOptions:
+                   warm_start: bool = False, warm_start_iterations: int = 0,
+                   priority: str = "normal") -> pb.StereoOptions:
     """StereoOptions from the calls' keyword options (see StereoOptions in the
-    proto; `policy` 'all' or 'latest'); ValueError naming a bad one."""
+    proto; `policy` 'all' or 'latest'; `priority` 'high', 'normal' or
+    'background'); ValueError naming a bad one."""
     options = pb.StereoOptions(
         outputs=_output_ids(outputs),
         iterations=_nonnegative_int(iterations, "iterations"),
@@ -151,7 +161,8 @@ def stereo_options(*, outputs: Optional[Iterable[Union[str, int]]] = None, itera
         inference_scale=_nonnegative(inference_scale, "inference_scale"),
         allow_downscale=bool(allow_downscale),
         warm_start=bool(warm_start),
-        warm_start_iterations=_nonnegative_int(warm_start_iterations, "warm_start_iterations"))
+        warm_start_iterations=_nonnegative_int(warm_start_iterations, "warm_start_iterations"),
+        priority=priority_of(priority))
     if vol_downsample is not None:
         options.vol_downsample = _nonnegative_int(vol_downsample, "vol_downsample")
     if policy is not None:
@@ -194,10 +205,12 @@ def stereo_request(left: ImageInput, right: ImageInput, *, options: pb.StereoOpt
 
 
 def mono_request(image: ImageInput, *, encoding: str = DEFAULT_ENCODING,
-                 png16_scale: float = 0.0, tag: str = "") -> pb.MonoRequest:
+                 png16_scale: float = 0.0, priority: str = "normal",
+                 tag: str = "") -> pb.MonoRequest:
     return pb.MonoRequest(tag=tag, image=encode_image(image, "image"),
                           encoding=encoding_of(encoding),
-                          png16_scale=_nonnegative(png16_scale, "png16_scale"))
+                          png16_scale=_nonnegative(png16_scale, "png16_scale"),
+                          priority=priority_of(priority))
 
 
 def _rectification(response: pb.StereoResponse) -> Optional[Rectification]:

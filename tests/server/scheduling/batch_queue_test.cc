@@ -51,8 +51,8 @@ TEST(BatchQueueTest, OnlyEqualKeysShareABatch) {
 
 TEST(BatchQueueTest, OldestKeyGoesFirstAndBatchesAreCapped) {
   BatchQueue<int> q(Options(2, 0));
-  ASSERT_TRUE(q.Push(10, "late", kT0 + absl::Milliseconds(1)).ok());
   ASSERT_TRUE(q.Push(20, "early", kT0).ok());
+  ASSERT_TRUE(q.Push(10, "late", kT0 + absl::Milliseconds(1)).ok());
   ASSERT_TRUE(q.Push(21, "early", kT0 + absl::Milliseconds(2)).ok());
   ASSERT_TRUE(q.Push(22, "early", kT0 + absl::Milliseconds(3)).ok());
   const absl::Time later = kT0 + absl::Seconds(1);
@@ -86,7 +86,7 @@ TEST(BatchingOptionsTest, RejectsNonsense) {
   EXPECT_TRUE(ValidateBatchingOptions(Options(1, 0, 1)).ok());
 }
 
-}  // namespace
+
 TEST(BatchQueueTest, ACostCapCutsBatchesAndMakesThemReadyAtOnce) {
   // Each task costs its value; at most 100 per batch.
   BatchQueue<int> q(Options(8, 1'000'000), [](const int& x) { return int64_t(x); }, 100);
@@ -105,4 +105,115 @@ TEST(BatchQueueTest, ACostCapCutsBatchesAndMakesThemReadyAtOnce) {
   EXPECT_EQ(*last, (std::vector<int>{90}));
 }
 
+// --- Flows and classes -------------------------------------------------
+
+Flow Of(std::string id, Priority priority = Priority::kNormal, double weight = 1) {
+  return Flow{std::move(id), priority, weight};
+}
+
+// Pops batches until the queue is empty, at a time when all are ready.
+std::vector<int> Drain(BatchQueue<int>& q) {
+  std::vector<int> order;
+  while (auto batch = q.PopReady(kT0 + absl::Hours(1))) {
+    order.insert(order.end(), batch->begin(), batch->end());
+  }
+  return order;
+}
+
+TEST(BatchQueueFairnessTest, AStreamFrameOvertakesAnotherFlowsBacklog) {
+  BatchQueue<int> q(Options(1, 0));
+  for (int i = 0; i < 8; ++i) ASSERT_TRUE(q.Push(i, "k", Of("flood"), kT0).ok());
+  EXPECT_EQ(*q.PopReady(kT0), std::vector<int>{0});  // in progress
+  ASSERT_TRUE(q.Push(100, "k", Of("stream"), kT0 + absl::Milliseconds(1)).ok());
+  EXPECT_EQ(Drain(q), (std::vector<int>{100, 1, 2, 3, 4, 5, 6, 7}));
+}
+
+TEST(BatchQueueFairnessTest, BackloggedFlowsAlternate) {
+  BatchQueue<int> q(Options(1, 0));
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(q.Push(i, "k", Of("a"), kT0).ok());
+  for (int i = 10; i < 13; ++i) ASSERT_TRUE(q.Push(i, "k", Of("b"), kT0).ok());
+  EXPECT_EQ(Drain(q), (std::vector<int>{0, 10, 1, 11, 2, 12}));
+}
+
+TEST(BatchQueueFairnessTest, WeightsSetTheShares) {
+  BatchQueue<int> q(Options(1, 0, /*max_queue=*/64));
+  for (int i = 0; i < 30; ++i) {
+    ASSERT_TRUE(q.Push(i, "k", Of("heavy", Priority::kNormal, 2), kT0).ok());
+    ASSERT_TRUE(q.Push(100 + i, "k", Of("light"), kT0).ok());
+  }
+  int heavy = 0;
+  for (int n = 0; n < 30; ++n) heavy += q.PopReady(kT0)->front() < 100;
+  EXPECT_EQ(heavy, 20);
+}
+
+TEST(BatchQueueFairnessTest, AnIdleFlowEarnsNoCredit) {
+  BatchQueue<int> q(Options(1, 0, /*max_queue=*/64));
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(q.Push(i, "k", Of("early"), kT0).ok());
+  for (int n = 0; n < 8; ++n) q.PopReady(kT0);  // "early" alone: the whole server
+  for (int i = 10; i < 13; ++i) ASSERT_TRUE(q.Push(i, "k", Of("late"), kT0).ok());
+  // "late" was idle while "early" ran 8: it gets its share from now on,
+  // not 8 in a row.
+  EXPECT_EQ(Drain(q), (std::vector<int>{10, 8, 11, 9, 12}));
+}
+
+TEST(BatchQueueFairnessTest, EqualKeysShareABatchAcrossFlows) {
+  BatchQueue<int> q(Options(3, 0));
+  ASSERT_TRUE(q.Push(1, "k", Of("a"), kT0).ok());
+  ASSERT_TRUE(q.Push(2, "k", Of("a"), kT0).ok());
+  ASSERT_TRUE(q.Push(3, "other", Of("b"), kT0).ok());
+  ASSERT_TRUE(q.Push(4, "k", Of("b"), kT0).ok());
+  // Start tags: a's 0 and 1, b's 0 and 1. The batch takes k's tasks in tag
+  // order, whichever flow they come from.
+  EXPECT_EQ(*q.PopReady(kT0), (std::vector<int>{1, 2, 4}));
+  EXPECT_EQ(*q.PopReady(kT0), std::vector<int>{3});
+}
+
+TEST(BatchQueuePriorityTest, HighArrivingBehindNormalRunsNext) {
+  BatchQueue<int> q(Options(1, 0));
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(q.Push(i, "k", Of("batch-job"), kT0).ok());
+  ASSERT_TRUE(q.Push(99, "k", Of("operator", Priority::kHigh), kT0 + absl::Seconds(1)).ok());
+  EXPECT_EQ(*q.PopReady(kT0 + absl::Seconds(1)), std::vector<int>{99});
+  EXPECT_EQ(*q.PopReady(kT0 + absl::Seconds(1)), std::vector<int>{0});
+}
+
+TEST(BatchQueuePriorityTest, BackgroundRunsOnlyWhenNothingElseWaits) {
+  BatchQueue<int> q(Options(1, 0));
+  ASSERT_TRUE(q.Push(1, "k", Of("bulk", Priority::kBackground), kT0).ok());
+  ASSERT_TRUE(q.Push(2, "k", Of("bulk", Priority::kBackground), kT0).ok());
+  ASSERT_TRUE(q.Push(10, "k", Of("robot"), kT0 + absl::Seconds(1)).ok());
+  ASSERT_TRUE(q.Push(20, "k", Of("operator", Priority::kHigh), kT0 + absl::Seconds(2)).ok());
+  EXPECT_EQ(Drain(q), (std::vector<int>{20, 10, 1, 2}));
+}
+
+TEST(BatchQueuePriorityTest, AHigherClassWaitingForCompanionsHoldsLowerOnes) {
+  BatchQueue<int> q(Options(4, /*delay_us=*/1000));
+  ASSERT_TRUE(q.Push(1, "k", Of("bulk", Priority::kBackground), kT0).ok());
+  const absl::Time high_pushed = kT0 + absl::Seconds(1);
+  ASSERT_TRUE(q.Push(2, "k", Of("robot", Priority::kHigh), high_pushed).ok());
+  // The background task has waited long enough, but running it now would
+  // put it before the high one.
+  EXPECT_FALSE(q.PopReady(high_pushed).has_value());
+  EXPECT_EQ(q.NextReadyTime(), high_pushed + absl::Milliseconds(1));
+  EXPECT_EQ(*q.PopReady(high_pushed + absl::Milliseconds(1)), std::vector<int>{2});
+  EXPECT_EQ(*q.PopReady(high_pushed + absl::Milliseconds(1)), std::vector<int>{1});
+}
+
+TEST(BatchQueuePriorityTest, ClassesNeverShareABatch) {
+  BatchQueue<int> q(Options(4, 0));
+  ASSERT_TRUE(q.Push(1, "k", Of("a", Priority::kHigh), kT0).ok());
+  ASSERT_TRUE(q.Push(2, "k", Of("a"), kT0).ok());
+  EXPECT_EQ(*q.PopReady(kT0), std::vector<int>{1});
+  EXPECT_EQ(*q.PopReady(kT0), std::vector<int>{2});
+}
+
+TEST(BatchQueuePriorityTest, OneFlowAloneKeepsArrivalOrderInEveryClass) {
+  BatchQueue<int> q(Options(1, 0));
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_TRUE(q.Push(i, "k", Of("only", Priority::kBackground), kT0).ok());
+  }
+  EXPECT_EQ(Drain(q), (std::vector<int>{0, 1, 2, 3}));
+  EXPECT_TRUE(q.empty());
+}
+
+}  // namespace
 }  // namespace depth::server

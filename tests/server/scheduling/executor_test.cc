@@ -4,7 +4,11 @@
 
 #include <atomic>
 #include <memory>
+#include <string>
+#include <vector>
 
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 
 namespace depth::server {
@@ -33,14 +37,14 @@ TEST(ThreadPoolExecutorTest, NewWorkBeyondTheBoundIsRefusedButCompletionsAreTake
                           running.Notify();
                           release.WaitForNotification();
                           ++ran;
-                        }).ok());
+                        }, Flow{}).ok());
     running.WaitForNotification();
-    ASSERT_TRUE(executor->TrySchedule([&] { ++ran; }).ok());
-    ASSERT_TRUE(executor->TrySchedule([&] { ++ran; }).ok());
-    const absl::Status refused = executor->TrySchedule([&] { ran += 100; });
+    ASSERT_TRUE(executor->TrySchedule([&] { ++ran; }, Flow{}).ok());
+    ASSERT_TRUE(executor->TrySchedule([&] { ++ran; }, Flow{}).ok());
+    const absl::Status refused = executor->TrySchedule([&] { ran += 100; }, Flow{});
     EXPECT_EQ(refused.code(), absl::StatusCode::kUnavailable) << refused;
     EXPECT_NE(refused.message().find("2 requests wait"), absl::string_view::npos) << refused;
-    executor->Schedule([&] { ++ran; });  // a completion: never refused
+    executor->Schedule([&] { ++ran; }, Flow{});  // a completion: never refused
     release.Notify();
   }  // destruction runs everything queued, then joins
   EXPECT_EQ(ran.load(), 4);
@@ -52,14 +56,45 @@ TEST(ThreadPoolExecutorTest, TheBoundCountsWaitingTasksOnly) {
   ASSERT_TRUE(executor->TrySchedule([&] {
                         running.Notify();
                         release.WaitForNotification();
-                      }).ok());
+                      }, Flow{}).ok());
   running.WaitForNotification();
-  ASSERT_TRUE(executor->TrySchedule([&] { second_ran.Notify(); }).ok());
-  EXPECT_FALSE(executor->TrySchedule([] {}).ok());
+  ASSERT_TRUE(executor->TrySchedule([&] { second_ran.Notify(); }, Flow{}).ok());
+  EXPECT_FALSE(executor->TrySchedule([] {}, Flow{}).ok());
   release.Notify();
   second_ran.WaitForNotification();
   // The queue has drained: there is room again.
-  EXPECT_TRUE(executor->TrySchedule([] {}).ok());
+  EXPECT_TRUE(executor->TrySchedule([] {}, Flow{}).ok());
+}
+
+// The decodes of one caller's flood do not delay another caller's frame
+// (the flood has just had its turn), and a higher class goes first.
+TEST(ThreadPoolExecutorTest, WaitingTasksRunFairlyBetweenFlowsAndByClass) {
+  absl::Mutex mu;
+  std::vector<std::string> order;
+  const auto task = [&](std::string name) {
+    return [&mu, &order, name] {
+      absl::MutexLock lock(&mu);
+      order.push_back(name);
+    };
+  };
+  absl::Notification release, running;
+  {
+    auto executor = MakeExecutor(1, 16);
+    ASSERT_TRUE(executor->TrySchedule([&] {
+                          running.Notify();
+                          release.WaitForNotification();
+                        }, Flow{"flood"}).ok());
+    running.WaitForNotification();
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_TRUE(executor->TrySchedule(task(absl::StrCat("flood", i)), Flow{"flood"}).ok());
+    }
+    ASSERT_TRUE(executor->TrySchedule(task("robot"), Flow{"robot"}).ok());
+    executor->Schedule(task("bulk"), Flow{"bulk", Priority::kBackground});
+    executor->Schedule(task("operator"), Flow{"operator", Priority::kHigh});
+    release.Notify();
+  }
+  EXPECT_EQ(order, (std::vector<std::string>{"operator", "robot", "flood0", "flood1", "flood2",
+                                             "bulk"}));
 }
 
 }  // namespace

@@ -21,6 +21,7 @@ class SquareRunner final : public BatchRunner<int, int> {
   struct Shared {
     absl::Mutex mu;
     std::vector<size_t> batch_sizes ABSL_GUARDED_BY(mu);
+    std::vector<int> inputs ABSL_GUARDED_BY(mu);  // in the order computed
     std::atomic<int> computed{0};
     absl::Notification* gate = nullptr;  // when set, Run waits for it
   };
@@ -30,6 +31,7 @@ class SquareRunner final : public BatchRunner<int, int> {
     {
       absl::MutexLock lock(&shared_->mu);
       shared_->batch_sizes.push_back(batch.size());
+      for (const int* x : batch) shared_->inputs.push_back(*x);
     }
     std::vector<int> out;
     for (const int* x : batch) {
@@ -56,10 +58,14 @@ WorkerPoolOptions Options(int workers, size_t max_batch, int64_t delay_us, size_
   return o;
 }
 
-std::unique_ptr<Pool> MakePool(const WorkerPoolOptions& options, SquareRunner::Shared* shared) {
-  auto pool = Pool::Create(options, [shared](int) -> absl::StatusOr<std::unique_ptr<Pool::Runner>> {
-    return std::make_unique<SquareRunner>(shared);
-  });
+std::unique_ptr<Pool> MakePool(const WorkerPoolOptions& options, SquareRunner::Shared* shared,
+                               PoolObserver* observer = nullptr) {
+  auto pool = Pool::Create(
+      options,
+      [shared](int) -> absl::StatusOr<std::unique_ptr<Pool::Runner>> {
+        return std::make_unique<SquareRunner>(shared);
+      },
+      observer);
   EXPECT_TRUE(pool.ok()) << pool.status();
   return std::move(*pool);
 }
@@ -107,6 +113,51 @@ TEST(WorkerPoolTest, FullQueueAnswersUnavailableAtOnce) {
   EXPECT_EQ(full.code(), absl::StatusCode::kUnavailable);
   gate.Notify();
   for (int i = 0; i < 3; ++i) EXPECT_TRUE(results[i].future.get().ok());
+}
+
+// Counts the queue waits reported per class.
+class WaitCounter final : public PoolObserver {
+ public:
+  void OnQueueWait(const std::string&, Priority priority, absl::Duration) override {
+    absl::MutexLock lock(&mu_);
+    ++waits_[int(priority)];
+  }
+  int waits(Priority priority) {
+    absl::MutexLock lock(&mu_);
+    return waits_[int(priority)];
+  }
+
+ private:
+  absl::Mutex mu_;
+  int waits_[kPriorityClasses] ABSL_GUARDED_BY(mu_) = {};
+};
+
+TEST(WorkerPoolTest, AHighItemQueuedBehindNormalOnesRunsNext) {
+  SquareRunner::Shared shared;
+  absl::Notification gate;
+  shared.gate = &gate;
+  WaitCounter waits;
+  auto pool = MakePool(Options(1, 1, 0), &shared, &waits);
+  std::vector<Result> results(5);
+  ASSERT_TRUE(pool->Submit(MakeItem(1, &results[0])).ok());
+  // Wait until the worker holds item 1, so the rest queue behind it.
+  while (pool->QueueDepth() != 0) absl::SleepFor(absl::Milliseconds(1));
+  for (int i = 1; i < 4; ++i) {
+    Pool::Item item = MakeItem(i + 1, &results[i]);
+    item.flow = Flow{"bulk", Priority::kNormal};
+    ASSERT_TRUE(pool->Submit(std::move(item)).ok());
+  }
+  Pool::Item urgent = MakeItem(5, &results[4]);
+  urgent.flow = Flow{"operator", Priority::kHigh};
+  ASSERT_TRUE(pool->Submit(std::move(urgent)).ok());
+  gate.Notify();
+  for (Result& r : results) EXPECT_TRUE(r.future.get().ok());
+  {
+    absl::MutexLock lock(&shared.mu);
+    EXPECT_EQ(shared.inputs, (std::vector<int>{1, 5, 2, 3, 4}));
+  }
+  EXPECT_EQ(waits.waits(Priority::kHigh), 1);
+  EXPECT_EQ(waits.waits(Priority::kNormal), 4);
 }
 
 TEST(WorkerPoolTest, ExpiredAndCancelledItemsAreNeverComputed) {

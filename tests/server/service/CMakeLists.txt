@@ -1,7 +1,7 @@
 # The gRPC edge with fake engines: none of these links LibTorch.
 depth_add_gtest(service_unit_test
-  SOURCES calls_test.cc metrics_http_server_test.cc server_metrics_test.cc stream_session_test.cc
-          warm_start_test.cc
+  SOURCES callers_test.cc calls_test.cc inflight_limiter_test.cc metrics_http_server_test.cc
+          server_metrics_test.cc stream_session_test.cc tenants_test.cc warm_start_test.cc
   LIBS depth_service)
 depth_add_gtest(depth_service_test SOURCES depth_service_test.cc
   LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)

@@ -23,11 +23,11 @@ namespace {
 // behind its back.
 class ManualExecutor final : public Executor {
  public:
-  absl::Status TrySchedule(std::function<void()> task) override {
-    Schedule(std::move(task));
+  absl::Status TrySchedule(std::function<void()> task, const Flow& flow) override {
+    Schedule(std::move(task), flow);
     return absl::OkStatus();
   }
-  void Schedule(std::function<void()> task) override {
+  void Schedule(std::function<void()> task, const Flow&) override {
     absl::MutexLock lock(&mu_);
     tasks_.push_back(std::move(task));
   }

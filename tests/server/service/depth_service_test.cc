@@ -67,6 +67,7 @@ struct ServerSetup {
   int64_t max_queue_delay_us = 0;
   size_t max_queue = 64;
   uint32_t stream_window = 4;
+  uint32_t max_inflight_per_client = 0;
   uint64_t max_pixels = 4096ull * 4096ull;
   // The server's clock: real, or the fixture's fake one.
   bool fake_clock = false;
@@ -151,6 +152,7 @@ class DepthServiceTest : public ::testing::Test {
       pool->batching.max_queue = setup.max_queue;
     }
     options.service.stream_window = setup.stream_window;
+    options.service.max_inflight_per_client = setup.max_inflight_per_client;
     options.service.limits.image.max_pixels = setup.max_pixels;
     if (setup.fake_clock) options.clock = &clock_;
     auto server = DepthServer::Start(std::move(options));
@@ -441,6 +443,52 @@ TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
   EXPECT_EQ(stereo_log_.items.load(), items_before + 1);  // the busy call only
 }
 
+// The caller of OccupyStereoWorker's call is its peer (no client id): a
+// second call of it is refused at once, while a caller naming itself has a
+// limit of its own.
+TEST_F(DepthServiceTest, ACallerBeyondItsInflightLimitIsRefusedAndOthersAreServed) {
+  ServerSetup setup;
+  setup.max_inflight_per_client = 1;
+  StartServer(setup);
+  std::thread busy = OccupyStereoWorker();
+  StereoResponse response;
+  const grpc::Status refused = Stereo(PairRequest(16, 16, 5), &response);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(refused.error_message().find("peer:ipv4:127.0.0.1 "), std::string::npos)
+      << refused.error_message();
+  EXPECT_NE(refused.error_message().find("--max_inflight_per_client=1"), std::string::npos);
+  std::thread other([this] {
+    grpc::ClientContext context;
+    context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(60)));
+    context.AddMetadata("depth-client-id", "robot-2");
+    StereoResponse answer;
+    const grpc::Status status = stub_->EstimateStereo(&context, PairRequest(16, 16, 6), &answer);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+  });
+  stereo_log_.gate.Open();
+  busy.join();
+  other.join();
+  EXPECT_TRUE(Stereo(PairRequest(16, 16, 7), &response).ok());  // its slot came back
+}
+
+TEST_F(DepthServiceTest, TheRequestedPriorityLabelsRequestAndQueueWaitMetrics) {
+  StartServer(ServerSetup{});
+  StereoRequest request = PairRequest(16, 16, 1);
+  request.mutable_options()->set_priority(depth::v1::PRIORITY_HIGH);
+  StereoResponse response;
+  ASSERT_TRUE(Stereo(request, &response).ok());
+  request.mutable_options()->set_priority(depth::v1::PRIORITY_BACKGROUND);
+  ASSERT_TRUE(Stereo(request, &response).ok());
+  const std::string metrics = server_->metrics().Serialize();
+  for (const char* line :
+       {"depth_requests_total{code=\"OK\",priority=\"high\",rpc=\"EstimateStereo\"} 1",
+        "depth_requests_total{code=\"OK\",priority=\"background\",rpc=\"EstimateStereo\"} 1",
+        "depth_queue_wait_seconds_count{pool=\"stereo\",priority=\"high\"} 1",
+        "depth_queue_wait_seconds_count{pool=\"stereo\",priority=\"background\"} 1"}) {
+    EXPECT_NE(metrics.find(line), std::string::npos) << line << "\n" << metrics;
+  }
+}
+
 TEST_F(DepthServiceTest, BadInputsAreInvalidArgumentNamingTheField) {
   ServerSetup setup;
   setup.max_pixels = 100000;
@@ -457,6 +505,9 @@ TEST_F(DepthServiceTest, BadInputsAreInvalidArgumentNamingTheField) {
          r->mutable_left()->set_data("\x89PNG\r\n\x1a\nbroken");
        }, "left.data"},
       {"zero size", [](StereoRequest* r) { r->mutable_left()->set_width(0); }, "left"},
+      {"unknown priority", [](StereoRequest* r) {
+         r->mutable_options()->set_priority(depth::v1::Priority(9));
+       }, "options.priority"},
       {"over max_pixels", [](StereoRequest* r) {
          SetRaw(RandomImage(400, 300, 1), r->mutable_left());
          SetRaw(RandomImage(400, 300, 2), r->mutable_right());

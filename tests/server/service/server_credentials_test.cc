@@ -34,7 +34,8 @@ class ServerCredentialsTest : public ::testing::Test {
     dir_ = new fs::path(fs::temp_directory_path() / absl::StrCat("depth_tls_", getpid()));
     fs::create_directories(*dir_);
     std::ofstream(*dir_ / "san.ext") << "subjectAltName=DNS:localhost,IP:127.0.0.1\n";
-    std::ofstream(*dir_ / "tokens.txt") << "# fleet tokens\n  secret-token  \n\n";
+    std::ofstream(*dir_ / "tokens.txt") << "# fleet tokens\n  secret-token  \n\n"
+                                           "ops-token operators 1 high  # may jump the queue\n";
     const std::string d = dir_->string();
     const std::string script = absl::StrCat(
         "cd ", d, " && ",
@@ -125,17 +126,57 @@ TEST_F(ServerCredentialsTest, BearerTokensAreCheckedButHealthStaysOpen) {
   EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
 }
 
+// Stereo on a tiny gray pair with `priority`, authorised by `authorization`.
+grpc::Status StereoWithPriority(const std::shared_ptr<grpc::Channel>& channel,
+                                const std::string& authorization, depth::v1::Priority priority) {
+  auto stub = depth::v1::DepthService::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(30)));
+  context.AddMetadata("authorization", authorization);
+  depth::v1::StereoRequest request;
+  for (depth::v1::Image* image : {request.mutable_left(), request.mutable_right()}) {
+    image->set_format(depth::v1::PIXEL_FORMAT_GRAY8);
+    image->set_width(64);
+    image->set_height(48);
+    image->set_data(std::string(64 * 48, '\x40'));
+  }
+  request.mutable_options()->set_priority(priority);
+  depth::v1::StereoResponse response;
+  return stub->EstimateStereo(&context, request, &response);
+}
+
+TEST_F(ServerCredentialsTest, ATenantAsksForItsHighestClassAtMost) {
+  Start({File("server.pem"), File("server.key"), "", File("tokens.txt")});
+  auto channel = TlsChannel(false);
+  // One-token lines keep the old meaning: NORMAL at most.
+  EXPECT_TRUE(StereoWithPriority(channel, "Bearer secret-token", depth::v1::PRIORITY_NORMAL).ok());
+  const grpc::Status denied =
+      StereoWithPriority(channel, "Bearer secret-token", depth::v1::PRIORITY_HIGH);
+  EXPECT_EQ(denied.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_NE(denied.error_message().find("'token-"), std::string::npos) << denied.error_message();
+  EXPECT_NE(denied.error_message().find("PRIORITY_HIGH"), std::string::npos);
+  // The scheme is case-insensitive (RFC 7235).
+  const grpc::Status high = StereoWithPriority(channel, "bearer ops-token", depth::v1::PRIORITY_HIGH);
+  EXPECT_TRUE(high.ok()) << high.error_message();
+  const std::string metrics = server_->metrics().Serialize();
+  EXPECT_NE(metrics.find("depth_tenant_requests_total{code=\"OK\",tenant=\"operators\"} 1"),
+            std::string::npos)
+      << metrics;
+  EXPECT_NE(metrics.find("depth_tenant_requests_total{code=\"OK\",tenant=\"other\"} 1"),
+            std::string::npos);
+}
+
 TEST(SecurityOptionsTest, InconsistentOptionsAreRejected) {
-  EXPECT_EQ(MakeServerCredentials({"", "", "", "tokens.txt"}).status().code(),
+  EXPECT_EQ(MakeServerSecurity({"", "", "", "tokens.txt"}).status().code(),
             absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(MakeServerCredentials({"cert.pem", ""}).status().code(),
+  EXPECT_EQ(MakeServerSecurity({"cert.pem", ""}).status().code(),
             absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(MakeServerCredentials({"", "", "ca.pem"}).status().code(),
+  EXPECT_EQ(MakeServerSecurity({"", "", "ca.pem"}).status().code(),
             absl::StatusCode::kInvalidArgument);
-  absl::Status missing = MakeServerCredentials({"/no/cert.pem", "/no/key.pem"}).status();
+  absl::Status missing = MakeServerSecurity({"/no/cert.pem", "/no/key.pem"}).status();
   EXPECT_EQ(missing.code(), absl::StatusCode::kNotFound);
   EXPECT_NE(missing.message().find("/no/cert.pem"), std::string::npos);
-  EXPECT_TRUE(MakeServerCredentials({}).ok());
+  EXPECT_TRUE(MakeServerSecurity({}).ok());
 }
 
 }  // namespace

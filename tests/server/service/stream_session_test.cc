@@ -143,7 +143,7 @@ class StreamSessionTest : public ::testing::Test {
 
 TEST_F(StreamSessionTest, AnswersInOrderWithinTheWindowThenStats) {
   RecordingSink sink;
-  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  StreamSession session(env_, &sink, CallStart{});
   session.Start(absl::OkStatus());
   for (int i = 0; i < 2; ++i) {
     StereoRequest r;
@@ -179,9 +179,43 @@ TEST_F(StreamSessionTest, AnswersInOrderWithinTheWindowThenStats) {
   EXPECT_EQ(written[3].stream_stats().dropped(), 0u);
 }
 
+// A stream's frames count against its caller's calls in flight: the frame
+// beyond the limit ends the stream naming it, the caller and the limit;
+// answered frames give their slot back.
+TEST_F(StreamSessionTest, AFrameBeyondTheCallersLimitEndsTheStream) {
+  InflightLimiter limiter(2);
+  env_.limiter = &limiter;
+  env_.stream_window = 4;
+  // Another call of the same caller holds one slot.
+  InflightLimiter::Slot unary = *limiter.Acquire("client:robot-7");
+  CallStart call;
+  call.caller.id = "client:robot-7";
+  call.flow_id = "client:robot-7/stream-0";
+  RecordingSink sink;
+  StreamSession session(env_, &sink, call);
+  session.Start(absl::OkStatus());
+  StereoRequest first;
+  SetPair(32, 24, 1, &first);
+  Send(session, sink, std::move(first));
+  ASSERT_TRUE(sink.AwaitWrite());
+  session.OnWriteDone(true);  // frame 0 answered: its slot is free again
+  EXPECT_EQ(limiter.InFlight("client:robot-7"), 1u);
+  for (int i = 1; i < 3; ++i) {
+    StereoRequest r;
+    SetPair(32, 24, i, &r);
+    Send(session, sink, std::move(r));
+  }
+  while (sink.AwaitWrite()) session.OnWriteDone(true);
+  const absl::Status status = sink.AwaitFinish();
+  EXPECT_EQ(status.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(status.message().find("frame 2: client:robot-7"), absl::string_view::npos) << status;
+  EXPECT_NE(status.message().find("--max_inflight_per_client=2"), absl::string_view::npos);
+  EXPECT_EQ(limiter.InFlight("client:robot-7"), 1u);  // the unary call's only
+}
+
 TEST_F(StreamSessionTest, AChangedFrameSizeEndsTheStreamNamingTheFrame) {
   RecordingSink sink;
-  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  StreamSession session(env_, &sink, CallStart{});
   session.Start(absl::OkStatus());
   StereoRequest first, second;
   SetPair(32, 24, 1, &first);
@@ -196,7 +230,7 @@ TEST_F(StreamSessionTest, AChangedFrameSizeEndsTheStreamNamingTheFrame) {
 
 TEST_F(StreamSessionTest, TheFirstCalibrationHoldsAndAChangeIsRefused) {
   RecordingSink sink;
-  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  StreamSession session(env_, &sink, CallStart{});
   session.Start(absl::OkStatus());
   StereoRequest first, second;
   SetPair(32, 24, 1, &first);
@@ -213,7 +247,7 @@ TEST_F(StreamSessionTest, TheFirstCalibrationHoldsAndAChangeIsRefused) {
 
 TEST_F(StreamSessionTest, ABadFrameIsRefusedNamingItAndItsField) {
   RecordingSink sink;
-  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  StreamSession session(env_, &sink, CallStart{});
   session.Start(absl::OkStatus());
   StereoRequest bad;
   SetPair(32, 24, 1, &bad);
@@ -227,7 +261,7 @@ TEST_F(StreamSessionTest, ABadFrameIsRefusedNamingItAndItsField) {
 
 TEST_F(StreamSessionTest, WarmStartOnlyFromAFrameOfTheSameInferenceScale) {
   RecordingSink sink;
-  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  StreamSession session(env_, &sink, CallStart{});
   session.Start(absl::OkStatus());
   depth::v1::StereoOptions full_size;
   full_size.set_warm_start(true);
@@ -260,7 +294,7 @@ TEST_F(StreamSessionTest, WarmStartOnlyFromAFrameOfTheSameInferenceScale) {
 
 TEST_F(StreamSessionTest, ARefusedCallFinishesWithoutReading) {
   RecordingSink sink;
-  StreamSession session(env_, &sink, absl::InfiniteFuture());
+  StreamSession session(env_, &sink, CallStart{});
   session.Start(absl::UnavailableError("server is shutting down"));
   EXPECT_EQ(sink.AwaitFinish().code(), absl::StatusCode::kUnavailable);
   EXPECT_FALSE(sink.ReadPending());
