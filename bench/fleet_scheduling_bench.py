@@ -3,13 +3,15 @@
 classes and limits"), measured with real clients.
 
 Starts an SGBM depth_server with one stereo worker on a free port and sends
-the Middlebury Aloe pair (opencv-doc, JPEG, decoded by the server):
+the Middlebury Aloe pair (opencv-doc, 640x554, as JPEG bytes decoded by the
+server; --shrink divides its sides):
   1. a stream paced at 2 frames/s, alone, then beside a client keeping 8 unary
      calls in flight (each client names itself with client_id): the stream's
      median and p90 per-frame latency, and the flood's throughput alone and
      beside the stream (work conservation);
   2. a 4-way NORMAL flood beside a 4-way BACKGROUND flood of another client:
-     NORMAL's share of the completions, then BACKGROUND's throughput once the
+     NORMAL's share of the completions (BACKGROUND's counted from its calls
+     sent within the window), then BACKGROUND's throughput once the
      NORMAL flood is gone against its throughput alone;
   3. one HIGH call arriving behind 8 queued NORMAL calls: its latency against
      the time of one call alone.
@@ -37,8 +39,19 @@ from depth_client import DepthClient
 ALOE = Path("/usr/share/doc/opencv-doc/examples/data")
 
 
-def aloe_pair() -> Tuple[str, str]:
-    return str(ALOE / "aloeL.jpg"), str(ALOE / "aloeR.jpg")
+def aloe_pair(shrink: int = 1) -> Tuple[bytes, bytes]:
+    """The Aloe pair as JPEG bytes, each side divided by `shrink`."""
+    import cv2
+    pair = []
+    for name in ("aloeL.jpg", "aloeR.jpg"):
+        image = cv2.imread(str(ALOE / name))
+        if shrink > 1:
+            image = cv2.resize(image, (image.shape[1] // shrink, image.shape[0] // shrink),
+                               interpolation=cv2.INTER_AREA)
+        ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        assert ok
+        pair.append(data.tobytes())
+    return pair[0], pair[1]
 
 
 def start_server(binary: str, *flags: str) -> Tuple[subprocess.Popen, str]:
@@ -72,13 +85,14 @@ class Flood:
         self._pair, self._priority = pair, priority
         self._stop = threading.Event()
         self._lock = threading.Lock()
-        self.completions: List[float] = []
+        self.calls: List[Tuple[float, float]] = []  # (sent, answered) of each success
         self.errors: List[str] = []
         self._threads = [threading.Thread(target=self._run, daemon=True)
                          for _ in range(concurrency)]
 
     def _run(self) -> None:
         while not self._stop.is_set():
+            sent = time.monotonic()
             try:
                 self._client.estimate_stereo(*self._pair, priority=self._priority)
             except Exception as e:  # counted and reported, never silent
@@ -86,7 +100,7 @@ class Flood:
                     self.errors.append(str(e))
                 continue
             with self._lock:
-                self.completions.append(time.monotonic())
+                self.calls.append((sent, time.monotonic()))
 
     def start(self) -> "Flood":
         for t in self._threads:
@@ -100,8 +114,15 @@ class Flood:
         self._client.close()
 
     def completed_between(self, start: float, end: float) -> int:
+        """Calls answered in [start, end)."""
         with self._lock:
-            return sum(start <= t < end for t in self.completions)
+            return sum(start <= answered < end for _, answered in self.calls)
+
+    def sent_and_completed_between(self, start: float, end: float) -> int:
+        """Calls both sent and answered in [start, end): none of them was
+        already running at `start`."""
+        with self._lock:
+            return sum(start <= sent and answered < end for sent, answered in self.calls)
 
 
 def paced_stream(address: str, pair: Sequence[str], frames: int, fps: float) -> List[float]:
@@ -133,6 +154,7 @@ class Windows:
     frames: int = 20          # stream frames per measurement
     share_s: float = 8.0      # NORMAL vs BACKGROUND window
     alone_s: float = 4.0      # throughput windows
+    shrink: int = 1           # the Aloe pair's sides divided by this
 
 
 def stream_beside_flood(address: str, pair, w: Windows) -> Dict[str, float]:
@@ -174,7 +196,10 @@ def normal_beside_background(address: str, pair, w: Windows) -> Dict[str, float]
     time.sleep(w.alone_s)
     t5 = time.monotonic()
     background.stop()
-    n, b = normal.completed_between(t2, t3), background.completed_between(t2, t3)
+    # A BACKGROUND call already computing when NORMAL's flood came finishes
+    # first whatever the policy: count the calls sent within the window.
+    n = normal.completed_between(t2, t3)
+    b = background.sent_and_completed_between(t2, t3)
     return {
         "normal_completions": n,
         "background_completions": b,
@@ -201,7 +226,7 @@ def high_behind_normal(address: str, pair) -> Dict[str, float]:
 
 
 def run_all(server_bin: str, w: Windows) -> Dict[str, float]:
-    pair = aloe_pair()
+    pair = aloe_pair(w.shrink)
     process, address = start_server(server_bin)
     try:
         with DepthClient(address) as client:
@@ -221,11 +246,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--server_bin", default="build/bin/depth_server")
     parser.add_argument("--frames", type=int, default=Windows.frames)
+    parser.add_argument("--shrink", type=int, default=1, help="Divide the pair's sides by this")
     args = parser.parse_args()
     if not (ALOE / "aloeL.jpg").exists():
         sys.exit(f"needs the Aloe pair of opencv-doc in {ALOE}")
-    print("pair=aloe 640x554 jpeg, engine=sgbm, stereo_workers=1")
-    for key, value in run_all(args.server_bin, Windows(frames=args.frames)).items():
+    print(f"pair=aloe/{args.shrink} jpeg, engine=sgbm, stereo_workers=1")
+    for key, value in run_all(args.server_bin,
+                              Windows(frames=args.frames, shrink=args.shrink)).items():
         print(f"{key}={value:.3f}" if isinstance(value, float) else f"{key}={value}")
 
 

@@ -54,18 +54,46 @@ void DepthServiceImpl::Stop() {
   if (pipeline_) pipeline_->Shutdown();
 }
 
+// A unary call's reactor: it learns of the client's cancellation (the
+// pipeline then never computes the call) and tells the observer.
+class DepthServiceImpl::UnaryReactor final : public grpc::ServerUnaryReactor {
+ public:
+  UnaryReactor(const char* rpc, ServiceObserver* observer) : rpc_(rpc), observer_(observer) {}
+  bool cancelled() const { return cancelled_.load(std::memory_order_acquire); }
+
+  void OnCancel() override {
+    cancelled_.store(true, std::memory_order_release);
+    if (observer_ != nullptr) observer_->OnUnaryCancelled(rpc_);
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  const char* const rpc_;
+  ServiceObserver* const observer_;
+  std::atomic<bool> cancelled_{false};
+};
+
 DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
                                                            grpc::CallbackServerContext* context,
                                                            int requested_priority) {
   UnaryCall unary;
+  auto* reactor = new UnaryReactor(rpc, options_.observer);
+  unary.reactor = reactor;
   absl::StatusOr<CallStart> call = StartOf(context);
-  unary.call.start = clock_.Now();
   unary.accepted = CheckAccepting();
   if (unary.accepted.ok()) unary.accepted = call.status();
+  if (call.ok()) {
+    unary.call = *std::move(call);
+    // The reactor outlives everything that polls it: Finish comes after.
+    unary.call.is_cancelled = [reactor, context] {
+      return reactor->cancelled() || context->IsCancelled();
+    };
+  } else {
+    unary.call.start = clock_.Now();
+  }
   RequestLabels labels{std::string(PriorityLabel(requested_priority))};
   auto slot = std::make_shared<InflightLimiter::Slot>();
   if (unary.accepted.ok()) {
-    unary.call = *std::move(call);
     labels.tenant = unary.call.caller.metrics_tenant;
     absl::StatusOr<InflightLimiter::Slot> acquired = limiter_.Acquire(unary.call.caller.id);
     if (acquired.ok()) {
@@ -75,7 +103,6 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
     }
   }
   metrics_->UnaryStarted(rpc);
-  unary.reactor = context->DefaultReactor();
   unary.finish = [metrics = metrics_, &clock = clock_, rpc, reactor = unary.reactor,
                   start = unary.call.start,
                   labels = std::move(labels), slot](const absl::Status& status) {
@@ -203,7 +230,8 @@ class DepthServiceImpl::StreamReactor final
 
  private:
   static StreamEnvironment Environment(DepthServiceImpl& service) {
-    return StreamEnvironment{service.env_, service.options_.stream_window, &service.limiter_};
+    return StreamEnvironment{service.env_, service.options_.stream_window, &service.limiter_,
+                             service.options_.observer};
   }
 
   void StartRead(StereoRequest* request) override { ServerBidiReactor::StartRead(request); }

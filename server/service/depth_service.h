@@ -29,6 +29,7 @@
 #include "server/service/calls.h"
 #include "server/service/inflight_limiter.h"
 #include "server/service/server_metrics.h"
+#include "server/service/service_observer.h"
 #include "server/service/tenants.h"
 
 namespace depth::server {
@@ -43,6 +44,9 @@ struct ServiceOptions {
   uint32_t max_inflight_per_client = 0;
   // The token file's tenants (server_credentials.h); null without tokens.
   std::shared_ptr<const TenantTable> tenants;
+  // Told of cancellations and dropped frames; null = none. Must outlive the
+  // service.
+  ServiceObserver* observer = nullptr;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);
@@ -77,6 +81,7 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
 
  private:
   class StreamReactor;
+  class UnaryReactor;
 
   // OK when calls are accepted now.
   absl::Status CheckAccepting() const;
@@ -84,7 +89,7 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   // executor; `finish` (call it once, also when not accepted) ends it with a
   // status, recording it in the metrics and releasing its in-flight slot.
   struct UnaryCall {
-    grpc::ServerUnaryReactor* reactor = nullptr;  // the context's default
+    grpc::ServerUnaryReactor* reactor = nullptr;  // deletes itself when done
     CallStart call;
     std::function<void(const absl::Status&)> finish;
     absl::Status accepted;

@@ -254,6 +254,7 @@ void StreamSession::AnswerDroppedLocked(const Frame& frame) {
   pending_[frame.index] = std::move(response);
   ++frames_dropped_;
   env_.call.metrics->RecordStreamFramesDropped(1);
+  if (env_.observer != nullptr) env_.observer->OnStreamFrameDropped();
   WriteNextLocked();
 }
 

@@ -45,6 +45,7 @@
 #include "depth/v1/depth_service.pb.h"
 #include "server/service/calls.h"
 #include "server/service/inflight_limiter.h"
+#include "server/service/service_observer.h"
 #include "server/service/warm_start.h"
 
 namespace depth::server {
@@ -67,6 +68,8 @@ struct StreamEnvironment {
   uint32_t stream_window = 0;
   // Counts each read frame until it is answered; null: no limit.
   InflightLimiter* limiter = nullptr;
+  // Told of each dropped frame; may be null.
+  ServiceObserver* observer = nullptr;
 };
 
 class StreamSession {

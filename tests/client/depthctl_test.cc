@@ -194,6 +194,21 @@ TEST_F(DepthctlTest, BenchCountsRequestsAndErrorsByCode) {
   EXPECT_EQ(server_.service().calls(), 20);
 }
 
+TEST_F(DepthctlTest, PriorityAndClientIdReachTheServer) {
+  const CliRun run = Depthctl(absl::StrCat("stereo ", Server(), " --left=", left_, " --right=",
+                                        right_, " --out_dir=", Out("out"),
+                                        " --priority=background --client_id=robot-7"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  ASSERT_EQ(server_.service().stereo_requests().size(), 1u);
+  EXPECT_EQ(server_.service().stereo_requests()[0].options().priority(),
+            v1::PRIORITY_BACKGROUND);
+  EXPECT_EQ(server_.service().client_ids(), std::vector<std::string>{"robot-7"});
+  const CliRun bad = Depthctl(absl::StrCat("bench ", Server(), " --left=", left_, " --right=",
+                                        right_, " --requests=1 --priority=urgent"));
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_TRUE(Contains(bad.output, "--priority must be high, normal or background")) << bad.output;
+}
+
 TEST_F(DepthctlTest, BenchForADuration) {
   const CliRun run = Depthctl(absl::StrCat("bench ", Server(), " --left=", left_, " --right=", right_,
                                         " --concurrency=2 --duration_s=0.5"));

@@ -195,13 +195,21 @@ std::vector<std::string> FakeDepthService::authorizations() const {
   return authorizations_;
 }
 
+std::vector<std::string> FakeDepthService::client_ids() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return client_ids_;
+}
+
 grpc::Status FakeDepthService::BeginCall(grpc::ServerContext* context) {
   std::lock_guard<std::mutex> lock(mu_);
   ++calls_;
-  const auto auth = context->client_metadata().find("authorization");
-  authorizations_.push_back(auth == context->client_metadata().end()
-                                ? ""
-                                : std::string(auth->second.data(), auth->second.size()));
+  const auto value = [context](const char* key) {
+    const auto it = context->client_metadata().find(key);
+    return it == context->client_metadata().end() ? std::string()
+                                                  : std::string(it->second.data(), it->second.size());
+  };
+  authorizations_.push_back(value("authorization"));
+  client_ids_.push_back(value("depth-client-id"));
   if (failures_left_ == 0) return grpc::Status::OK;
   --failures_left_;
   return grpc::Status(failure_code_, failure_message_);

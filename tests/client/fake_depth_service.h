@@ -42,11 +42,13 @@ class FakeDepthService final : public v1::DepthService::Service {
   int calls() const;
   // Frames read from streams so far.
   int stream_frames() const;
-  // Stereo requests of unary calls, and each call's authorization metadata.
+  // Stereo requests of unary calls, and each call's authorization and
+  // depth-client-id metadata ("" when absent).
   std::vector<v1::StereoRequest> stereo_requests() const;
   // Every frame read from streams, in order.
   std::vector<v1::StereoRequest> stream_requests() const;
   std::vector<std::string> authorizations() const;
+  std::vector<std::string> client_ids() const;
 
   grpc::Status EstimateStereo(grpc::ServerContext* context, const v1::StereoRequest* request,
                               v1::StereoResponse* response) override;
@@ -75,6 +77,7 @@ class FakeDepthService final : public v1::DepthService::Service {
   std::vector<v1::StereoRequest> stereo_requests_;
   std::vector<v1::StereoRequest> stream_requests_;
   std::vector<std::string> authorizations_;
+  std::vector<std::string> client_ids_;
 };
 
 // A gRPC server on 127.0.0.1 with a port picked by gRPC, serving the fake and

@@ -63,7 +63,9 @@ def test_the_client_id_is_sent_and_checked():
                     reason="needs opencv-doc's Aloe pair")
 def test_fair_shares_and_classes_with_real_clients(server_binary):
     bench = _bench()
-    figures = bench.run_all(server_binary, bench.Windows(frames=12, share_s=8.0, alone_s=3.0))
+    # Half-size pairs: more calls per window on this busy machine.
+    figures = bench.run_all(server_binary,
+                            bench.Windows(frames=12, share_s=8.0, alone_s=3.0, shrink=2))
     print(figures)
     assert figures["flood_errors"] == 0 and figures["share_errors"] == 0
     # Done-when figures: 2x and 85%, with a margin for this machine's load.

@@ -128,6 +128,33 @@ class QueuedCall {
   std::thread callers_[2];
 };
 
+// What the server has learnt that its replies do not show: tests wait for it.
+class ServiceEvents final : public ServiceObserver {
+ public:
+  void OnUnaryCancelled(absl::string_view) override {
+    absl::MutexLock lock(&mu_);
+    ++cancelled_;
+  }
+  void OnStreamFrameDropped() override {
+    absl::MutexLock lock(&mu_);
+    ++dropped_;
+  }
+  // Each waits until the count reaches `n` (true) or 10 s pass (false).
+  bool AwaitCancelled(int n) { return AwaitCount(&cancelled_, n); }
+  bool AwaitDropped(int n) { return AwaitCount(&dropped_, n); }
+
+ private:
+  bool AwaitCount(const int* count, int n) {
+    absl::MutexLock lock(&mu_);
+    const auto reached = [count, n]() { return *count >= n; };
+    return mu_.AwaitWithTimeout(absl::Condition(&reached), absl::Seconds(10));
+  }
+
+  absl::Mutex mu_;
+  int cancelled_ ABSL_GUARDED_BY(mu_) = 0;
+  int dropped_ ABSL_GUARDED_BY(mu_) = 0;
+};
+
 class DepthServiceTest : public ::testing::Test {
  protected:
   void StartServer(const ServerSetup& setup) {
@@ -153,6 +180,7 @@ class DepthServiceTest : public ::testing::Test {
     }
     options.service.stream_window = setup.stream_window;
     options.service.max_inflight_per_client = setup.max_inflight_per_client;
+    options.service.observer = &events_;
     options.service.limits.image.max_pixels = setup.max_pixels;
     if (setup.fake_clock) options.clock = &clock_;
     auto server = DepthServer::Start(std::move(options));
@@ -191,18 +219,6 @@ class DepthServiceTest : public ::testing::Test {
     ASSERT_TRUE(Stereo(PairRequest(16, 16, 3), &response).ok());
   }
 
-  // Polls the server's count of dropped stream frames until it is `frames`
-  // (true) or 10 s pass (false).
-  bool DroppedFramesReach(double frames) {
-    for (int i = 0; i < 1000; ++i) {
-      const std::optional<double> dropped = depth::testing::MetricValue(
-          server_->metrics().Serialize(), "depth_stream_frames_dropped_total");
-      if (dropped == frames) return true;
-      absl::SleepFor(absl::Milliseconds(10));
-    }
-    return false;
-  }
-
   // Shuts the server down. gRPC returns from it only once every call's
   // reactor is done (OnDone, where the open-streams gauge drops), so the
   // gauge has settled; a stream left open would hold it until the drain
@@ -217,6 +233,7 @@ class DepthServiceTest : public ::testing::Test {
   }
 
   FakeEngineLog stereo_log_, mono_log_;
+  ServiceEvents events_;
   FakeClock clock_;
   std::unique_ptr<DepthServer> server_;
   std::shared_ptr<grpc::Channel> channel_;
@@ -417,11 +434,11 @@ TEST_F(DepthServiceTest, DeadlineExpiringInQueueIsNeverComputed) {
   EXPECT_EQ(stereo_log_.items.load(), items_before + 2);
 }
 
-// The gate orders everything but one step: gRPC hands the client's
-// cancellation to the server's side of the call on its own threads, and
-// nothing the server sends tells the test when that is done (opening the gate
-// right after a round trip computed the cancelled call in about 2% of runs).
-// So the test waits, many times the 1 ms that sufficed in hundreds of runs.
+// gRPC hands the client's cancellation to the server's side of the call on
+// its own threads, and nothing the server sends tells the test when that is
+// done (opening the gate right after a round trip computed the cancelled call
+// in about 2% of runs): the test waits for the server's reactor to learn of
+// it, then opens the gate.
 TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
   ServerSetup setup;
   setup.max_queue = 1;
@@ -433,7 +450,7 @@ TEST_F(DepthServiceTest, CancelledCallIsNeverComputed) {
       << queued.refusal().error_message();
   queued.context().TryCancel();
   EXPECT_EQ(queued.Answer().error_code(), grpc::StatusCode::CANCELLED);
-  absl::SleepFor(absl::Milliseconds(100));
+  ASSERT_TRUE(events_.AwaitCancelled(1));
   stereo_log_.gate.Open();
   busy.join();
   // Its client has its answer already, so nothing says when the worker has
@@ -590,9 +607,10 @@ TEST_F(DepthServiceTest, StreamAnswersThirtyFramesInOrderThenStats) {
 // always computed.
 //
 // The answers of 1..6 wait behind frame 0, so nothing the stream returns can
-// tell the test that the server has read them: the server's count of dropped
-// frames is the only sign, and the test polls it before opening the gate.
-// Opening without it, about 0.4% of runs had read too little to drop any.
+// tell the test that the server has read them: the dropped frames the server
+// reports to its observer are the only sign, and the test waits for them
+// before opening the gate. Opening without it, about 0.4% of runs had read
+// too little to drop any.
 TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
   ServerSetup setup;
   setup.stream_window = 8;
@@ -615,7 +633,7 @@ TEST_F(DepthServiceTest, LatestPolicyDropsStaleFramesWithoutReordering) {
     if (i == 0) stereo_log_.gate.AwaitArrivals(1);
   }
   stream->WritesDone();
-  EXPECT_TRUE(DroppedFramesReach(6));
+  EXPECT_TRUE(events_.AwaitDropped(6));
   stereo_log_.gate.Open();
   reader.join();
   const grpc::Status status = stream->Finish();
