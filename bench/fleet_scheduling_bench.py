@@ -24,9 +24,7 @@ tests/python/test_scheduling.py runs the same scenarios with shorter windows
 and asserts the ratios with a margin.
 """
 import argparse
-import re
 import statistics
-import subprocess
 import sys
 import threading
 import time
@@ -34,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
+from bench_server import start_server
 from depth_client import DepthClient
 
 ALOE = Path("/usr/share/doc/opencv-doc/examples/data")
@@ -52,27 +51,6 @@ def aloe_pair(shrink: int = 1) -> Tuple[bytes, bytes]:
         assert ok
         pair.append(data.tobytes())
     return pair[0], pair[1]
-
-
-def start_server(binary: str, *flags: str) -> Tuple[subprocess.Popen, str]:
-    process = subprocess.Popen([binary, "--host=127.0.0.1", "--port=0", "--metrics_port=-1",
-                                "--stereo_engine=sgbm", "--stereo_workers=1", *flags],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    found = {}
-
-    def pump():
-        for line in process.stdout:
-            m = re.search(r"listening on port (\d+)", line)
-            if m:
-                found["port"] = m.group(1)
-    threading.Thread(target=pump, daemon=True).start()
-    deadline = time.time() + 120
-    while "port" not in found and time.time() < deadline and process.poll() is None:
-        time.sleep(0.05)
-    if "port" not in found:
-        process.kill()
-        raise RuntimeError("depth_server did not start")
-    return process, f"127.0.0.1:{found['port']}"
 
 
 class Flood:
@@ -227,7 +205,7 @@ def high_behind_normal(address: str, pair) -> Dict[str, float]:
 
 def run_all(server_bin: str, w: Windows) -> Dict[str, float]:
     pair = aloe_pair(w.shrink)
-    process, address = start_server(server_bin)
+    process, address = start_server(server_bin, "--stereo_workers=1")
     try:
         with DepthClient(address) as client:
             for _ in range(5):  # connection, SGBM matcher cache

@@ -16,14 +16,13 @@ import argparse
 import re
 import statistics
 import subprocess
-import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bench_server import start_server
 from depth_client import DepthClient
 
 
@@ -35,26 +34,6 @@ def write_pair(directory: Path, size: int):
     cv2.imwrite(str(paths[0]), scene[:, :size])
     cv2.imwrite(str(paths[1]), scene[:, 8:])
     return [str(p) for p in paths]
-
-
-def start_server(binary: str):
-    process = subprocess.Popen([binary, "--host=127.0.0.1", "--port=0", "--metrics_port=0",
-                                "--stereo_engine=sgbm"], stdout=subprocess.PIPE, text=True)
-    found = {}
-
-    def pump():
-        for line in process.stdout:
-            m = re.search(r"listening on port (\d+)", line)
-            if m:
-                found["port"] = m.group(1)
-    threading.Thread(target=pump, daemon=True).start()
-    deadline = time.time() + 120
-    while "port" not in found and time.time() < deadline and process.poll() is None:
-        time.sleep(0.05)
-    if "port" not in found:
-        process.kill()
-        sys.exit("depth_server did not start")
-    return process, f"127.0.0.1:{found['port']}"
 
 
 def main() -> None:

@@ -4,6 +4,7 @@ with a margin: this machine's two cores also run the clients)."""
 import asyncio
 import importlib.util
 import re
+import sys
 import urllib.request
 from pathlib import Path
 
@@ -13,11 +14,13 @@ import depth_client.aio
 from depth_client import DepthClient
 from depth_client.channel import ChannelSettings
 
-BENCH = Path(__file__).resolve().parents[2] / "bench" / "fleet_scheduling_bench.py"
+BENCH_DIR = Path(__file__).resolve().parents[2] / "bench"
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("fleet_scheduling_bench", BENCH)
+    sys.path.insert(0, str(BENCH_DIR))  # its bench_server module
+    spec = importlib.util.spec_from_file_location("fleet_scheduling_bench",
+                                                  BENCH_DIR / "fleet_scheduling_bench.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
