@@ -1,6 +1,7 @@
 #include "model/stereoanywhere/guidance.h"
 
 #include <cmath>
+#include <limits>
 
 #include <torch/torch.h>
 
@@ -118,27 +119,50 @@ std::pair<torch::Tensor, torch::Tensor> SoftLeftRightCheck(
 std::pair<torch::Tensor, torch::Tensor> FitScaleShift(const torch::Tensor& mono,
                                                       const torch::Tensor& disparity,
                                                       const torch::Tensor& confidence) {
+  // The 2x2 normal equations of min || w (s |m| + t) - w |d| || over the
+  // inliers, in double and batched: no host syncs (masked_select, a solver
+  // per pair), and the same answer on every device when the system is rank
+  // deficient (a blank wall: constant mono), where CPU lstsq returns the
+  // minimum-norm solution and CUDA's, without pivoting, NaN.
   const int64_t batch = mono.size(0);
-  const torch::Tensor all_mono = mono.reshape({batch, -1}).to(torch::kFloat);
-  const torch::Tensor all_disparity =
-      torch::relu(disparity.reshape({batch, -1}).to(torch::kFloat));
-  const torch::Tensor all_confidence = confidence.reshape({batch, -1}).to(torch::kFloat);
-  std::vector<torch::Tensor> solutions;
-  for (int64_t b = 0; b < batch; ++b) {
-    const torch::Tensor d = all_disparity[b];
-    const torch::Tensor inliers =
-        (torch::quantile(d, 0.2) <= d) & (d <= torch::quantile(d, 0.9));
-    const torch::Tensor weights = torch::sqrt(
-        torch::abs(all_confidence[b].masked_select(inliers)) * (1 - 0.1) + 0.1);
-    const torch::Tensor a = torch::stack(
-        {torch::abs(all_mono[b].masked_select(inliers)) * weights, weights}, -1);
-    const torch::Tensor rhs =
-        (torch::abs(d.masked_select(inliers)) * weights).unsqueeze(-1);
-    solutions.push_back(
-        std::get<0>(torch::linalg_lstsq(a.unsqueeze(0), rhs.unsqueeze(0))).view({2}));
-  }
-  const torch::Tensor solution = torch::stack(solutions).to(mono.scalar_type());
-  return {solution.select(1, 0).contiguous(), solution.select(1, 1).contiguous()};
+  // The inliers in float, as the reference picks them.
+  const torch::Tensor d_float = torch::relu(disparity.reshape({batch, -1}).to(torch::kFloat));
+  const torch::Tensor inliers = (torch::quantile(d_float, 0.2, 1, true) <= d_float) &
+                                (d_float <= torch::quantile(d_float, 0.9, 1, true));
+  const torch::Tensor m = mono.reshape({batch, -1}).to(torch::kFloat).to(torch::kDouble).abs();
+  const torch::Tensor d = d_float.to(torch::kDouble);
+  const torch::Tensor c = confidence.reshape({batch, -1}).to(torch::kFloat).to(torch::kDouble).abs();
+  // Squared weights: (sqrt(0.9 |c| + 0.1))^2, zero outside the inliers.
+  const torch::Tensor w2 = (c * (1 - 0.1) + 0.1) * inliers;
+  const torch::Tensor gmm = (w2 * m * m).sum(1), gm1 = (w2 * m).sum(1), g11 = w2.sum(1);
+  const torch::Tensor bm = (w2 * m * d).sum(1), b1 = (w2 * d).sum(1);
+  const torch::Tensor det = gmm * g11 - gm1 * gm1;
+  const torch::Tensor full_scale = (g11 * bm - gm1 * b1) / det;
+  const torch::Tensor full_shift = (gmm * b1 - gm1 * bm) / det;
+  // Rank as lstsq decides it: singular values of the weighted design matrix
+  // below rcond = eps(float) * rows of the largest count as zero, i.e. Gram
+  // eigenvalues below rcond^2 of the largest.
+  const torch::Tensor half_trace = (gmm + g11) / 2;
+  const torch::Tensor spread = torch::sqrt(((gmm - g11) / 2).square() + gm1.square());
+  const torch::Tensor largest = half_trace + spread;
+  const torch::Tensor smallest = half_trace - spread;
+  const torch::Tensor rows = inliers.sum(1).to(torch::kDouble).clamp_min(2);
+  const torch::Tensor rcond = std::numeric_limits<float>::epsilon() * rows;
+  const torch::Tensor rank_one = smallest <= rcond.square() * largest;
+  // Rank one: the projection of the right-hand side on the leading
+  // eigenvector (the minimum-norm least-squares solution).
+  const torch::Tensor use_first = gmm >= g11;
+  torch::Tensor vm = torch::where(use_first, largest - g11, gm1);
+  torch::Tensor v1 = torch::where(use_first, gm1, largest - gmm);
+  const torch::Tensor norm = torch::sqrt(vm.square() + v1.square());
+  const torch::Tensor degenerate = norm <= 0;  // no inliers at all: (0, 0)
+  vm = torch::where(degenerate, torch::zeros_like(vm), vm / norm);
+  v1 = torch::where(degenerate, torch::zeros_like(v1), v1 / norm);
+  const torch::Tensor along =
+      torch::where(degenerate, torch::zeros_like(largest), (vm * bm + v1 * b1) / largest);
+  const torch::Tensor scale = torch::where(rank_one, along * vm, full_scale);
+  const torch::Tensor shift = torch::where(rank_one, along * v1, full_shift);
+  return {scale.to(mono.scalar_type()).contiguous(), shift.to(mono.scalar_type()).contiguous()};
 }
 
 torch::Tensor MirrorConfidence(const torch::Tensor& stereo_disparity,

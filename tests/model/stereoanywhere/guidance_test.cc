@@ -53,6 +53,56 @@ TEST(GuidanceTest, FitScaleShiftRecoversAnAffineMapPerPair) {
   EXPECT_TRUE(torch::allclose(fit_shift, torch::tensor({1.0f, 2.0f}), 1e-4, 1e-4));
 }
 
+// lstsq as the reference calls it (CPU: the minimum-norm solution when the
+// system is rank deficient).
+std::pair<float, float> LstsqScaleShift(const torch::Tensor& mono, const torch::Tensor& disparity,
+                                        const torch::Tensor& confidence) {
+  const torch::Tensor d = torch::relu(disparity.flatten());
+  const torch::Tensor inliers = (torch::quantile(d, 0.2) <= d) & (d <= torch::quantile(d, 0.9));
+  const torch::Tensor w = torch::sqrt(torch::abs(confidence.flatten().masked_select(inliers)) * 0.9 + 0.1);
+  const torch::Tensor a =
+      torch::stack({torch::abs(mono.flatten().masked_select(inliers)) * w, w}, -1);
+  const torch::Tensor rhs = (torch::abs(d.masked_select(inliers)) * w).unsqueeze(-1);
+  const torch::Tensor x = std::get<0>(torch::linalg_lstsq(a.unsqueeze(0), rhs.unsqueeze(0))).view({2});
+  return {x[0].item<float>(), x[1].item<float>()};
+}
+
+TEST(GuidanceTest, FitScaleShiftMatchesLstsqOnNoisyData) {
+  torch::manual_seed(3);
+  const torch::Tensor mono = torch::rand({1, 2, 16, 32});
+  const torch::Tensor disparity = 40 * mono + 3 + torch::randn({1, 2, 16, 32});
+  const torch::Tensor confidence = torch::rand({1, 2, 16, 32});
+  const auto [scale, shift] = FitScaleShift(mono, disparity, confidence);
+  const auto [expected_scale, expected_shift] = LstsqScaleShift(mono, disparity, confidence);
+  EXPECT_NEAR(scale.item<float>(), expected_scale, 1e-4 * std::abs(expected_scale));
+  EXPECT_NEAR(shift.item<float>(), expected_shift, 1e-3);
+}
+
+// A blank wall: the mono map is constant, the system rank one. The answer is
+// finite and lstsq's minimum-norm one, on every device.
+TEST(GuidanceTest, AConstantMonoMapGivesTheMinimumNormFit) {
+  torch::manual_seed(4);
+  const torch::Tensor mono = torch::full({2, 2, 8, 8}, 0.5f);
+  const torch::Tensor disparity = 10 + 4 * torch::rand({2, 2, 8, 8});
+  const torch::Tensor confidence = torch::rand({2, 2, 8, 8});
+  const auto [scale, shift] = FitScaleShift(mono, disparity, confidence);
+  ASSERT_TRUE(torch::isfinite(scale).all().item<bool>());
+  ASSERT_TRUE(torch::isfinite(shift).all().item<bool>());
+  for (int64_t b = 0; b < 2; ++b) {
+    const auto [expected_scale, expected_shift] =
+        LstsqScaleShift(mono[b], disparity[b], confidence[b]);
+    EXPECT_NEAR(scale[b].item<float>(), expected_scale, 1e-4) << b;
+    EXPECT_NEAR(shift[b].item<float>(), expected_shift, 1e-4) << b;
+    // Minimum norm along (0.5, 1): scale = shift / 2.
+    EXPECT_NEAR(scale[b].item<float>(), shift[b].item<float>() / 2, 1e-4) << b;
+  }
+  // Nothing but zeros: no inliers beyond one value, still finite.
+  const auto [zero_scale, zero_shift] =
+      FitScaleShift(torch::zeros({1, 1, 4, 4}), torch::zeros({1, 1, 4, 4}), torch::ones({1, 1, 4, 4}));
+  EXPECT_EQ(zero_scale.item<float>(), 0.0f);
+  EXPECT_EQ(zero_shift.item<float>(), 0.0f);
+}
+
 TEST(GuidanceTest, DepthBinsPartitionTheUnitInterval) {
   const torch::Tensor depth = torch::rand({1, 1, 5, 7}) * 0.999;
   const torch::Tensor bins = DepthBins(depth, 8);
