@@ -16,6 +16,28 @@ absl::Status Invalid(absl::string_view field, absl::string_view what) {
   return absl::InvalidArgumentError(absl::StrCat("calibration.", field, ": ", what));
 }
 
+// The coefficient counts each distortion model takes, as the message says them.
+absl::Status CheckDistortionCount(depth::v1::DistortionModel model, int n,
+                                  const std::string& field) {
+  switch (model) {
+    case depth::v1::DISTORTION_MODEL_UNSPECIFIED:
+      if (n == 0 || n == 4 || n == 5 || n == 8) return absl::OkStatus();
+      return Invalid(field, absl::StrCat(n, " values; give 0, 4, 5 or 8 (k1 k2 p1 p2 [k3 [k4 k5 k6]])"));
+    case depth::v1::DISTORTION_MODEL_PLUMB_BOB:
+      if (n == 0 || n == 4 || n == 5) return absl::OkStatus();
+      return Invalid(field, absl::StrCat(n, " values for PLUMB_BOB; give 0, 4 or 5 (k1 k2 p1 p2 [k3])"));
+    case depth::v1::DISTORTION_MODEL_RATIONAL_POLYNOMIAL:
+      if (n == 0 || n == 8) return absl::OkStatus();
+      return Invalid(field, absl::StrCat(n, " values for RATIONAL_POLYNOMIAL; give 0 or 8 "
+                                            "(k1 k2 p1 p2 k3 k4 k5 k6)"));
+    case depth::v1::DISTORTION_MODEL_EQUIDISTANT:
+      if (n == 4) return absl::OkStatus();
+      return Invalid(field, absl::StrCat(n, " values for EQUIDISTANT; give 4 (k1 k2 k3 k4)"));
+    default:
+      return Invalid(field, "unknown distortion model");  // checked before
+  }
+}
+
 absl::Status CheckCamera(const depth::v1::CameraIntrinsics& camera, const std::string& name,
                          int width, int height, bool rectified, cv::Matx33d* k, cv::Mat* d) {
   const struct {
@@ -39,8 +61,17 @@ absl::Status CheckCamera(const depth::v1::CameraIntrinsics& camera, const std::s
   }
   const int n = camera.distortion_size();
   const std::string distortion = absl::StrCat(name, ".distortion");
-  if (n != 0 && n != 4 && n != 5 && n != 8) {
-    return Invalid(distortion, absl::StrCat(n, " values; give 0, 4, 5 or 8 (k1 k2 p1 p2 [k3 [k4 k5 k6]])"));
+  if (!depth::v1::DistortionModel_IsValid(camera.distortion_model())) {
+    return Invalid(absl::StrCat(distortion, "_model"),
+                   absl::StrCat("unknown value ", camera.distortion_model()));
+  }
+  // A rectified view has no distortion, and an equidistant lens with zero
+  // coefficients still bends rays.
+  if (rectified && camera.distortion_model() == depth::v1::DISTORTION_MODEL_EQUIDISTANT) {
+    return Invalid(absl::StrCat(distortion, "_model"), "EQUIDISTANT for a rectified pair");
+  }
+  if (absl::Status s = CheckDistortionCount(camera.distortion_model(), n, distortion); !s.ok()) {
+    return s;
   }
   *d = cv::Mat(1, n, CV_64F);
   for (int i = 0; i < n; ++i) {
@@ -55,10 +86,27 @@ absl::Status CheckCamera(const depth::v1::CameraIntrinsics& camera, const std::s
   return absl::OkStatus();
 }
 
+// The size the calibration was made at against the images'.
+absl::Status CheckImageSize(const depth::v1::StereoCalibration& calibration, int width,
+                            int height) {
+  const uint32_t w = calibration.image_width(), h = calibration.image_height();
+  if (w == 0 && h == 0) return absl::OkStatus();
+  if (w == 0 || h == 0) {
+    return Invalid(w == 0 ? "image_width" : "image_height",
+                   absl::StrCat("0 with the other ", w == 0 ? h : w, "; give both or neither"));
+  }
+  if (w == uint32_t(width) && h == uint32_t(height)) return absl::OkStatus();
+  return Invalid(w != uint32_t(width) ? "image_width" : "image_height",
+                 absl::StrCat("the calibration was made at ", w, "x", h, " but the images are ",
+                              width, "x", height,
+                              " (send images of the calibration's size, or scale the calibration)"));
+}
+
 }  // namespace
 
 absl::StatusOr<StereoCameraModel> ValidateCalibration(const depth::v1::StereoCalibration& calibration,
                                                       int width, int height) {
+  if (absl::Status s = CheckImageSize(calibration, width, height); !s.ok()) return s;
   StereoCameraModel model;
   model.rectified = calibration.rectified();
   if (absl::Status s = CheckCamera(calibration.left(), "left", width, height, model.rectified,
@@ -70,6 +118,12 @@ absl::StatusOr<StereoCameraModel> ValidateCalibration(const depth::v1::StereoCal
                                    &model.k_right, &model.d_right);
       !s.ok()) {
     return s;
+  }
+  model.lens = wire::LensModelOf(calibration.left().distortion_model());
+  if (wire::LensModelOf(calibration.right().distortion_model()) != model.lens) {
+    return Invalid("right.distortion_model",
+                   "one camera is EQUIDISTANT and the other not; a pair is rectified with one "
+                   "lens model");
   }
 
   const int rotation_values = calibration.rotation_size();
@@ -161,9 +215,16 @@ absl::StatusOr<RectifiedGeometry> RectifiedGeometryOf(const StereoCameraModel& m
 
   const cv::Size size(width, height);
   cv::Mat r1, r2, p1, p2, q;
-  cv::stereoRectify(cv::Mat(model.k_left), model.d_left, cv::Mat(model.k_right), model.d_right,
-                    size, cv::Mat(model.rotation), cv::Mat(model.translation), r1, r2, p1, p2, q,
-                    cv::CALIB_ZERO_DISPARITY, /*alpha=*/0, size);
+  if (model.lens == wire::LensModel::kFisheye) {
+    cv::fisheye::stereoRectify(cv::Mat(model.k_left), model.d_left, cv::Mat(model.k_right),
+                               model.d_right, size, cv::Mat(model.rotation),
+                               cv::Mat(model.translation), r1, r2, p1, p2, q,
+                               cv::CALIB_ZERO_DISPARITY, size, /*balance=*/0);
+  } else {
+    cv::stereoRectify(cv::Mat(model.k_left), model.d_left, cv::Mat(model.k_right), model.d_right,
+                      size, cv::Mat(model.rotation), cv::Mat(model.translation), r1, r2, p1, p2,
+                      q, cv::CALIB_ZERO_DISPARITY, /*alpha=*/0, size);
+  }
   g.r1 = r1;
   g.r2 = r2;
   g.p1 = p1;

@@ -10,6 +10,7 @@
 
 #include "absl/status/statusor.h"
 #include "depth/v1/depth_service.pb.h"
+#include "proto/wire/rectify_map.h"
 
 namespace depth::server {
 
@@ -24,18 +25,24 @@ inline constexpr double kRectifiedOffAxisTolerance = 0.05;
 // x_right = rotation * x_left + translation).
 struct StereoCameraModel {
   cv::Matx33d k_left, k_right;
-  // 1 x N CV_64F, N in {0, 4, 5, 8}.
+  // 1 x N CV_64F: N in {0, 4, 5, 8} for kPinhole, 4 for kFisheye.
   cv::Mat d_left, d_right;
+  // Both cameras' (a pair mixing the models is refused).
+  wire::LensModel lens = wire::LensModel::kPinhole;
   cv::Matx33d rotation;
   cv::Vec3d translation;
   bool rectified = false;
 };
 
-// Checks every field for images of width x height: counts, finiteness,
-// fx/fy > 0, distortion counts 0/4/5/8, an orthonormal right-handed rotation
-// (kRotationTolerance; the identity when `rectified`, where it may be empty),
-// a non-zero baseline, and a principal point inside the image (a calibration
-// made at another resolution is refused rather than silently misapplied).
+// Checks every field for images of width x height: the calibration's own
+// image size when it gives one (both sizes named when they differ), counts,
+// finiteness, fx/fy > 0, distortion counts that fit the distortion model
+// (UNSPECIFIED: 0/4/5/8, PLUMB_BOB: 0/4/5, RATIONAL_POLYNOMIAL: 0/8,
+// EQUIDISTANT: 4, on both cameras or neither), an orthonormal right-handed
+// rotation (kRotationTolerance; the identity when `rectified`, where it may be
+// empty), a non-zero baseline, and a principal point inside the image (a
+// calibration made at another resolution is refused rather than silently
+// misapplied, also when it does not say its size).
 absl::StatusOr<StereoCameraModel> ValidateCalibration(const depth::v1::StereoCalibration& calibration,
                                                       int width, int height);
 
@@ -54,8 +61,8 @@ struct RectifiedGeometry {
   double doffs = 0;
 };
 
-// Unrectified: stereoRectify with alpha 0, the images' size and
-// CALIB_ZERO_DISPARITY. Rectified: the identity rotations and the given
+// Unrectified: stereoRectify (fisheye::stereoRectify for kFisheye) with alpha
+// (balance) 0, the images' size and CALIB_ZERO_DISPARITY. Rectified: the identity rotations and the given
 // intrinsics. INVALID_ARGUMENT for "calibration.translation" when the
 // baseline is mostly vertical (stereoRectify would make a vertical pair, which
 // the engines cannot match) and for "calibration" when the rectified

@@ -1,6 +1,5 @@
 #include "server/codec/rectifier.h"
 
-#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace depth::server {
@@ -21,6 +20,7 @@ std::string CacheKey(const StereoCameraModel& model, int width, int height) {
     put(&n, sizeof(n));
     put(d->ptr<double>(), n * sizeof(double));
   }
+  put(&model.lens, sizeof(model.lens));
   put(model.rotation.val, sizeof(model.rotation.val));
   put(model.translation.val, sizeof(model.translation.val));
   return key;
@@ -43,12 +43,10 @@ absl::StatusOr<std::shared_ptr<const RectificationTables>> BuildRectificationTab
   auto tables = std::make_shared<RectificationTables>();
   tables->geometry = *geometry;
   const cv::Size size(width, height);
-  cv::initUndistortRectifyMap(cv::Mat(model.k_left), model.d_left, cv::Mat(geometry->r1),
-                              cv::Mat(geometry->p1), size, CV_16SC2, tables->left_map1,
-                              tables->left_map2);
-  cv::initUndistortRectifyMap(cv::Mat(model.k_right), model.d_right, cv::Mat(geometry->r2),
-                              cv::Mat(geometry->p2), size, CV_16SC2, tables->right_map1,
-                              tables->right_map2);
+  wire::UndistortRectifyMap(model.lens, model.k_left, model.d_left, geometry->r1, geometry->p1,
+                            size, CV_16SC2, &tables->left_map1, &tables->left_map2);
+  wire::UndistortRectifyMap(model.lens, model.k_right, model.d_right, geometry->r2, geometry->p2,
+                            size, CV_16SC2, &tables->right_map1, &tables->right_map2);
   return std::shared_ptr<const RectificationTables>(std::move(tables));
 }
 

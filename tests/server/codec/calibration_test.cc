@@ -11,6 +11,8 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/calib3d.hpp>
+
 #include "absl/strings/match.h"
 #include "proto/wire/depth_from_disparity.h"
 #include "server/codec/disparity_geometry.h"
@@ -45,6 +47,20 @@ TEST(ValidateCalibrationTest, AcceptsTheSyntheticRigs) {
   ASSERT_TRUE(model.ok()) << model.status();
   EXPECT_FALSE(model->rectified);
   EXPECT_EQ(model->d_left.total(), 5u);
+  EXPECT_EQ(model->lens, wire::LensModel::kPinhole);
+  StereoCalibration sized = SyntheticRig().Proto();
+  sized.set_image_width(kW);
+  sized.set_image_height(kH);
+  EXPECT_TRUE(ValidateCalibration(sized, kW, kH).ok());
+  for (auto m : {depth::v1::DISTORTION_MODEL_PLUMB_BOB, depth::v1::DISTORTION_MODEL_UNSPECIFIED}) {
+    sized.mutable_left()->set_distortion_model(m);
+    EXPECT_TRUE(ValidateCalibration(sized, kW, kH).ok()) << m;
+  }
+  absl::StatusOr<StereoCameraModel> fisheye =
+      ValidateCalibration(SyntheticRig::Fisheye().Proto(), kW, kH);
+  ASSERT_TRUE(fisheye.ok()) << fisheye.status();
+  EXPECT_EQ(fisheye->lens, wire::LensModel::kFisheye);
+  EXPECT_EQ(fisheye->d_left.total(), 4u);
   absl::StatusOr<StereoCameraModel> rectified = ValidateCalibration(RectifiedRig().Proto(), kW, kH);
   ASSERT_TRUE(rectified.ok()) << rectified.status();
   EXPECT_TRUE(rectified->rectified);
@@ -90,6 +106,44 @@ TEST(ValidateCalibrationTest, RefusesEveryBadFieldByName) {
   // A calibration of 640x480 images sent with 320x240 ones.
   ExpectRefused(Modified([](C* c) { c->mutable_left()->set_cx(324); }), "calibration.left.cx: 324 is outside");
   ExpectRefused(Modified([](C* c) { c->mutable_right()->set_cy(-1); }), "calibration.right.cy");
+  // The calibration's own size against the images'.
+  ExpectRefused(Modified([](C* c) {
+                  c->set_image_width(640);
+                  c->set_image_height(480);
+                }),
+                "calibration.image_width: the calibration was made at 640x480 but the images "
+                "are 320x240");
+  ExpectRefused(Modified([](C* c) {
+                  c->set_image_width(320);
+                  c->set_image_height(180);
+                }),
+                "calibration.image_height: the calibration was made at 320x180");
+  ExpectRefused(Modified([](C* c) { c->set_image_width(320); }),
+                "calibration.image_height: 0 with the other 320");
+  // Coefficient counts that do not fit the model, and the models themselves.
+  ExpectRefused(Modified([](C* c) {
+                  c->mutable_left()->set_distortion_model(depth::v1::DISTORTION_MODEL_EQUIDISTANT);
+                  c->mutable_right()->set_distortion_model(depth::v1::DISTORTION_MODEL_EQUIDISTANT);
+                }),
+                "calibration.left.distortion: 5 values for EQUIDISTANT; give 4");
+  ExpectRefused(Modified([](C* c) {
+                  c->mutable_left()->set_distortion_model(depth::v1::DISTORTION_MODEL_RATIONAL_POLYNOMIAL);
+                }),
+                "calibration.left.distortion: 5 values for RATIONAL_POLYNOMIAL");
+  ExpectRefused(Modified([](C* c) {
+                  c->mutable_right()->set_distortion_model(depth::v1::DISTORTION_MODEL_PLUMB_BOB);
+                  for (int i = 0; i < 3; ++i) c->mutable_right()->add_distortion(0);
+                }),
+                "calibration.right.distortion: 8 values for PLUMB_BOB");
+  ExpectRefused(Modified([](C* c) {
+                  c->mutable_left()->set_distortion_model(depth::v1::DistortionModel(9));
+                }),
+                "calibration.left.distortion_model: unknown value 9");
+  ExpectRefused([] {
+    StereoCalibration c = SyntheticRig::Fisheye().Proto();
+    c.mutable_right()->set_distortion_model(depth::v1::DISTORTION_MODEL_UNSPECIFIED);
+    return c;
+  }(), "calibration.right.distortion_model: one camera is EQUIDISTANT");
   // Distortion that folds the view: no usable rectified projection.
   ExpectRefused(Modified([](C* c) {
                   c->mutable_left()->set_distortion(0, 40);
@@ -115,6 +169,11 @@ TEST(ValidateCalibrationTest, RefusesEveryBadFieldByName) {
                   }
                 }),
                 "calibration.rotation: must be the identity");
+  ExpectRefused(rectified([](C* c) {
+                  c->mutable_left()->set_distortion_model(depth::v1::DISTORTION_MODEL_EQUIDISTANT);
+                  for (int i = 0; i < 4; ++i) c->mutable_left()->add_distortion(0);
+                }),
+                "calibration.left.distortion_model: EQUIDISTANT for a rectified pair");
   ExpectRefused(rectified([](C* c) { c->mutable_right()->set_fx(320); }), "calibration.right.fx");
   ExpectRefused(rectified([](C* c) { c->mutable_right()->set_cy(125); }), "calibration.right.cy");
 }
@@ -142,8 +201,32 @@ TEST(RectifiedGeometryTest, RectifiedPairKeepsItsIntrinsicsAndDoffs) {
   EXPECT_EQ(proto.width(), uint32_t(kW));
 }
 
-TEST(RectifiedGeometryTest, UnrectifiedPairIsRowAlignedByTheTables) {
-  const SyntheticRig rig;
+// OpenCV's projection and undistortion of the rig's lens model.
+void Project(const SyntheticRig& rig, const cv::Vec3d& x, bool left, std::vector<cv::Point2d>* out) {
+  const std::vector<cv::Point3d> in{cv::Point3d(x)};
+  const cv::Matx33d& k = left ? rig.k_left : rig.k_right;
+  const std::vector<double>& d = left ? rig.d_left : rig.d_right;
+  if (rig.fisheye()) {
+    cv::fisheye::projectPoints(in, *out, cv::Vec3d(), cv::Vec3d(), k, d);
+  } else {
+    cv::projectPoints(in, cv::Vec3d(), cv::Vec3d(), k, d, *out);
+  }
+}
+void Undistort(const SyntheticRig& rig, const std::vector<cv::Point2d>& raw, bool left,
+               const cv::Matx33d& r, const cv::Matx34d& p, std::vector<cv::Point2d>* out) {
+  const cv::Matx33d& k = left ? rig.k_left : rig.k_right;
+  const std::vector<double>& d = left ? rig.d_left : rig.d_right;
+  if (rig.fisheye()) {
+    cv::fisheye::undistortPoints(raw, *out, k, d, r, p);
+  } else {
+    cv::undistortPoints(raw, *out, k, d, r, p);
+  }
+}
+
+class UnrectifiedRigTest : public ::testing::TestWithParam<bool> {};
+
+TEST_P(UnrectifiedRigTest, PairIsRowAlignedByTheTables) {
+  const SyntheticRig rig = GetParam() ? SyntheticRig::Fisheye() : SyntheticRig();
   absl::StatusOr<StereoCameraModel> model = ValidateCalibration(rig.Proto(), kW, kH);
   ASSERT_TRUE(model.ok());
   absl::StatusOr<std::shared_ptr<const RectificationTables>> tables =
@@ -156,12 +239,11 @@ TEST(RectifiedGeometryTest, UnrectifiedPairIsRowAlignedByTheTables) {
   const cv::Matx33d r = rig.Rotation();
   for (const cv::Vec3d& x_left : {cv::Vec3d(0.1, -0.2, 1.5), cv::Vec3d(-0.3, 0.25, 2.0)}) {
     const cv::Vec3d x_right = r * x_left + rig.translation;
-    std::vector<cv::Point3d> in_left{cv::Point3d(x_left)}, in_right{cv::Point3d(x_right)};
     std::vector<cv::Point2d> raw_left, raw_right, rect_left, rect_right;
-    cv::projectPoints(in_left, cv::Vec3d(), cv::Vec3d(), rig.k_left, rig.d_left, raw_left);
-    cv::projectPoints(in_right, cv::Vec3d(), cv::Vec3d(), rig.k_right, rig.d_right, raw_right);
-    cv::undistortPoints(raw_left, rect_left, rig.k_left, rig.d_left, g.r1, g.p1);
-    cv::undistortPoints(raw_right, rect_right, rig.k_right, rig.d_right, g.r2, g.p2);
+    Project(rig, x_left, true, &raw_left);
+    Project(rig, x_right, false, &raw_right);
+    Undistort(rig, raw_left, true, g.r1, g.p1, &rect_left);
+    Undistort(rig, raw_right, false, g.r2, g.p2, &rect_right);
     EXPECT_NEAR(rect_left[0].y, rect_right[0].y, 1e-6);
     const double d = rect_left[0].x - rect_right[0].x;
     const double z_rect = (g.r1 * x_left)[2];
@@ -170,12 +252,31 @@ TEST(RectifiedGeometryTest, UnrectifiedPairIsRowAlignedByTheTables) {
   // The tables move a raw pixel where undistortPoints says.
   cv::Mat marker = cv::Mat::zeros(kH, kW, CV_32F);
   std::vector<cv::Point2d> raw{{200, 90}}, rect;
-  cv::undistortPoints(raw, rect, rig.k_left, rig.d_left, g.r1, g.p1);
+  Undistort(rig, raw, true, g.r1, g.p1, &rect);
   cv::circle(marker, cv::Point(200, 90), 2, cv::Scalar(1), cv::FILLED);
   const cv::Mat moved = RectifyView(**tables, StereoView::kLeft, marker);
   cv::Moments m = cv::moments(moved);
   EXPECT_NEAR(m.m10 / m.m00, rect[0].x, 0.2);
   EXPECT_NEAR(m.m01 / m.m00, rect[0].y, 0.2);
+}
+
+INSTANTIATE_TEST_SUITE_P(LensModels, UnrectifiedRigTest, ::testing::Values(false, true),
+                         [](const ::testing::TestParamInfo<bool>& info) {
+                           return info.param ? "Fisheye" : "Pinhole";
+                         });
+
+TEST(RectifierTest, TheLensModelIsPartOfTheKey) {
+  Rectifier rectifier({});
+  SyntheticRig pinhole = SyntheticRig::Fisheye();
+  pinhole.distortion_model = depth::v1::DISTORTION_MODEL_UNSPECIFIED;
+  absl::StatusOr<StereoCameraModel> a = ValidateCalibration(SyntheticRig::Fisheye().Proto(), kW, kH);
+  absl::StatusOr<StereoCameraModel> b = ValidateCalibration(pinhole.Proto(), kW, kH);
+  ASSERT_TRUE(a.ok() && b.ok());
+  auto fisheye = rectifier.Tables(*a, kW, kH);
+  auto misread = rectifier.Tables(*b, kW, kH);
+  ASSERT_TRUE(fisheye.ok() && misread.ok()) << fisheye.status() << misread.status();
+  EXPECT_NE(fisheye->get(), misread->get());
+  EXPECT_EQ(rectifier.size(), 2u);
 }
 
 TEST(RectifierTest, BuildsOncePerCalibrationAndSizeAndEvictsTheOldest) {

@@ -23,6 +23,21 @@ struct SyntheticRig {
   cv::Vec3d rotation_vector{0.01, -0.02, 0.005};
   cv::Vec3d translation{-0.1, 0.002, 0.001};  // metres
   int width = 320, height = 240;
+  // What Proto() says; EQUIDISTANT renders through OpenCV's fisheye model.
+  depth::v1::DistortionModel distortion_model = depth::v1::DISTORTION_MODEL_UNSPECIFIED;
+
+  // A wide-angle fisheye pair (about 120 degrees across), k1..k4.
+  static SyntheticRig Fisheye() {
+    SyntheticRig rig;
+    rig.k_left = cv::Matx33d(150, 0, 161, 0, 150.5, 119, 0, 0, 1);
+    rig.k_right = cv::Matx33d(151, 0, 158, 0, 151, 121, 0, 0, 1);
+    rig.d_left = {0.04, -0.012, 0.003, -0.0008};
+    rig.d_right = {0.035, -0.01, 0.002, -0.0005};
+    rig.distortion_model = depth::v1::DISTORTION_MODEL_EQUIDISTANT;
+    return rig;
+  }
+
+  bool fisheye() const { return distortion_model == depth::v1::DISTORTION_MODEL_EQUIDISTANT; }
 
   cv::Matx33d Rotation() const {
     cv::Matx33d r;
@@ -32,7 +47,9 @@ struct SyntheticRig {
 
   depth::v1::StereoCalibration Proto() const {
     depth::v1::StereoCalibration c;
-    auto set = [](const cv::Matx33d& k, const std::vector<double>& d, depth::v1::CameraIntrinsics* out) {
+    auto set = [this](const cv::Matx33d& k, const std::vector<double>& d,
+                      depth::v1::CameraIntrinsics* out) {
+      out->set_distortion_model(distortion_model);
       out->set_fx(k(0, 0));
       out->set_fy(k(1, 1));
       out->set_cx(k(0, 2));
@@ -69,14 +86,18 @@ inline cv::Mat SampleTexture(const cv::Mat& texture, const cv::Mat& plane_x, con
 
 // Normalised undistorted rays (x, y, 1) of every pixel of a raw camera.
 inline std::vector<cv::Point2d> PixelRays(const cv::Matx33d& k, const std::vector<double>& d,
-                                          int width, int height) {
+                                          bool fisheye, int width, int height) {
   std::vector<cv::Point2d> pixels;
   pixels.reserve(size_t(width) * height);
   for (int y = 0; y < height; ++y) {
     for (int x = 0; x < width; ++x) pixels.emplace_back(x, y);
   }
   std::vector<cv::Point2d> rays;
-  cv::undistortPoints(pixels, rays, k, d);
+  if (fisheye) {
+    cv::fisheye::undistortPoints(pixels, rays, k, d);
+  } else {
+    cv::undistortPoints(pixels, rays, k, d);
+  }
   return rays;
 }
 
@@ -85,7 +106,7 @@ inline void RenderRawPair(const SyntheticRig& rig, double plane_z, const cv::Mat
                           cv::Mat* left, cv::Mat* right) {
   const int w = rig.width, h = rig.height;
   cv::Mat lx(h, w, CV_32F), ly(h, w, CV_32F), rx(h, w, CV_32F), ry(h, w, CV_32F);
-  const std::vector<cv::Point2d> left_rays = PixelRays(rig.k_left, rig.d_left, w, h);
+  const std::vector<cv::Point2d> left_rays = PixelRays(rig.k_left, rig.d_left, rig.fisheye(), w, h);
   for (int i = 0; i < w * h; ++i) {
     lx.at<float>(i) = float(left_rays[i].x * plane_z);
     ly.at<float>(i) = float(left_rays[i].y * plane_z);
@@ -93,7 +114,7 @@ inline void RenderRawPair(const SyntheticRig& rig, double plane_z, const cv::Mat
   // x_right = R x_left + T, so x_left = R^T (s r - T) on the plane's z.
   const cv::Matx33d rt = rig.Rotation().t();
   const cv::Vec3d rt_t = rt * rig.translation;
-  const std::vector<cv::Point2d> right_rays = PixelRays(rig.k_right, rig.d_right, w, h);
+  const std::vector<cv::Point2d> right_rays = PixelRays(rig.k_right, rig.d_right, rig.fisheye(), w, h);
   for (int i = 0; i < w * h; ++i) {
     const cv::Vec3d r = rt * cv::Vec3d(right_rays[i].x, right_rays[i].y, 1.0);
     const double s = (plane_z + rt_t[2]) / r[2];

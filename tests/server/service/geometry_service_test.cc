@@ -168,6 +168,45 @@ TEST_F(GeometryServiceTest, SyntheticPlaneThroughADistortedCalibration) {
   EXPECT_TRUE(absl::StrContains(metrics, "depth_rectification_cache_events_total{event=\"hit\"} 1"));
 }
 
+TEST_F(GeometryServiceTest, FisheyeRigIsRectifiedWithItsOwnModel) {
+  const testing::SyntheticRig rig = testing::SyntheticRig::Fisheye();
+  // Nearer than the pinhole rig's plane: the same disparities with half the focal length.
+  const double plane_z = 0.75;
+  cv::Mat left, right;
+  testing::RenderRawPair(rig, plane_z, testing::PlaneTexture(), &left, &right);
+  auto measure = [&](const depth::v1::StereoCalibration& calibration) {
+    StereoRequest request;
+    SetRaw(left, request.mutable_left());
+    SetRaw(right, request.mutable_right());
+    *request.mutable_calibration() = calibration;
+    request.mutable_options()->add_outputs(depth::v1::OUTPUT_DEPTH);
+    StereoResponse response;
+    grpc::Status status = Stereo(request, &response);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    const cv::Matx33d r1 = Matx33(response.rectification().r1());
+    const cv::Matx34d p1 = Matx34(response.rectification().p1());
+    const cv::Rect region(rig.width / 4, rig.height / 4, rig.width / 2, rig.height / 2);
+    return MeasureDepth(Decoded(response.depth()), region, [&](int x, int y) {
+      return testing::RectifiedPlaneDepth(r1, p1, plane_z, x, y);
+    });
+  };
+  depth::v1::StereoCalibration calibration = rig.Proto();
+  calibration.set_image_width(uint32_t(rig.width));
+  calibration.set_image_height(uint32_t(rig.height));
+  const DepthError fisheye = measure(calibration);
+  RecordProperty("fisheye_median_relative_depth_error", std::to_string(fisheye.median_relative));
+  EXPECT_LT(fisheye.median_relative, 0.01);
+  EXPECT_GT(fisheye.valid_fraction, 0.8);
+  // The same four coefficients read as OpenCV's k1 k2 p1 p2, as before the
+  // distortion model existed: the depth is wrong.
+  for (auto* camera : {calibration.mutable_left(), calibration.mutable_right()}) {
+    camera->set_distortion_model(depth::v1::DISTORTION_MODEL_UNSPECIFIED);
+  }
+  const DepthError misread = measure(calibration);
+  RecordProperty("misread_median_relative_depth_error", std::to_string(misread.median_relative));
+  EXPECT_GT(misread.median_relative, 0.03);
+}
+
 TEST_F(GeometryServiceTest, SyntheticPlaneAlreadyRectifiedWithDoffs) {
   const testing::RectifiedRig rig;
   const double plane_z = 1.5;
@@ -210,6 +249,17 @@ TEST_F(GeometryServiceTest, RefusalsNameTheField) {
   grpc::Status status = Stereo(request, &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_TRUE(absl::StartsWith(status.error_message(), "calibration.rotation")) << status.error_message();
+
+  // A calibration made at twice the images' size, whose cx still falls inside them.
+  *request.mutable_calibration() = rig.Proto();
+  request.mutable_calibration()->set_image_width(uint32_t(2 * rig.width));
+  request.mutable_calibration()->set_image_height(uint32_t(2 * rig.height));
+  status = Stereo(request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_TRUE(absl::StartsWith(status.error_message(),
+                               "calibration.image_width: the calibration was made at 640x480 but "
+                               "the images are 320x240"))
+      << status.error_message();
 
   StereoRequest policy;
   SetRaw(image, policy.mutable_left());
