@@ -1,5 +1,6 @@
 #include "client/calibration_files.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <regex>
@@ -18,14 +19,56 @@
 namespace depth::client {
 namespace {
 
-// OpenCV's distortion vectors: k1 k2 p1 p2 [k3 [k4 k5 k6]].
-bool IsDistortionLength(int n) { return n == 0 || n == 4 || n == 5 || n == 8; }
+// The coefficient counts each distortion model takes, and its name in files
+// (ROS camera_info's, also written to and read from OpenCV YAML).
+struct DistortionModelInfo {
+  v1::DistortionModel model;
+  const char* file_name;
+  std::vector<int> counts;
+  const char* coefficients;
+};
+const std::vector<DistortionModelInfo>& DistortionModels() {
+  static const auto* models = new std::vector<DistortionModelInfo>{
+      {v1::DISTORTION_MODEL_UNSPECIFIED, "", {0, 4, 5, 8}, "k1 k2 p1 p2 [k3 [k4 k5 k6]]"},
+      {v1::DISTORTION_MODEL_PLUMB_BOB, "plumb_bob", {0, 4, 5}, "k1 k2 p1 p2 [k3]"},
+      {v1::DISTORTION_MODEL_RATIONAL_POLYNOMIAL, "rational_polynomial", {0, 8},
+       "k1 k2 p1 p2 k3 k4 k5 k6"},
+      {v1::DISTORTION_MODEL_EQUIDISTANT, "equidistant", {4}, "k1 k2 k3 k4"},
+  };
+  return *models;
+}
+
+const DistortionModelInfo& InfoOf(v1::DistortionModel model) {
+  for (const DistortionModelInfo& info : DistortionModels()) {
+    if (info.model == model) return info;
+  }
+  return DistortionModels().front();
+}
+
+// "0, 4, 5 or 8".
+std::string Alternatives(const std::vector<int>& counts) {
+  const std::vector<int> head(counts.begin(), counts.end() - 1);
+  return head.empty() ? absl::StrCat(counts.back())
+                      : absl::StrCat(absl::StrJoin(head, ", "), " or ", counts.back());
+}
+
+absl::StatusOr<v1::DistortionModel> DistortionModelNamed(const std::string& name,
+                                                         const std::string& field) {
+  for (const DistortionModelInfo& info : DistortionModels()) {
+    if (*info.file_name && name == info.file_name) return info.model;
+  }
+  return absl::InvalidArgumentError(absl::StrCat(
+      field, ": unknown distortion model '", name,
+      "'; known: plumb_bob, rational_polynomial, equidistant"));
+}
 
 absl::StatusOr<std::vector<double>> Values(const cv::Mat& m, const std::string& name) {
   if (m.empty()) return std::vector<double>();
   if (m.channels() != 1) return absl::InvalidArgumentError(absl::StrCat(name, ": not a matrix"));
+  // reshape needs one continuous block; a colRange or ROI is copied first.
+  const cv::Mat continuous = m.isContinuous() ? m : m.clone();
   cv::Mat doubles;
-  m.reshape(1, 1).convertTo(doubles, CV_64F);
+  continuous.reshape(1, 1).convertTo(doubles, CV_64F);
   std::vector<double> values(doubles.begin<double>(), doubles.end<double>());
   for (double v : values) {
     if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat(name, ": values must be finite"));
@@ -44,15 +87,20 @@ absl::StatusOr<std::vector<double>> SizedValues(const cv::Mat& m, size_t count,
   return values;
 }
 
-absl::Status FillIntrinsics(const cv::Mat& k, const cv::Mat& d, const std::string& k_name,
-                            const std::string& d_name, v1::CameraIntrinsics* camera) {
+absl::Status FillIntrinsics(const cv::Mat& k, const cv::Mat& d, v1::DistortionModel model,
+                            const std::string& k_name, const std::string& d_name,
+                            v1::CameraIntrinsics* camera) {
   absl::StatusOr<std::vector<double>> kv = SizedValues(k, 9, k_name);
   if (!kv.ok()) return kv.status();
   absl::StatusOr<std::vector<double>> dv = Values(d, d_name);
   if (!dv.ok()) return dv.status();
-  if (!IsDistortionLength(static_cast<int>(dv->size()))) {
+  const DistortionModelInfo& info = InfoOf(model);
+  if (std::find(info.counts.begin(), info.counts.end(), static_cast<int>(dv->size())) ==
+      info.counts.end()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        d_name, ": expected 0, 4, 5 or 8 coefficients, got ", dv->size()));
+        d_name, ": expected ", Alternatives(info.counts), " coefficients (",
+        info.coefficients, *info.file_name ? absl::StrCat(", ", info.file_name) : "", "), got ",
+        dv->size()));
   }
   const double fx = (*kv)[0], fy = (*kv)[4];
   if (!(fx > 0)) return absl::InvalidArgumentError(absl::StrCat(k_name, ".fx: must be > 0, got ", fx));
@@ -62,18 +110,32 @@ absl::Status FillIntrinsics(const cv::Mat& k, const cv::Mat& d, const std::strin
   camera->set_cx((*kv)[2]);
   camera->set_cy((*kv)[5]);
   for (double v : *dv) camera->add_distortion(v);
+  camera->set_distortion_model(model);
   return absl::OkStatus();
 }
 
 // A rectified pair: both cameras share fx, fy and cy; cx_right - cx_left is
 // Middlebury's doffs; the right camera sits `baseline` along +x.
 absl::StatusOr<v1::StereoCalibration> RectifiedPair(double fx, double fy, double cx_left,
-                                                    double cx_right, double cy,
-                                                    double baseline) {
+                                                    double cx_right, double cy, double baseline,
+                                                    cv::Size image_size) {
   const cv::Mat k1 = (cv::Mat_<double>(3, 3) << fx, 0, cx_left, 0, fy, cy, 0, 0, 1);
   const cv::Mat k2 = (cv::Mat_<double>(3, 3) << fx, 0, cx_right, 0, fy, cy, 0, 0, 1);
   const cv::Mat t = (cv::Mat_<double>(3, 1) << -baseline, 0, 0);
-  return CalibrationFromOpenCv(k1, cv::Mat(), k2, cv::Mat(), cv::Mat::eye(3, 3, CV_64F), t, true);
+  OpenCvCameraModel model;
+  model.rectified = true;
+  model.image_size = image_size;
+  return CalibrationFromOpenCv(k1, cv::Mat(), k2, cv::Mat(), cv::Mat::eye(3, 3, CV_64F), t, model);
+}
+
+// A "width x height" pair of positive whole numbers.
+absl::StatusOr<cv::Size> ImageSize(double width, double height, const std::string& name) {
+  if (!(width >= 1 && height >= 1 && width == std::floor(width) && height == std::floor(height) &&
+        width <= 1 << 20 && height <= 1 << 20)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        name, ": ", width, " x ", height, " is not an image size (positive whole pixels)"));
+  }
+  return cv::Size(static_cast<int>(width), static_cast<int>(height));
 }
 
 absl::StatusOr<std::vector<double>> ParseNumbers(absl::string_view text, size_t count,
@@ -120,6 +182,10 @@ absl::StatusOr<CalibrationFile> ParseMiddlebury(const std::string& text) {
   if (!cam1.ok()) return cam1.status();
   absl::StatusOr<std::vector<double>> baseline_mm = Entry(entries, "baseline", 1);
   if (!baseline_mm.ok()) return baseline_mm.status();
+  if (!((*baseline_mm)[0] > 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("baseline: must be > 0 (millimetres), got ", (*baseline_mm)[0]));
+  }
   const double fx = (*cam0)[0], fy = (*cam0)[4], cx0 = (*cam0)[2], cy = (*cam0)[5];
   const double cx1 = (*cam1)[2];
   // Rectified: one focal length and one cy for both views.
@@ -138,22 +204,29 @@ absl::StatusOr<CalibrationFile> ParseMiddlebury(const std::string& text) {
           "doffs: ", (*doffs)[0], " is not cam1's cx - cam0's cx = ", cx1 - cx0));
     }
   }
-  CalibrationFile file;
-  absl::StatusOr<v1::StereoCalibration> calibration =
-      RectifiedPair(fx, fy, cx0, cx1, cy, (*baseline_mm)[0] / 1000.0);
-  if (!calibration.ok()) return calibration.status();
-  file.calibration = *std::move(calibration);
-  file.length_unit = kMetres;
-  if (entries.count("width") && entries.count("height")) {
+  cv::Size size;
+  if (entries.count("width") || entries.count("height")) {
     absl::StatusOr<std::vector<double>> w = Entry(entries, "width", 1);
     if (!w.ok()) return w.status();
     absl::StatusOr<std::vector<double>> h = Entry(entries, "height", 1);
     if (!h.ok()) return h.status();
-    file.image_size = cv::Size(static_cast<int>((*w)[0]), static_cast<int>((*h)[0]));
+    absl::StatusOr<cv::Size> parsed = ImageSize((*w)[0], (*h)[0], "width, height");
+    if (!parsed.ok()) return parsed.status();
+    size = *parsed;
   }
+  CalibrationFile file;
+  absl::StatusOr<v1::StereoCalibration> calibration =
+      RectifiedPair(fx, fy, cx0, cx1, cy, (*baseline_mm)[0] / 1000.0, size);
+  if (!calibration.ok()) return calibration.status();
+  file.calibration = *std::move(calibration);
+  file.length_unit = kMetres;
   if (entries.count("ndisp")) {
     absl::StatusOr<std::vector<double>> ndisp = Entry(entries, "ndisp", 1);
     if (!ndisp.ok()) return ndisp.status();
+    if (!((*ndisp)[0] >= 1 && (*ndisp)[0] == std::floor((*ndisp)[0]))) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("ndisp: ", (*ndisp)[0], " is not a positive whole number of pixels"));
+    }
     file.disparity_levels = static_cast<int>((*ndisp)[0]);
   }
   return file;
@@ -173,17 +246,20 @@ absl::StatusOr<CalibrationFile> ParseKitti(const std::string& text) {
     return absl::InvalidArgumentError(absl::StrCat(
         "P_rect_03: the right camera must sit right of the left one (baseline ", baseline, ")"));
   }
+  cv::Size size;
+  if (entries.count("S_rect_02")) {
+    absl::StatusOr<std::vector<double>> s = Entry(entries, "S_rect_02", 2);
+    if (!s.ok()) return s.status();
+    absl::StatusOr<cv::Size> parsed = ImageSize((*s)[0], (*s)[1], "S_rect_02");
+    if (!parsed.ok()) return parsed.status();
+    size = *parsed;
+  }
   CalibrationFile file;
   absl::StatusOr<v1::StereoCalibration> calibration =
-      RectifiedPair(fx, (*left)[5], (*left)[2], (*right)[2], (*left)[6], baseline);
+      RectifiedPair(fx, (*left)[5], (*left)[2], (*right)[2], (*left)[6], baseline, size);
   if (!calibration.ok()) return calibration.status();
   file.calibration = *std::move(calibration);
   file.length_unit = kMetres;
-  if (entries.count("S_rect_02")) {
-    absl::StatusOr<std::vector<double>> size = Entry(entries, "S_rect_02", 2);
-    if (!size.ok()) return size.status();
-    file.image_size = cv::Size(static_cast<int>((*size)[0]), static_cast<int>((*size)[1]));
-  }
   return file;
 }
 
@@ -213,6 +289,16 @@ absl::StatusOr<CalibrationFile> ParseOpenCv(const std::string& text) {
     return absl::InvalidArgumentError(absl::StrCat("not readable by cv::FileStorage: ", e.msg));
   }
   if (!storage.isOpened()) return absl::InvalidArgumentError("not readable by cv::FileStorage");
+  OpenCvCameraModel model;
+  const cv::FileNode model_node = storage["distortion_model"];
+  const bool model_given = !model_node.empty() && !model_node.isNone();
+  if (model_given) {
+    if (!model_node.isString()) return absl::InvalidArgumentError("distortion_model: not a name");
+    absl::StatusOr<v1::DistortionModel> named =
+        DistortionModelNamed(static_cast<std::string>(model_node), "distortion_model");
+    if (!named.ok()) return named.status();
+    model.distortion_model = *named;
+  }
   cv::Mat m[6];
   const std::vector<std::string> names[6] = {{"K1", "M1"}, {"D1"}, {"K2", "M2"}, {"D2"}, {"R"}, {"T"}};
   for (int i = 0; i < 6; ++i) {
@@ -223,23 +309,46 @@ absl::StatusOr<CalibrationFile> ParseOpenCv(const std::string& text) {
     if (i == 1 || i == 3) {
       v1::CameraIntrinsics camera;
       const std::string index = i == 1 ? "1" : "2";
-      if (absl::Status s = FillIntrinsics(m[i - 1], m[i], "K" + index, "D" + index, &camera);
+      if (absl::Status s = FillIntrinsics(m[i - 1], m[i], model.distortion_model, "K" + index,
+                                          "D" + index, &camera);
           !s.ok()) {
         return s;
       }
+      // cv::fisheye writes k1..k4, OpenCV's other calibrations 5 or more.
+      if (!model_given && camera.distortion_size() == 4) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "D", index, ": 4 coefficients are ambiguous (cv::fisheye's k1 k2 k3 k4, or k1 k2 p1 "
+            "p2); say which with distortion_model: equidistant or plumb_bob"));
+      }
     }
+  }
+  const cv::FileNode width = storage["image_width"], height = storage["image_height"];
+  const cv::FileNode image_size = storage["imageSize"];
+  if (!width.empty() || !height.empty()) {
+    if (!width.isInt() || !height.isInt()) {
+      return absl::InvalidArgumentError("image_width, image_height: give both, as whole numbers");
+    }
+    absl::StatusOr<cv::Size> size = ImageSize(static_cast<int>(width), static_cast<int>(height),
+                                              "image_width, image_height");
+    if (!size.ok()) return size.status();
+    model.image_size = *size;
+  } else if (!image_size.empty()) {
+    if (!image_size.isSeq() || image_size.size() != 2 || !image_size[0].isInt() ||
+        !image_size[1].isInt()) {
+      return absl::InvalidArgumentError("imageSize: expected [ width, height ]");
+    }
+    absl::StatusOr<cv::Size> size =
+        ImageSize(static_cast<int>(image_size[0]), static_cast<int>(image_size[1]), "imageSize");
+    if (!size.ok()) return size.status();
+    model.image_size = *size;
   }
   CalibrationFile file;
   absl::StatusOr<v1::StereoCalibration> calibration =
-      CalibrationFromOpenCv(m[0], m[1], m[2], m[3], m[4], m[5]);
+      CalibrationFromOpenCv(m[0], m[1], m[2], m[3], m[4], m[5], model);
   if (!calibration.ok()) return calibration.status();
   file.calibration = *std::move(calibration);
   const cv::FileNode unit = storage["length_unit"];
   if (unit.isString()) file.length_unit = static_cast<std::string>(unit);
-  const cv::FileNode width = storage["image_width"], height = storage["image_height"];
-  if (width.isInt() && height.isInt()) {
-    file.image_size = cv::Size(static_cast<int>(width), static_cast<int>(height));
-  }
   const cv::FileNode rms = storage["rms"];
   if (rms.isReal()) file.rms_reprojection_error_px = static_cast<double>(rms);
   return file;
@@ -254,17 +363,33 @@ bool HasLine(const std::string& text, const char* pattern) {
 absl::StatusOr<v1::StereoCalibration> CalibrationFromOpenCv(const cv::Mat& k1, const cv::Mat& d1,
                                                             const cv::Mat& k2, const cv::Mat& d2,
                                                             const cv::Mat& r, const cv::Mat& t,
-                                                            bool rectified) {
+                                                            const OpenCvCameraModel& model) {
   v1::StereoCalibration calibration;
-  if (absl::Status s = FillIntrinsics(k1, d1, "K1", "D1", calibration.mutable_left()); !s.ok()) return s;
-  if (absl::Status s = FillIntrinsics(k2, d2, "K2", "D2", calibration.mutable_right()); !s.ok()) return s;
+  if (absl::Status s = FillIntrinsics(k1, d1, model.distortion_model, "K1", "D1",
+                                      calibration.mutable_left());
+      !s.ok()) {
+    return s;
+  }
+  if (absl::Status s = FillIntrinsics(k2, d2, model.distortion_model, "K2", "D2",
+                                      calibration.mutable_right());
+      !s.ok()) {
+    return s;
+  }
+  if (model.image_size.width < 0 || model.image_size.height < 0 ||
+      (model.image_size.width == 0) != (model.image_size.height == 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("image_size: ", model.image_size.width, "x",
+                                                   model.image_size.height,
+                                                   "; give both or neither"));
+  }
   absl::StatusOr<std::vector<double>> rv = SizedValues(r, 9, "R");
   if (!rv.ok()) return rv.status();
   absl::StatusOr<std::vector<double>> tv = SizedValues(t, 3, "T");
   if (!tv.ok()) return tv.status();
   for (double v : *rv) calibration.add_rotation(v);
   for (double v : *tv) calibration.add_translation(v);
-  calibration.set_rectified(rectified);
+  calibration.set_rectified(model.rectified);
+  calibration.set_image_width(static_cast<uint32_t>(model.image_size.width));
+  calibration.set_image_height(static_cast<uint32_t>(model.image_size.height));
   return calibration;
 }
 
@@ -316,9 +441,13 @@ absl::Status WriteCalibrationYaml(const std::string& path, const CalibrationFile
   try {
     cv::FileStorage storage(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
     if (!storage.isOpened()) return absl::InternalError(absl::StrCat("cannot write ", path));
-    if (file.image_size) {
-      storage << "image_width" << file.image_size->width;
-      storage << "image_height" << file.image_size->height;
+    const v1::StereoCalibration& c = file.calibration;
+    if (c.image_width() > 0) {
+      storage << "image_width" << static_cast<int>(c.image_width());
+      storage << "image_height" << static_cast<int>(c.image_height());
+    }
+    if (c.left().distortion_model() != v1::DISTORTION_MODEL_UNSPECIFIED) {
+      storage << "distortion_model" << InfoOf(c.left().distortion_model()).file_name;
     }
     if (!file.length_unit.empty()) storage << "length_unit" << file.length_unit;
     if (file.rms_reprojection_error_px) storage << "rms" << *file.rms_reprojection_error_px;

@@ -4,11 +4,18 @@
 // - OpenCV FileStorage YAML or XML with K1 D1 K2 D2 R T (as cv::FileStorage
 //   saves stereoCalibrate's results and `depthctl calibrate` writes them;
 //   M1 / M2, the names of OpenCV's stereo_calib sample, stand for K1 / K2):
-//   raw cameras that the server rectifies.
+//   raw cameras that the server rectifies. `distortion_model` (plumb_bob,
+//   rational_polynomial, equidistant or fisheye) says how D is read; without
+//   it 5 or 8 coefficients are OpenCV's model, and 4 are refused as ambiguous
+//   (cv::fisheye writes 4, OpenCV's other calibrations 5 or more).
+//   image_width / image_height, or imageSize, give the calibration's size.
 // - Middlebury calib.txt (cam0, cam1, doffs, baseline in millimetres, width,
 //   height, ndisp): rectified; the baseline is converted to metres.
 // - KITTI calib_cam_to_cam.txt (P_rect_02, P_rect_03, S_rect_02): rectified,
 //   the baseline from the projections' x translations, in metres.
+// Every reader puts the calibration's image size into the message's
+// image_width / image_height when the file gives it (the server then refuses
+// images of another size).
 // Blocks on file I/O only. Errors name the file and the entry: NOT_FOUND for a
 // missing file, INVALID_ARGUMENT for an unknown format or a bad entry.
 #ifndef DEPTH_CLIENT_CALIBRATION_FILES_H_
@@ -34,8 +41,6 @@ struct CalibrationFile {
   // files with `length_unit: m` such as depthctl calibrate's); "" = unknown
   // (e.g. OpenCV's sample, in chessboard squares).
   std::string length_unit;
-  // The image size the calibration belongs to, when the file gives it.
-  std::optional<cv::Size> image_size;
   // Middlebury's ndisp (a bound on the disparity range); 0 = not given.
   int disparity_levels = 0;
   // depthctl calibrate's overall RMS reprojection error, when given.
@@ -44,14 +49,25 @@ struct CalibrationFile {
 
 absl::StatusOr<CalibrationFile> ReadCalibrationFile(const std::string& path);
 
-// OpenCV's K 3x3 and D (0, 4, 5 or 8 coefficients) per camera, R 3x3 and T
-// (3 values) of stereoCalibrate (x_right = R x_left + T), any float type or
-// shape of the right size. INVALID_ARGUMENT naming the matrix ("K1", "D2",
-// "K1.fx") for a wrong size, a non-finite value or fx / fy <= 0.
+// What a calibration says besides its matrices.
+struct OpenCvCameraModel {
+  // Images already row-aligned (no remap on the server).
+  bool rectified = false;
+  // How both cameras' D is read (UNSPECIFIED: OpenCV's model by count).
+  v1::DistortionModel distortion_model = v1::DISTORTION_MODEL_UNSPECIFIED;
+  // The size the calibration was made at; 0 x 0 = not given (not checked).
+  cv::Size image_size;
+};
+
+// OpenCV's K 3x3 and D (a count that fits `model.distortion_model`) per
+// camera, R 3x3 and T (3 values) of stereoCalibrate (x_right = R x_left + T),
+// any float type, shape or memory layout (a colRange of a larger matrix) of
+// the right size. INVALID_ARGUMENT naming the matrix ("K1", "D2", "K1.fx")
+// for a wrong size, a non-finite value or fx / fy <= 0.
 absl::StatusOr<v1::StereoCalibration> CalibrationFromOpenCv(const cv::Mat& k1, const cv::Mat& d1,
                                                             const cv::Mat& k2, const cv::Mat& d2,
                                                             const cv::Mat& r, const cv::Mat& t,
-                                                            bool rectified = false);
+                                                            const OpenCvCameraModel& model = {});
 
 // A calibration as OpenCV matrices (CV_64F): K 3x3, D 1xN, R 3x3, T 3x1.
 struct CalibrationMatrices {
@@ -60,7 +76,7 @@ struct CalibrationMatrices {
 CalibrationMatrices ToOpenCv(const v1::StereoCalibration& calibration);
 
 // OpenCV FileStorage YAML that ReadCalibrationFile reads back: K1 D1 K2 D2 R T,
-// image_width / image_height, length_unit and rms when set. INTERNAL naming
+// image_width / image_height, distortion_model, length_unit and rms when set. INTERNAL naming
 // the file when it cannot be written.
 absl::Status WriteCalibrationYaml(const std::string& path, const CalibrationFile& file);
 

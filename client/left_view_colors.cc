@@ -1,14 +1,15 @@
 #include "client/left_view_colors.h"
 
+#include <algorithm>
 #include <utility>
 
-#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "client/calibration_files.h"
 #include "proto/wire/image_codec.h"
+#include "proto/wire/rectify_map.h"
 
 namespace depth::client {
 
@@ -54,9 +55,13 @@ absl::StatusOr<cv::Mat> LeftViewColors::InMapFrame(
   const std::string key = r.SerializeAsString();
   if (key != tables_key_) {
     const CalibrationMatrices m = ToOpenCv(*calibration_);
-    const cv::Mat r1 = cv::Mat(std::vector<double>(r.r1().begin(), r.r1().end()), true).reshape(1, 3);
-    const cv::Mat p1 = cv::Mat(std::vector<double>(r.p1().begin(), r.p1().end()), true).reshape(1, 3);
-    cv::initUndistortRectifyMap(m.k1, m.d1, r1, p1, left.size(), CV_32FC1, map_x_, map_y_);
+    cv::Matx33d r1;
+    cv::Matx34d p1;
+    std::copy(r.r1().begin(), r.r1().end(), r1.val);
+    std::copy(r.p1().begin(), r.p1().end(), p1.val);
+    wire::UndistortRectifyMap(wire::LensModelOf(calibration_->left().distortion_model()),
+                              cv::Matx33d(m.k1), m.d1, r1, p1, left.size(), CV_32FC1, &map_x_,
+                              &map_y_);
     tables_key_ = key;
   }
   cv::Mat rectified;

@@ -1,7 +1,7 @@
 // The left image in the frame of the server's maps, for colouring point
 // clouds: raw pixels remapped into the rectified left camera with the
-// response's rectification (cv::initUndistortRectifyMap with K1, D1, R1, P1,
-// as the server remaps), or the image itself for a rectified pair.
+// response's rectification (wire::UndistortRectifyMap with K1, D1 and its lens
+// model, R1, P1, as the server remaps), or the image itself for a rectified pair.
 // Not thread-safe: one instance per thread (it keeps the last remap tables).
 // Blocks on computation only.
 #ifndef DEPTH_CLIENT_LEFT_VIEW_COLORS_H_

@@ -121,11 +121,13 @@ absl::StatusOr<StereoCalibrationReport> CalibrateChessboardPairs(
     view.stereo_left_rms_px = stereo_errors.at<double>(static_cast<int>(i), 0);
     view.stereo_right_rms_px = stereo_errors.at<double>(static_cast<int>(i), 1);
   }
-  absl::StatusOr<v1::StereoCalibration> calibration = CalibrationFromOpenCv(k1, d1, k2, d2, r, t);
+  OpenCvCameraModel model;
+  model.image_size = size;
+  absl::StatusOr<v1::StereoCalibration> calibration =
+      CalibrationFromOpenCv(k1, d1, k2, d2, r, t, model);
   if (!calibration.ok()) return calibration.status();
   report.file.calibration = *std::move(calibration);
   report.file.length_unit = kMetres;
-  report.file.image_size = size;
   report.file.rms_reprojection_error_px = report.stereo_rms_px;
   return report;
 }
@@ -147,11 +149,11 @@ absl::Status RunCalibrate(const CalibrateCommandOptions& options) {
   }
   const auto& t = report->file.calibration.translation();
   std::printf("pairs=%zu skipped=%zu rms_left_px=%.4f rms_right_px=%.4f rms_stereo_px=%.4f "
-              "baseline_m=%.5f size=%dx%d\n",
+              "baseline_m=%.5f size=%ux%u\n",
               report->views.size(), report->skipped.size(), report->left_rms_px,
               report->right_rms_px, report->stereo_rms_px,
-              std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]), report->file.image_size->width,
-              report->file.image_size->height);
+              std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]),
+              report->file.calibration.image_width(), report->file.calibration.image_height());
   if (absl::Status s = WriteCalibrationYaml(options.out_path, report->file); !s.ok()) return s;
   std::printf("wrote %s\n", options.out_path.c_str());
   return absl::OkStatus();

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "tests/support/build_paths.h"
 #include "tests/support/test_directory.h"
 
 namespace depth::client {
@@ -33,7 +34,7 @@ class CalibrationFilesTest : public ::testing::Test {
     const cv::Mat k2 = (cv::Mat_<double>(3, 3) << 510, 0, 330, 0, 511, 250, 0, 0, 1);
     // Row or column vectors, double or float: as different writers store them.
     fs << k_name + "1" << k1 << "D1" << (cv::Mat_<double>(1, 5) << 0.1, -0.2, 0.001, 0.002, 0.05);
-    fs << k_name + "2" << k2 << "D2" << (cv::Mat_<float>(4, 1) << -0.1f, 0.2f, 0.f, 0.f);
+    fs << k_name + "2" << k2 << "D2" << (cv::Mat_<float>(5, 1) << -0.1f, 0.2f, 0.f, 0.f, 0.f);
     fs << "R" << cv::Mat::eye(3, 3, CV_64F) << "T" << (cv::Mat_<double>(3, 1) << -0.12, 0.001, 0);
     return path;
   }
@@ -50,7 +51,8 @@ void ExpectRawOpenCvPair(const v1::StereoCalibration& c) {
   ASSERT_EQ(c.left().distortion_size(), 5);
   EXPECT_EQ(c.left().distortion(4), 0.05);
   EXPECT_EQ(c.right().cx(), 330);
-  ASSERT_EQ(c.right().distortion_size(), 4);
+  ASSERT_EQ(c.right().distortion_size(), 5);
+  EXPECT_EQ(c.left().distortion_model(), v1::DISTORTION_MODEL_UNSPECIFIED);
   EXPECT_FLOAT_EQ(c.right().distortion(1), 0.2f);
   ASSERT_EQ(c.rotation_size(), 9);
   EXPECT_EQ(c.rotation(4), 1);
@@ -73,7 +75,8 @@ TEST_F(CalibrationFilesTest, WrittenYamlReadsBack) {
   CalibrationFile written;
   written.calibration = ReadCalibrationFile(WriteOpenCv("in.yml", "K"))->calibration;
   written.length_unit = kMetres;
-  written.image_size = cv::Size(640, 480);
+  written.calibration.set_image_width(640);
+  written.calibration.set_image_height(480);
   written.rms_reprojection_error_px = 0.25;
   const std::string path = (dir_ / "out.yml").string();
   ASSERT_TRUE(WriteCalibrationYaml(path, written).ok());
@@ -81,7 +84,8 @@ TEST_F(CalibrationFilesTest, WrittenYamlReadsBack) {
   ASSERT_TRUE(read.ok()) << read.status();
   ExpectRawOpenCvPair(read->calibration);
   EXPECT_EQ(read->length_unit, kMetres);
-  EXPECT_EQ(read->image_size, cv::Size(640, 480));
+  EXPECT_EQ(read->calibration.image_width(), 640u);
+  EXPECT_EQ(read->calibration.image_height(), 480u);
   EXPECT_EQ(read->rms_reprojection_error_px, 0.25);
 }
 
@@ -104,7 +108,8 @@ TEST_F(CalibrationFilesTest, MiddleburyIsRectifiedWithTheBaselineInMetres) {
   EXPECT_EQ(c.translation(1), 0);
   EXPECT_EQ(c.rotation(0), 1);
   EXPECT_EQ(file->length_unit, kMetres);
-  EXPECT_EQ(file->image_size, cv::Size(2880, 1988));
+  EXPECT_EQ(c.image_width(), 2880u);
+  EXPECT_EQ(c.image_height(), 1988u);
   EXPECT_EQ(file->disparity_levels, 280);
 }
 
@@ -127,7 +132,8 @@ TEST_F(CalibrationFilesTest, KittiIsRectifiedWithTheBaselineFromTheProjections) 
   EXPECT_NEAR(c.translation(0), -(44.85728 + 339.5242) / 721.5377, 1e-12);
   EXPECT_NEAR(-c.translation(0), 0.5327, 1e-4);
   EXPECT_EQ(file->length_unit, kMetres);
-  EXPECT_EQ(file->image_size, cv::Size(1242, 375));
+  EXPECT_EQ(c.image_width(), 1242u);
+  EXPECT_EQ(c.image_height(), 375u);
 }
 
 TEST_F(CalibrationFilesTest, OpenCvSampleStereoCalibFileIsAnImageListNotACalibration) {
@@ -149,18 +155,7 @@ TEST_F(CalibrationFilesTest, ErrorsNameTheFileAndTheEntry) {
     std::string text;
     const char* entry;
   } cases[] = {
-      {"no_baseline.txt", "cam0=" + good_cam + "\ncam1=" + good_cam + "\n", "no baseline"},
-      {"short_cam.txt", "cam0=[700 0 300; 0 700]\ncam1=" + good_cam + "\nbaseline=100\n", "cam0"},
       {"bad_number.txt", "cam0=" + good_cam + "\ncam1=" + good_cam + "\nbaseline=abc\n", "baseline"},
-      {"unrectified.txt",
-       "cam0=" + good_cam + "\ncam1=[710 0 300; 0 710 200; 0 0 1]\nbaseline=100\n", "cam1.fx"},
-      {"doffs.txt", "cam0=" + good_cam + "\ncam1=" + good_cam + "\ndoffs=5\nbaseline=100\n", "doffs"},
-      {"zero_f.txt", "cam0=[0 0 300; 0 0 200; 0 0 1]\ncam1=[0 0 300; 0 0 200; 0 0 1]\nbaseline=1\n",
-       "K1.fx"},
-      {"kitti.txt", "P_rect_02: 1 2 3\nP_rect_03: 1 0 0 0 0 1 0 0 0 0 1 0\n", "P_rect_02"},
-      {"kitti_left.txt",
-       "P_rect_02: 700 0 300 -10 0 700 200 0 0 0 1 0\nP_rect_03: 700 0 300 0 0 700 200 0 0 0 1 0\n",
-       "P_rect_03"},
       {"k_shape.yml",
        "%YAML:1.0\nK1: !!opencv-matrix\n   rows: 2\n   cols: 2\n   dt: d\n   data: [ 1., 0., 0., 1. ]\n"
        "D1: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n   data: [ 0., 0., 0., 0. ]\n",
@@ -184,6 +179,66 @@ TEST_F(CalibrationFilesTest, ErrorsNameTheFileAndTheEntry) {
   EXPECT_NE(missing.status().message().find("none.yml"), std::string::npos);
 }
 
+// The refusals both clients' readers share (tests/python reads the same list).
+TEST(SharedCalibrationFilesTest, EveryReaderRefusesTheBadFilesNamingTheEntry) {
+  const std::string dir = std::string(depth::testing::SourceDir()) + "/tests/client/testdata/calibration/";
+  std::ifstream list(dir + "refusals.txt");
+  ASSERT_TRUE(list.good());
+  int cases = 0;
+  for (std::string line; std::getline(list, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    const size_t tab = line.find('\t');
+    ASSERT_NE(tab, std::string::npos) << line;
+    const std::string path = dir + line.substr(0, tab), entry = line.substr(tab + 1);
+    absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(path);
+    EXPECT_EQ(file.status().code(), absl::StatusCode::kInvalidArgument) << path << ": " << file.status();
+    EXPECT_NE(file.status().message().find(path), std::string::npos) << file.status();
+    EXPECT_NE(file.status().message().find(entry), std::string::npos) << file.status();
+    ++cases;
+  }
+  EXPECT_GE(cases, 17);
+}
+
+TEST(SharedCalibrationFilesTest, DistortionModelAndImageSizeAreRead) {
+  const std::string dir = std::string(depth::testing::SourceDir()) + "/tests/client/testdata/calibration/";
+  absl::StatusOr<CalibrationFile> fisheye = ReadCalibrationFile(dir + "opencv_fisheye.yml");
+  ASSERT_TRUE(fisheye.ok()) << fisheye.status();
+  const v1::StereoCalibration& c = fisheye->calibration;
+  EXPECT_EQ(c.left().distortion_model(), v1::DISTORTION_MODEL_EQUIDISTANT);
+  EXPECT_EQ(c.right().distortion_model(), v1::DISTORTION_MODEL_EQUIDISTANT);
+  ASSERT_EQ(c.left().distortion_size(), 4);
+  EXPECT_EQ(c.left().distortion(3), -0.0008);
+  EXPECT_EQ(c.image_width(), 320u);
+  EXPECT_EQ(c.image_height(), 240u);
+  EXPECT_EQ(fisheye->length_unit, kMetres);
+  absl::StatusOr<CalibrationFile> sized = ReadCalibrationFile(dir + "opencv_image_size.yml");
+  ASSERT_TRUE(sized.ok()) << sized.status();
+  EXPECT_EQ(sized->calibration.image_width(), 320u);
+  EXPECT_EQ(sized->calibration.image_height(), 240u);
+  EXPECT_EQ(sized->calibration.left().distortion_model(), v1::DISTORTION_MODEL_UNSPECIFIED);
+
+  // Written back with its model and size.
+  const std::string path = ::testing::TempDir() + "/fisheye_out.yml";
+  ASSERT_TRUE(WriteCalibrationYaml(path, *fisheye).ok());
+  absl::StatusOr<CalibrationFile> again = ReadCalibrationFile(path);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->calibration.SerializeAsString(), c.SerializeAsString());
+}
+
+TEST(CalibrationFromOpenCvTest, TakesAnyMemoryLayout) {
+  // stereoRectify's P1: its left 3x3 block is the rectified K, not continuous.
+  const cv::Mat p1 = (cv::Mat_<double>(3, 4) << 500, 0, 320, 0, 0, 500, 240, 0, 0, 0, 1, 0);
+  const cv::Mat t4 = (cv::Mat_<double>(2, 4) << 9, -0.1, 0, 0, 9, 9, 9, 9);
+  const cv::Mat t = t4.row(0).colRange(1, 4);
+  ASSERT_FALSE(p1.colRange(0, 3).isContinuous());
+  absl::StatusOr<v1::StereoCalibration> c = CalibrationFromOpenCv(
+      p1.colRange(0, 3), cv::Mat(), p1.colRange(0, 3), cv::Mat(), cv::Mat::eye(3, 3, CV_64F), t);
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(c->left().cx(), 320);
+  EXPECT_EQ(c->left().cy(), 240);
+  EXPECT_EQ(c->translation(0), -0.1);
+}
+
 TEST(CalibrationFromOpenCvTest, RefusesNonFiniteValuesAndWrongCounts) {
   const cv::Mat k = (cv::Mat_<double>(3, 3) << 500, 0, 320, 0, 500, 240, 0, 0, 1);
   const cv::Mat r = cv::Mat::eye(3, 3, CV_64F);
@@ -200,6 +255,20 @@ TEST(CalibrationFromOpenCvTest, RefusesNonFiniteValuesAndWrongCounts) {
   EXPECT_EQ(cv::norm(m.k1, k, cv::NORM_INF), 0);
   EXPECT_EQ(cv::norm(m.t, t, cv::NORM_INF), 0);
   EXPECT_EQ(m.d1.total(), 0u);
+
+  // Counts that do not fit the model.
+  OpenCvCameraModel fisheye;
+  fisheye.distortion_model = v1::DISTORTION_MODEL_EQUIDISTANT;
+  const cv::Mat d5 = cv::Mat::zeros(1, 5, CV_64F), d4 = cv::Mat::zeros(1, 4, CV_64F);
+  c = CalibrationFromOpenCv(k, d5, k, d4, r, t, fisheye);
+  EXPECT_NE(c.status().message().find("D1: expected 4 coefficients"), std::string::npos) << c.status();
+  c = CalibrationFromOpenCv(k, d4, k, d4, r, t, fisheye);
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(c->right().distortion_model(), v1::DISTORTION_MODEL_EQUIDISTANT);
+  OpenCvCameraModel half;
+  half.image_size = cv::Size(640, 0);
+  c = CalibrationFromOpenCv(k, cv::Mat(), k, cv::Mat(), r, t, half);
+  EXPECT_NE(c.status().message().find("image_size: 640x0"), std::string::npos) << c.status();
 }
 
 }  // namespace

@@ -472,7 +472,8 @@ TEST_F(DepthctlTest, CalibrateOpenCvChessboardPairs) {
   absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(Out("calib.yml"));
   ASSERT_TRUE(file.ok()) << file.status();
   EXPECT_EQ(file->length_unit, kMetres);
-  EXPECT_EQ(file->image_size, cv::Size(640, 480));
+  EXPECT_EQ(file->calibration.image_width(), 640u);
+  EXPECT_EQ(file->calibration.image_height(), 480u);
   ASSERT_TRUE(file->rms_reprojection_error_px.has_value());
   // Sub-pixel corners on a well-lit board: a fraction of a pixel.
   EXPECT_LT(*file->rms_reprojection_error_px, 1.0) << run.output;

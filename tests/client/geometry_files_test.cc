@@ -129,6 +129,36 @@ TEST(LeftViewColorsTest, RawPairsAreRemappedLikeTheServerDoes) {
             absl::StatusCode::kInvalidArgument);
 }
 
+TEST(LeftViewColorsTest, FisheyePairsAreRemappedWithTheFisheyeModel) {
+  const cv::Size size(64, 48);
+  const cv::Mat k1 = (cv::Mat_<double>(3, 3) << 30, 0, 31, 0, 30, 23, 0, 0, 1);
+  const cv::Mat d1 = (cv::Mat_<double>(1, 4) << 0.04, -0.012, 0.003, -0.0008);
+  const cv::Mat r = cv::Mat::eye(3, 3, CV_64F);
+  const cv::Mat t = (cv::Mat_<double>(3, 1) << -0.1, 0.002, 0);
+  OpenCvCameraModel model;
+  model.distortion_model = v1::DISTORTION_MODEL_EQUIDISTANT;
+  const v1::StereoCalibration calibration = *CalibrationFromOpenCv(k1, d1, k1, d1, r, t, model);
+  cv::Mat r1, r2, p1, p2, q;
+  cv::fisheye::stereoRectify(k1, d1, k1, d1, size, r, t, r1, r2, p1, p2, q,
+                             cv::CALIB_ZERO_DISPARITY, size, 0);
+  v1::Rectification rectification;
+  for (int i = 0; i < 9; ++i) rectification.add_r1(r1.at<double>(i / 3, i % 3));
+  for (int i = 0; i < 12; ++i) rectification.add_p1(p1.at<double>(i / 4, i % 4));
+  rectification.set_width(size.width);
+  rectification.set_height(size.height);
+  const cv::Mat left = Texture(size.width, size.height);
+  cv::Mat map_x, map_y, expected, pinhole_x, pinhole_y, pinhole;
+  cv::fisheye::initUndistortRectifyMap(k1, d1, r1, p1, size, CV_32FC1, map_x, map_y);
+  cv::remap(left, expected, map_x, map_y, cv::INTER_LINEAR);
+  absl::StatusOr<cv::Mat> got = LeftViewColors(calibration).InMapFrame(left, rectification);
+  ASSERT_TRUE(got.ok()) << got.status();
+  EXPECT_EQ(cv::norm(*got, expected, cv::NORM_INF), 0);
+  // Not what the pinhole model would have made of the same coefficients.
+  cv::initUndistortRectifyMap(k1, d1, r1, p1, size, CV_32FC1, pinhole_x, pinhole_y);
+  cv::remap(left, pinhole, pinhole_x, pinhole_y, cv::INTER_LINEAR);
+  EXPECT_GT(cv::norm(*got, pinhole, cv::NORM_INF), 0);
+}
+
 TEST(DecodeImageBgrTest, EncodedAndRawImagesComeBackInImreadOrder) {
   const cv::Mat bgr = Texture(5, 4);
   const v1::Image raw = *wire::EncodeImage(bgr);  // RGB8 on the wire.
