@@ -24,6 +24,8 @@ absl::Status WritePfm(const std::string& path, const cv::Mat& map);
 // DATA_LOSS for a malformed or truncated one, INVALID_ARGUMENT for colour "PF".
 absl::StatusOr<cv::Mat> ReadPfm(const std::string& path);
 
+// KITTI's 16-bit PNG: value x scale, 0 = invalid, also for values beyond
+// 65535 / scale (wire::QuantizePng16).
 absl::Status WritePng16(const std::string& path, const cv::Mat& map,
                         float scale = wire::kDefaultPng16Scale);
 

@@ -39,10 +39,10 @@ cv::Mat QuantizePng16(const cv::Mat& map, float scale) {
     const float* in = map.ptr<float>(y);
     auto* out = stored.ptr<uint16_t>(y);
     for (int x = 0; x < map.cols; ++x) {
-      const float v = in[x];
-      out[x] = std::isfinite(v) && v > 0
-                   ? static_cast<uint16_t>(std::min(std::round(double(v) * scale), 65535.0))
-                   : 0;
+      const double stored = std::round(double(in[x]) * scale);
+      // Beyond 65535 is invalid, not saturated: a clamped value would read
+      // back as a plausible wrong one.
+      out[x] = stored > 0 && stored <= 65535 ? static_cast<uint16_t>(stored) : 0;
     }
   }
   return stored;

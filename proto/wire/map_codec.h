@@ -17,8 +17,9 @@ namespace depth::wire {
 // KITTI's convention: disparity x 256 in 16-bit PNGs; the PNG16 default.
 inline constexpr float kDefaultPng16Scale = 256.0f;
 
-// value x scale rounded to CV_16UC1, clamped to 65535; values <= 0 and
-// non-finite ones (invalid) are stored as 0.
+// value x scale rounded to CV_16UC1; values <= 0, non-finite ones and those
+// beyond 65535 once scaled (none can be stored) are 0, invalid, as KITTI's
+// format means it.
 cv::Mat QuantizePng16(const cv::Mat& map, float scale = kDefaultPng16Scale);
 // CV_16UC1 stored values back to float: stored / scale, 0 stays 0.
 cv::Mat DequantizePng16(const cv::Mat& stored, float scale = kDefaultPng16Scale);

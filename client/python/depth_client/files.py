@@ -51,12 +51,13 @@ def read_pfm(path: str) -> np.ndarray:
 
 
 def quantize_png16(image: np.ndarray, scale: float = DEFAULT_PNG16_SCALE) -> np.ndarray:
-    """value x scale rounded (half away from zero), clamped to 65535; values
-    <= 0 and non-finite ones (invalid) are 0."""
-    values = image.astype(np.float64) * scale
-    valid = np.isfinite(values) & (values > 0)
-    stored = np.floor(np.minimum(np.where(valid, values, 0), 65535.0) + 0.5)
-    return np.minimum(stored, 65535).astype(np.uint16)
+    """value x scale rounded (half away from zero); values <= 0, non-finite
+    ones and those beyond 65535 once scaled are 0 (invalid, as in KITTI's
+    format), as the server's PNG16 maps."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        stored = np.floor(image.astype(np.float64) * scale + 0.5)
+        valid = np.isfinite(stored) & (stored > 0) & (stored <= 65535)
+    return np.where(valid, stored, 0).astype(np.uint16)
 
 
 def write_png16(path: str, image: np.ndarray, scale: float = DEFAULT_PNG16_SCALE) -> None:

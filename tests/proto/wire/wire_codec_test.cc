@@ -9,6 +9,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "tests/support/aloe.h"
+
 
 namespace depth::wire {
 namespace {
@@ -126,13 +128,42 @@ TEST(EncodeMonoMapTest, PacksFloats) {
             absl::StatusCode::kInvalidArgument);
 }
 
-TEST(Png16Test, QuantizeRoundsAndSaturates) {
-  const cv::Mat map = (cv::Mat_<float>(1, 4) << 1.0f / 512, 1000.f, NAN, 0.75f);
+TEST(Png16Test, QuantizeRoundsAndOutOfRangeIsInvalid) {
+  const cv::Mat map =
+      (cv::Mat_<float>(1, 7) << 1.0f / 512, 1000.f, NAN, 0.75f, 65535.f / 256, 255.999f, INFINITY);
   const cv::Mat stored = QuantizePng16(map, 256);
   EXPECT_EQ(stored.at<uint16_t>(0, 0), 1);  // 0.5 rounds away from zero.
-  EXPECT_EQ(stored.at<uint16_t>(0, 1), 65535);
+  EXPECT_EQ(stored.at<uint16_t>(0, 1), 0);  // 256000: beyond the format, invalid
   EXPECT_EQ(stored.at<uint16_t>(0, 2), 0);
   EXPECT_EQ(stored.at<uint16_t>(0, 3), 192);
+  EXPECT_EQ(stored.at<uint16_t>(0, 4), 65535);  // the largest storable value
+  EXPECT_EQ(stored.at<uint16_t>(0, 5), 0);      // rounds to 65536
+  EXPECT_EQ(stored.at<uint16_t>(0, 6), 0);
+}
+
+TEST(Png16Test, AloeAtScale512HasNoSaturatedPixel) {
+  testing::AloePair aloe;
+  if (!testing::LoadAloe(&aloe)) GTEST_SKIP() << "opencv-doc's Aloe pair is not installed";
+  cv::Mat disparity;
+  aloe.ground_truth.convertTo(disparity, CV_32F);
+  absl::StatusOr<v1::Map> map = EncodeMap(disparity, v1::MAP_ENCODING_PNG16, 512);
+  ASSERT_TRUE(map.ok()) << map.status();
+  absl::StatusOr<cv::Mat> back = DecodeMap(*map);
+  ASSERT_TRUE(back.ok()) << back.status();
+  const cv::Mat stored = QuantizePng16(disparity, 512);
+  int out_of_range = 0;
+  for (int i = 0; i < int(disparity.total()); ++i) {
+    const float d = disparity.at<float>(i);
+    ASSERT_NE(stored.at<uint16_t>(i), 65535) << i;
+    if (d * 512 > 65535) {
+      ++out_of_range;
+      EXPECT_EQ(back->at<float>(i), 0.f) << i;
+    } else {
+      EXPECT_EQ(back->at<float>(i), d) << i;  // whole pixels: exact at 1/512
+    }
+  }
+  RecordProperty("aloe_gt_out_of_range_pixels", std::to_string(out_of_range));
+  EXPECT_GT(out_of_range, 0);  // Aloe's near leaves exceed 128 px.
 }
 
 TEST(DecodeMonoMapTest, MonoMapsAreCheckedForSizeAndFiniteness) {
