@@ -3,7 +3,10 @@ import numpy as np
 import pytest
 
 import cv2
-from depth_client import Calibration
+from conftest import SOURCE_DIR
+from depth_client import Calibration, proto
+
+SHARED = SOURCE_DIR / "tests" / "client" / "testdata" / "calibration"
 
 K1 = np.array([[534.8, 0, 335.7], [0, 534.8, 240.7], [0, 0, 1]])
 D1 = np.array([0.296, -1.035, 0, 0, 0])
@@ -29,7 +32,10 @@ def test_from_opencv_builds_the_proto_message():
     (dict(R=np.eye(3)[:2]), "R"),
     (dict(T=[1, 2]), "T"),
     (dict(T=[np.nan, 0, 0]), "T"),
-    (dict(K2=np.diag([0.0, 500.0, 1.0])), "calibration.right.fx"),
+    (dict(K2=np.diag([0.0, 500.0, 1.0])), "K2.fx"),
+    (dict(D1=np.zeros(5), distortion_model="equidistant"), "D1: expected 4"),
+    (dict(distortion_model="kannala"), "distortion_model"),
+    (dict(image_size=(640, 0)), "image_size"),
 ])
 def test_bad_matrices_are_value_errors_naming_them(change, message):
     args = dict(K1=K1, D1=D1, K2=K2, D2=D2, R=R, T=T)
@@ -49,6 +55,7 @@ def test_reads_opencv_filestorage_written_by_opencv(tmp_path, suffix):
     path = str(tmp_path / f"calib{suffix}")
     storage = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
     storage.write("image_width", 640)
+    storage.write("image_height", 480)
     for name, value in (("K1", K1), ("D1", D1.reshape(1, 5)), ("K2", K2),
                         ("D2", D2.reshape(1, 5)), ("R", R), ("T", T.reshape(3, 1))):
         storage.write(name, value)
@@ -56,6 +63,7 @@ def test_reads_opencv_filestorage_written_by_opencv(tmp_path, suffix):
     calibration = Calibration.read(path)
     _assert_same(calibration)
     assert not calibration.rectified and calibration.source == path
+    assert calibration.length_unit == "" and calibration.image_size == (640, 480)
 
 
 def test_opencv_sample_intrinsics_lack_the_extrinsics():
@@ -82,6 +90,10 @@ def test_reads_middlebury_calib_txt_as_rectified_metres(tmp_path):
     assert wire.right.cx - wire.left.cx == pytest.approx(131.111)  # doffs.
     np.testing.assert_allclose(calibration.t, [-0.193001, 0, 0])
     np.testing.assert_array_equal(calibration.r, np.eye(3))
+    assert calibration.length_unit == "m"
+    assert calibration.image_size == (2964, 1988)
+    assert calibration.disparity_levels == 280
+    assert (wire.image_width, wire.image_height) == (2964, 1988)
 
 
 def test_reads_kitti_calib_cam_to_cam_as_rectified(tmp_path):
@@ -101,17 +113,54 @@ def test_reads_kitti_calib_cam_to_cam_as_rectified(tmp_path):
     assert calibration.rectified
     assert calibration.baseline == pytest.approx((44.85728 + 339.5242) / 721.5377)
     assert calibration.to_proto().left.fx == pytest.approx(721.5377)
+    assert calibration.length_unit == "m" and calibration.image_size is None
 
 
 @pytest.mark.parametrize("text, message", [
     ("hello\n", "neither"),
-    ("cam0=[1 0 2; 0 1 3; 0 0 1]\nbaseline=10\n", "no cam1"),
-    ("P_rect_02: 1 2 3\nP_rect_03: 1 2 3\n", "P_rect_02: 3 values"),
+    ("cam0=[1 0 2; 0 1 3; 0 0 1]\nbaseline=10\n", "no cam1 entry"),
+    ("P_rect_02: 1 2 3\nP_rect_03: 1 2 3\n", "P_rect_02: expected 12 finite values, got 3"),
     ("%YAML:1.0\nK1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 1., 0. ]\n",
-     "K1: 2 values"),
+     "K1: expected 9 finite values, got 2"),
 ])
 def test_malformed_files_are_value_errors_naming_the_entry(tmp_path, text, message):
     path = tmp_path / "calib.txt"
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
         Calibration.read(path)
+
+
+def _refusals():
+    for line in (SHARED / "refusals.txt").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, entry = line.split("\t")
+            yield name, entry
+
+
+@pytest.mark.parametrize("name, entry", list(_refusals()))
+def test_every_reader_refuses_the_shared_bad_files_naming_the_entry(name, entry):
+    # The list the C++ reader's test reads too (tests/client/calibration_files_test.cc).
+    with pytest.raises(ValueError) as error:
+        Calibration.read(SHARED / name)
+    assert entry in str(error.value) and str(SHARED / name) in str(error.value)
+
+
+def test_distortion_model_and_image_size_are_read_and_sent():
+    fisheye = Calibration.read(SHARED / "opencv_fisheye.yml")
+    assert fisheye.distortion_model == "equidistant"
+    assert fisheye.image_size == (320, 240) and fisheye.length_unit == "m"
+    wire = fisheye.to_proto()
+    assert wire.left.distortion_model == proto.DISTORTION_MODEL_EQUIDISTANT
+    assert wire.right.distortion_model == proto.DISTORTION_MODEL_EQUIDISTANT
+    assert list(wire.left.distortion) == [0.04, -0.012, 0.003, -0.0008]
+    assert (wire.image_width, wire.image_height) == (320, 240)
+    sized = Calibration.read(SHARED / "opencv_image_size.yml")
+    assert sized.image_size == (320, 240) and sized.distortion_model == ""
+    assert sized.to_proto().left.distortion_model == proto.DISTORTION_MODEL_UNSPECIFIED
+
+
+def test_from_opencv_takes_any_layout():
+    P1 = np.array([[500.0, 0, 320, 0], [0, 500, 240, 0], [0, 0, 1, 0]])
+    calibration = Calibration.from_opencv(P1[:, :3], None, P1[:, :3], None, np.eye(3),
+                                          np.array([[9, -0.1, 0, 0]])[0, 1:])
+    assert calibration.to_proto().left.cx == 320 and calibration.t[0] == -0.1

@@ -113,6 +113,61 @@ def test_deadline_exceeded(server, aloe):
     assert error.value.code == grpc.StatusCode.DEADLINE_EXCEEDED
 
 
+def test_a_calls_timeout_overrides_the_clients_deadline(server, aloe):
+    with DepthClient(server.address, deadline_s=600) as client:
+        with pytest.raises(DepthError) as error:
+            client.estimate_stereo(*aloe, timeout=0.001)
+        assert error.value.code == grpc.StatusCode.DEADLINE_EXCEEDED
+        assert client.health(timeout=30) and client.server_info(timeout=30).stream_window
+        for call in (client.health, client.health_status, client.server_info):
+            with pytest.raises(ValueError, match="timeout"):
+                call(timeout=-1)
+    with DepthClient(server.address, deadline_s=0.001) as client:
+        assert client.estimate_stereo(*aloe, timeout=120).disparity is not None
+
+
+def test_bgr_arrays_are_swapped_to_the_apis_rgb(server, small_pair):
+    left, right = small_pair
+    with DepthClient(server.address) as client:
+        rgb = client.estimate_stereo(left, right, outputs=["disparity"])
+        bgr = client.estimate_stereo(left[..., ::-1], right[..., ::-1], color_order="bgr",
+                                     outputs=["disparity"])
+    np.testing.assert_array_equal(bgr.disparity, rgb.disparity)
+    request = pb_request(left[..., ::-1], color_order="bgr")
+    assert request.left.data == np.ascontiguousarray(left).tobytes()
+
+
+def pb_request(left, **kwargs):
+    from depth_client.messages import stereo_options, stereo_request
+    return stereo_request(left, left, options=stereo_options(), **kwargs)
+
+
+def test_uint16_gray_arrays_go_as_16_bit_pngs(server, small_pair):
+    left, right = (cv2.cvtColor(v, cv2.COLOR_RGB2GRAY) for v in small_pair)
+    left16, right16 = (v.astype(np.uint16) * 257 for v in (left, right))
+    request = pb_request(left16)
+    decoded = cv2.imdecode(np.frombuffer(request.left.data, np.uint8), cv2.IMREAD_UNCHANGED)
+    assert decoded.dtype == np.uint16
+    np.testing.assert_array_equal(decoded, left16)
+    with DepthClient(server.address) as client:
+        wide = client.estimate_stereo(left16, right16)
+        encoded = client.estimate_stereo(cv2.imencode(".png", left16)[1].tobytes(),
+                                         cv2.imencode(".png", right16)[1].tobytes())
+    assert wide.disparity.shape == left.shape
+    np.testing.assert_array_equal(wide.disparity, encoded.disparity)
+
+
+@pytest.mark.parametrize("encoding", ["float32", "float16", "png16"])
+def test_maps_are_read_only_in_every_encoding(server, small_pair, encoding):
+    with DepthClient(server.address) as client:
+        result = client.estimate_stereo(*small_pair, encoding=encoding)
+    for m in (result.disparity, result.confidence):
+        assert not m.flags.writeable
+        with pytest.raises(ValueError):
+            m[0, 0] = 1
+    assert result.disparity.copy().flags.writeable
+
+
 @pytest.mark.parametrize("kwargs, field", [
     (dict(encoding="jpeg"), "encoding"),
     (dict(outputs=["disparity", "normals"]), "outputs"),
@@ -121,6 +176,9 @@ def test_deadline_exceeded(server, aloe):
     (dict(mono_left=np.zeros((48, 64), np.float32)), "mono_left"),
     (dict(mono_left=np.zeros((48, 64)), mono_right=np.zeros((48, 64))), "mono_left"),
     (dict(calibration=42), "calibration"),
+    (dict(color_order="rbg"), "color_order"),
+    (dict(timeout=0), "timeout"),
+    (dict(timeout=float("nan")), "timeout"),
 ])
 def test_bad_arguments_are_value_errors_before_any_call(small_pair, kwargs, field):
     # No server listens here: a call would fail with UNAVAILABLE instead.

@@ -91,3 +91,27 @@ def test_closing_a_stream_early_cancels_it(server):
         assert pairs.taken <= 3
         assert list(stream) == []
         assert client.health()
+
+
+def test_pairs_that_are_not_iterable_raise_without_a_del_warning():
+    import gc
+    import sys
+    seen = []
+    previous = sys.unraisablehook
+    sys.unraisablehook = seen.append
+    try:
+        with DepthClient("127.0.0.1:1") as client:
+            with pytest.raises(TypeError):
+                client.stream_stereo(42)
+        gc.collect()
+    finally:
+        sys.unraisablehook = previous
+    assert seen == []
+
+
+def test_a_streams_timeout_bounds_the_whole_stream(server):
+    pairs = [textured_pair(seed=i) for i in range(3)]
+    with DepthClient(server.address) as client:
+        with pytest.raises(DepthError) as error:
+            list(client.stream_stereo(pairs, timeout=1e-6))
+    assert error.value.code == grpc.StatusCode.DEADLINE_EXCEEDED

@@ -16,7 +16,7 @@ from depth_client.errors import DepthError
 from depth_client.messages import (StereoResult, StreamStats, decode_mono_response,
                                    decode_stereo_response, mono_request, stereo_options,
                                    stereo_request, stream_stats_of)
-from depth_client.wire import ImageInput
+from depth_client.wire import DEFAULT_COLOR_ORDER, ImageInput, check_color_order
 
 
 @dataclass(frozen=True)
@@ -61,35 +61,47 @@ class Calls:
     def target(self) -> str:
         return self.settings.target
 
-    def _unary(self, method: Callable[..., Any], request: Any,
-               decode: Callable[[Any], Any]) -> UnaryCall:
-        return UnaryCall(method, request, self.settings.timeout, self.settings.metadata(),
-                         decode)
+    def _unary(self, method: Callable[..., Any], request: Any, decode: Callable[[Any], Any],
+               timeout: Optional[float]) -> UnaryCall:
+        """`timeout`: seconds for this call; None = the client's deadline_s."""
+        chosen = self.settings.timeout if timeout is None else check_timeout(timeout)
+        return UnaryCall(method, request, chosen, self.settings.metadata(), decode)
 
     def stereo(self, left: ImageInput, right: ImageInput, *, mono_left=None, mono_right=None,
-               calibration=None, tag: str = "", **options: Any) -> UnaryCall:
+               calibration=None, tag: str = "", color_order: str = DEFAULT_COLOR_ORDER,
+               timeout: Optional[float] = None, **options: Any) -> UnaryCall:
         """`options`: stereo_options' keywords."""
         request = stereo_request(left, right, options=stereo_options(**options),
                                  mono_left=mono_left, mono_right=mono_right,
-                                 calibration=calibration, tag=tag)
-        return self._unary(self.stub.EstimateStereo, request, decode_stereo_response)
+                                 calibration=calibration, tag=tag, color_order=color_order)
+        return self._unary(self.stub.EstimateStereo, request, decode_stereo_response, timeout)
 
-    def mono(self, image: ImageInput, **options: Any) -> UnaryCall:
+    def mono(self, image: ImageInput, *, timeout: Optional[float] = None,
+             **options: Any) -> UnaryCall:
         """`options`: mono_request's keywords."""
         return self._unary(self.stub.EstimateMono, mono_request(image, **options),
-                           decode_mono_response)
+                           decode_mono_response, timeout)
 
-    def health_status(self, service: str) -> UnaryCall:
+    def health_status(self, service: str, timeout: Optional[float] = None) -> UnaryCall:
         return self._unary(self._health.Check, health_pb2.HealthCheckRequest(service=service),
-                           _serving_status_name)
+                           _serving_status_name, timeout)
 
-    def server_info(self) -> UnaryCall:
-        return self._unary(self.stub.GetServerInfo, pb.ServerInfoRequest(), _unchanged)
+    def server_info(self, timeout: Optional[float] = None) -> UnaryCall:
+        return self._unary(self.stub.GetServerInfo, pb.ServerInfoRequest(), _unchanged, timeout)
 
-    def open_stream(self, *request_iterator: Any) -> Any:
-        """A StreamStereo call (not bounded by the deadline); the blocking stub
-        takes the iterator of its requests, the asyncio one is written to."""
-        return self.stub.StreamStereo(*request_iterator, metadata=self.settings.metadata())
+    def open_stream(self, *request_iterator: Any, timeout: Optional[float] = None) -> Any:
+        """A StreamStereo call, bounded by `timeout` seconds for the whole
+        stream when given (not by deadline_s); the blocking stub takes the
+        iterator of its requests, the asyncio one is written to."""
+        return self.stub.StreamStereo(*request_iterator, timeout=timeout,
+                                      metadata=self.settings.metadata())
+
+
+def check_timeout(timeout: Any) -> float:
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) \
+            or not timeout > 0 or timeout != timeout or timeout == float("inf"):
+        raise ValueError(f"timeout: must be a finite number of seconds > 0, got {timeout!r}")
+    return float(timeout)
 
 
 def check_window(window: Any) -> int:
@@ -104,11 +116,15 @@ class StreamState:
     applies them to the whole stream. `options`: stereo_options' keywords."""
 
     def __init__(self, target: str, *, policy: str = "all", window: int = 4,
-                 calibration=None, tag: str = "", **options: Any):
+                 calibration=None, tag: str = "", color_order: str = DEFAULT_COLOR_ORDER,
+                 timeout: Optional[float] = None, **options: Any):
         self.target = target
         self.window = check_window(window)
         self.tag = tag
         self.calibration = calibration
+        self.color_order = check_color_order(color_order)
+        # The whole stream's bound in seconds; None = unbounded.
+        self.timeout = None if timeout is None else check_timeout(timeout)
         self.options = stereo_options(policy=policy, **options)
         self.frames_sent = 0
         self.in_flight = 0
@@ -123,7 +139,8 @@ class StreamState:
             raise ValueError(f"pairs[{self.frames_sent}]: expected a (left, right) pair")
         first = self.frames_sent == 0
         request = stereo_request(pair[0], pair[1], options=self.options if first else None,
-                                 calibration=self.calibration if first else None, tag=self.tag)
+                                 calibration=self.calibration if first else None, tag=self.tag,
+                                 color_order=self.color_order)
         self.frames_sent += 1
         self.in_flight += 1
         return request

@@ -60,7 +60,7 @@ class AsyncStereoStream:
 
     def _open(self) -> None:
         if self._call is None:
-            self._call = self._calls.open_stream()
+            self._call = self._calls.open_stream(timeout=self._state.timeout)
 
     async def _fill(self) -> None:
         while not self._exhausted and self._state.has_room():
@@ -142,11 +142,11 @@ class DepthClient:
                       **options: Any) -> AsyncStereoStream:
         return AsyncStereoStream(self._calls, StreamState(self.target, **options), pairs)
 
-    async def health(self, service: str = "") -> bool:
-        return await self.health_status(service) == "SERVING"
+    async def health(self, service: str = "", *, timeout: Optional[float] = None) -> bool:
+        return await self.health_status(service, timeout=timeout) == "SERVING"
 
-    async def health_status(self, service: str = "") -> str:
-        return await self._run(self._calls.health_status(service))
+    async def health_status(self, service: str = "", *, timeout: Optional[float] = None) -> str:
+        return await self._run(self._calls.health_status(service, timeout))
 
-    async def server_info(self) -> pb.ServerInfo:
-        return await self._run(self._calls.server_info())
+    async def server_info(self, *, timeout: Optional[float] = None) -> pb.ServerInfo:
+        return await self._run(self._calls.server_info(timeout))

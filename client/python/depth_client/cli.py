@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 from typing import List, Optional
 
 import numpy as np
 
-from depth_client.calibration import Calibration
+from depth_client.calibration import METRES, Calibration
 from depth_client.channel import ChannelSettings
 from depth_client.client import DepthClient
 from depth_client.errors import DepthError
@@ -164,18 +163,6 @@ def bad_pixels(disparity: np.ndarray, confidence: Optional[np.ndarray], gt: np.n
             f"confident_coverage={coverage:.2f}%")
 
 
-def calibration_in_metres(path: str) -> bool:
-    """depthctl's rule: Middlebury and KITTI files are in metres, OpenCV files
-    when they say `length_unit: m` (as depthctl calibrate writes them)."""
-    with open(path, "r", encoding="utf-8", errors="replace") as f:
-        text = f.read()
-    stripped = text.lstrip()
-    if stripped.startswith(("<?xml", "<opencv_storage", "%YAML")) or "!!opencv-matrix" in text:
-        return re.search(r'^length_unit:\s*"?m"?\s*$|<length_unit>\s*"?m"?\s*</length_unit>',
-                         text, re.M) is not None
-    return re.search(r"^\s*(cam0\s*=|P_rect_02\s*:)", text, re.M) is not None
-
-
 def left_colors(path: str, calibration: Optional[Calibration], rectification) -> np.ndarray:
     """The left image (BGR or gray, 8 bits) in the maps' frame: remapped with
     the response's rectification for a raw calibration, as depthctl does."""
@@ -195,9 +182,16 @@ def left_colors(path: str, calibration: Optional[Calibration], rectification) ->
     if (rectification.width, rectification.height) != (width, height):
         raise ValueError(f"rectification: {rectification.width}x{rectification.height} but the "
                          f"left image is {width}x{height}")
-    distortion = calibration.d1 if calibration.d1.size else None
-    map_x, map_y = cv2.initUndistortRectifyMap(calibration.k1, distortion, rectification.r1,
-                                               rectification.p1, (width, height), cv2.CV_32FC1)
+    # The server's tables (proto/wire/rectify_map.h): its lens model's.
+    if calibration.distortion_model == "equidistant":
+        map_x, map_y = cv2.fisheye.initUndistortRectifyMap(
+            calibration.k1, calibration.d1, rectification.r1, rectification.p1, (width, height),
+            cv2.CV_32FC1)
+    else:
+        distortion = calibration.d1 if calibration.d1.size else None
+        map_x, map_y = cv2.initUndistortRectifyMap(calibration.k1, distortion, rectification.r1,
+                                                   rectification.p1, (width, height),
+                                                   cv2.CV_32FC1)
     return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
@@ -255,7 +249,7 @@ def run_stereo(args: argparse.Namespace) -> None:
             calibration=calibration, focal_baseline=args.focal_baseline,
             latency_budget_ms=args.latency_budget_ms, tag="stereo")
     write_stereo_outputs(result, args.out_dir)
-    if result.depth is not None and args.calib and calibration_in_metres(args.calib):
+    if result.depth is not None and calibration is not None and calibration.length_unit == METRES:
         write_depth_mm(os.path.join(args.out_dir, "depth_mm.png"), result.depth)
     points = None
     if result.point_cloud is not None:

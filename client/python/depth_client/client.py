@@ -1,8 +1,10 @@
 """DepthClient: blocking calls to a remote DepthService (as client/depth_client.h).
 
 Thread-safe: calls may run concurrently from several threads. Unary calls
-block until the response arrives or `deadline_s` passes; streams are not
-bounded by it. Failures raise DepthError with the grpc.StatusCode
+block until the response arrives or their `timeout=` seconds pass (default:
+the client's `deadline_s`); streams are bounded only by their own `timeout=`.
+Calls that take numpy images take `color_order="rgb"` (default) or "bgr"
+(cv2.imread's order). Failures raise DepthError with the grpc.StatusCode
 (UNAVAILABLE when the server cannot be reached, DEADLINE_EXCEEDED, the
 server's INVALID_ARGUMENT...); bad arguments raise ValueError before any call.
 """
@@ -37,11 +39,12 @@ class StereoStreamIterator:
                  pairs: Iterable[Tuple[ImageInput, ImageInput]]):
         self._calls = calls
         self._state = state
-        self._pairs = iter(pairs)
         self._requests: "queue.Queue[Any]" = queue.Queue()
         self._call = None
         self._exhausted = False
         self._done = False
+        # Last: when `pairs` is not iterable, __del__ still finds a whole object.
+        self._pairs = iter(pairs)
 
     @property
     def stats(self) -> Optional[StreamStats]:
@@ -76,10 +79,10 @@ class StereoStreamIterator:
                 break
             request = self._state.request(pair)
             if self._call is None:
-                self._call = self._calls.open_stream(self._outgoing())
+                self._call = self._calls.open_stream(self._outgoing(), timeout=self._state.timeout)
             self._requests.put(request)
         if self._call is None:  # No frames at all: the server still closes with stats.
-            self._call = self._calls.open_stream(self._outgoing())
+            self._call = self._calls.open_stream(self._outgoing(), timeout=self._state.timeout)
 
     def _read(self) -> Optional[pb.StereoResponse]:
         try:
@@ -147,7 +150,8 @@ class DepthClient:
         return call.decode(response)
 
     def estimate_stereo(self, left: ImageInput, right: ImageInput, **options: Any) -> StereoResult:
-        """One pair. `options`: mono_left and mono_right (float32 HxW, both or
+        """One pair. `options`: color_order ('rgb' or 'bgr' numpy arrays),
+        timeout (seconds), mono_left and mono_right (float32 HxW, both or
         none), calibration (a Calibration, a StereoCalibration or a file
         path), tag, and outputs (names of OUTPUTS), iterations, encoding,
         focal_baseline, min_confidence, latency_budget_ms, png16_scale,
@@ -156,25 +160,26 @@ class DepthClient:
         return self._run(self._calls.stereo(left, right, **options))
 
     def estimate_mono(self, image: ImageInput, **options: Any) -> MonoResult:
-        """`options`: encoding, png16_scale, tag."""
+        """`options`: color_order, timeout, encoding, png16_scale, tag."""
         return self._run(self._calls.mono(image, **options))
 
     def stream_stereo(self, pairs: Iterable[Tuple[ImageInput, ImageInput]],
                       **options: Any) -> StereoStreamIterator:
         """Streams (left, right) pairs. `options`: policy ('all' or 'latest'),
         warm_start, warm_start_iterations, window (frames in flight) and
-        estimate_stereo's but the mono maps (tag and calibration apply to
-        every frame). Not bounded by deadline_s."""
+        estimate_stereo's but the mono maps (tag, color_order and calibration
+        apply to every frame). Not bounded by deadline_s; `timeout` bounds the
+        whole stream."""
         return StereoStreamIterator(self._calls, StreamState(self.target, **options), pairs)
 
-    def health(self, service: str = "") -> bool:
+    def health(self, service: str = "", *, timeout: Optional[float] = None) -> bool:
         """True when the grpc.health.v1 status of `service` ('' = the whole
         server) is SERVING."""
-        return self.health_status(service) == "SERVING"
+        return self.health_status(service, timeout=timeout) == "SERVING"
 
-    def health_status(self, service: str = "") -> str:
+    def health_status(self, service: str = "", *, timeout: Optional[float] = None) -> str:
         """The serving status name (SERVING, NOT_SERVING, ...)."""
-        return self._run(self._calls.health_status(service))
+        return self._run(self._calls.health_status(service, timeout))
 
-    def server_info(self) -> pb.ServerInfo:
-        return self._run(self._calls.server_info())
+    def server_info(self, *, timeout: Optional[float] = None) -> pb.ServerInfo:
+        return self._run(self._calls.server_info(timeout))

@@ -8,8 +8,8 @@ import numpy as np
 
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
 from depth_client.calibration import Calibration
-from depth_client.wire import (DEFAULT_ENCODING, ImageInput, decode_map, encode_image,
-                               encode_mono_map, encoding_of)
+from depth_client.wire import (DEFAULT_COLOR_ORDER, DEFAULT_ENCODING, ImageInput, decode_map,
+                               encode_image, encode_mono_map, encoding_of)
 
 # Output names accepted by `outputs`, and the StereoResult attribute each fills.
 OUTPUTS = {
@@ -54,8 +54,8 @@ class Rectification:
 
 @dataclass(frozen=True)
 class StereoResult:
-    """Maps are float32 HxW (point_cloud HxWx3, X Y Z), None when not returned;
-    float32 maps are read-only views of the response's bytes. `confidence` is
+    """Maps are read-only float32 HxW (point_cloud HxWx3, X Y Z) arrays, None
+    when not returned (.copy() for a writable one). `confidence` is
     the engine's own (Stereo Anywhere: mono-guidance, from the mono maps alone;
     SGBM: its left-right check); `stereo_confidence` is the left-right check of
     the final disparities."""
@@ -176,13 +176,14 @@ def calibration_proto(calibration) -> Optional[pb.StereoCalibration]:
 
 def stereo_request(left: ImageInput, right: ImageInput, *, options: pb.StereoOptions,
                    mono_left=None, mono_right=None, calibration=None, tag: str = "",
-                   reset_temporal_state: bool = False) -> pb.StereoRequest:
+                   reset_temporal_state: bool = False,
+                   color_order: str = DEFAULT_COLOR_ORDER) -> pb.StereoRequest:
     if (mono_left is None) != (mono_right is None):
         raise ValueError("mono_left, mono_right: give both mono maps or none")
     if not isinstance(tag, str):
         raise ValueError(f"tag: must be a str, got {type(tag).__name__}")
-    request = pb.StereoRequest(tag=tag, left=encode_image(left, "left"),
-                               right=encode_image(right, "right"), options=options,
+    request = pb.StereoRequest(tag=tag, left=encode_image(left, "left", color_order),
+                               right=encode_image(right, "right", color_order), options=options,
                                reset_temporal_state=bool(reset_temporal_state))
     if mono_left is not None:
         request.mono_left.CopyFrom(encode_mono_map(mono_left, "mono_left"))
@@ -194,8 +195,9 @@ def stereo_request(left: ImageInput, right: ImageInput, *, options: pb.StereoOpt
 
 
 def mono_request(image: ImageInput, *, encoding: str = DEFAULT_ENCODING,
-                 png16_scale: float = 0.0, tag: str = "") -> pb.MonoRequest:
-    return pb.MonoRequest(tag=tag, image=encode_image(image, "image"),
+                 png16_scale: float = 0.0, tag: str = "",
+                 color_order: str = DEFAULT_COLOR_ORDER) -> pb.MonoRequest:
+    return pb.MonoRequest(tag=tag, image=encode_image(image, "image", color_order),
                           encoding=encoding_of(encoding),
                           png16_scale=_nonnegative(png16_scale, "png16_scale"))
 

@@ -1,4 +1,4 @@
-"""16-bit grayscale PNG decoding with zlib and numpy (no OpenCV).
+"""16-bit grayscale PNG encoding and decoding with zlib and numpy (no OpenCV).
 
 PNG16 maps arrive as PNG files written by libpng, whose adaptive filtering
 mixes all five row filters. Sub, Average and Paeth make each pixel depend on
@@ -90,3 +90,18 @@ def decode_png16(data: bytes) -> np.ndarray:
     if len(raw) != height * (1 + 2 * width):
         raise ValueError("PNG data does not hold its declared size")
     return _unfilter(np.frombuffer(raw, dtype=np.uint8), height, width)
+
+
+def _chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + struct.pack(
+        ">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
+
+
+def encode_png16(image: np.ndarray) -> bytes:
+    """A uint16 HxW array as a 16-bit gray PNG (filter None on every row)."""
+    height, width = image.shape
+    rows = np.zeros((height, 1 + 2 * width), dtype=np.uint8)
+    rows[:, 1:] = np.ascontiguousarray(image, dtype=">u2").view(np.uint8).reshape(height, -1)
+    header = struct.pack(">IIBBBBB", width, height, 16, 0, 0, 0, 0)
+    return (_SIGNATURE + _chunk(b"IHDR", header)
+            + _chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + _chunk(b"IEND", b""))

@@ -13,7 +13,7 @@ import numpy as np
 
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
 from depth_client.errors import DepthError
-from depth_client.png16 import decode_png16
+from depth_client.png16 import decode_png16, encode_png16
 
 ImageInput = Union[np.ndarray, bytes, bytearray, memoryview, str, "os.PathLike[str]"]
 
@@ -37,23 +37,39 @@ def encoding_of(name: str, field: str = "encoding") -> int:
         raise ValueError(f"{field}: must be one of {', '.join(ENCODINGS)}, not {name!r}") from None
 
 
-def encode_image(image: ImageInput, field: str) -> pb.Image:
-    """numpy uint8 HxWx3 (RGB, or HxWx4 RGBA: alpha dropped) -> RGB8, HxW -> GRAY8;
-    bytes -> ENCODED (a PNG/JPEG file's contents); str / PathLike -> that
-    file's bytes, ENCODED."""
+# The channel orders numpy colour images may come in: "rgb" (the API's,
+# matplotlib's, PIL's) or "bgr" (OpenCV's cv2.imread).
+COLOR_ORDERS = ("rgb", "bgr")
+DEFAULT_COLOR_ORDER = "rgb"
+
+
+def check_color_order(color_order: str) -> str:
+    if color_order not in COLOR_ORDERS:
+        raise ValueError(f"color_order: must be 'rgb' or 'bgr', not {color_order!r}")
+    return color_order
+
+
+def encode_image(image: ImageInput, field: str, color_order: str = DEFAULT_COLOR_ORDER) -> pb.Image:
+    """numpy uint8 HxWx3 (in `color_order`; HxWx4 with alpha, dropped) -> RGB8,
+    uint8 HxW -> GRAY8, uint16 HxW -> a 16-bit gray PNG (ENCODED); bytes ->
+    ENCODED (a PNG/JPEG file's contents); str / PathLike -> that file's bytes,
+    ENCODED (files say their own order)."""
+    check_color_order(color_order)
     if isinstance(image, np.ndarray):
-        if image.dtype != np.uint8 or image.size == 0:
-            raise ValueError(f"{field}: expected a non-empty uint8 array, got {image.dtype} "
-                             f"{image.shape}")
         if image.ndim == 3 and image.shape[2] == 1:
             image = image[:, :, 0]
+        if image.dtype == np.uint16 and image.ndim == 2 and image.size:
+            return pb.Image(format=pb.PIXEL_FORMAT_ENCODED, data=encode_png16(image))
+        if image.dtype != np.uint8 or image.size == 0:
+            raise ValueError(f"{field}: expected a non-empty uint8 array (or uint16 HxW gray), "
+                             f"got {image.dtype} {image.shape}")
         if image.ndim == 2:
             fmt = pb.PIXEL_FORMAT_GRAY8
         elif image.ndim == 3 and image.shape[2] in (3, 4):
             fmt = pb.PIXEL_FORMAT_RGB8
-            image = image[:, :, :3]
+            image = image[:, :, 2::-1] if color_order == "bgr" else image[:, :, :3]
         else:
-            raise ValueError(f"{field}: expected HxW gray or HxWx3 RGB, got shape {image.shape}")
+            raise ValueError(f"{field}: expected HxW gray or HxWx3 colour, got shape {image.shape}")
         return pb.Image(format=fmt, data=np.ascontiguousarray(image).tobytes(),
                         width=image.shape[1], height=image.shape[0])
     if isinstance(image, (bytes, bytearray, memoryview)):
@@ -88,9 +104,17 @@ def _data_loss(message: str) -> DepthError:
 def decode_map(wire: pb.Map) -> Optional[np.ndarray]:
     """A Map as float32 HxW (or HxWx3 with channels = 3); None when absent.
 
-    FLOAT32 maps are read-only views of the response's bytes; FLOAT16 and
-    PNG16 are converted (PNG16: stored / scale, 0 stored = invalid stays 0).
+    Every map is read-only, whatever its encoding: FLOAT32 maps are views of
+    the response's bytes, FLOAT16 and PNG16 ones converted (PNG16: stored /
+    scale, 0 stored = invalid stays 0); .copy() gives a writable one.
     """
+    values = _decode_map(wire)
+    if values is not None:
+        values.flags.writeable = False
+    return values
+
+
+def _decode_map(wire: pb.Map) -> Optional[np.ndarray]:
     if wire.width == 0 and wire.height == 0 and not wire.data:
         return None
     channels = wire.channels if wire.channels > 1 else 1
