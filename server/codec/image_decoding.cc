@@ -88,7 +88,8 @@ absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes, absl::strin
 }
 
 absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_view field,
-                                    const ImageLimits& limits, GrayHandling gray) {
+                                    const ImageLimits& limits, GrayHandling gray,
+                                    ExifOrientation orientation) {
   const bool keep_gray = gray == GrayHandling::kKeepGray;
   const std::string data_field = absl::StrCat(field, ".data");
   auto check_size = [&](uint64_t w, uint64_t h) -> absl::Status {
@@ -108,10 +109,13 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
       const cv::Mat buffer(1, int(image.data().size()), CV_8UC1,
                            const_cast<char*>(image.data().data()));
       // ANYCOLOR | ANYDEPTH keeps a gray file's single channel and 16 bits
-      // (and drops alpha, applies EXIF orientation like IMREAD_COLOR).
-      auto decode = [&buffer](int flags) {
+      // (and drops alpha, applies EXIF orientation like IMREAD_COLOR unless
+      // told to ignore it).
+      const int orientation_flag =
+          orientation == ExifOrientation::kIgnore ? cv::IMREAD_IGNORE_ORIENTATION : 0;
+      auto decode = [&buffer, orientation_flag](int flags) {
         try {
-          return cv::imdecode(buffer, flags);
+          return cv::imdecode(buffer, flags | orientation_flag);
         } catch (const cv::Exception&) {
           return cv::Mat();
         }

@@ -37,12 +37,20 @@ enum class GrayHandling {
   kKeepGray,
 };
 
+enum class ExifOrientation {
+  // A JPEG's EXIF orientation turns the image upright (as viewers show it).
+  kApply,
+  // The sensor's pixels as stored: calibrations refer to them.
+  kIgnore,
+};
+
 // Decodes to CV_8UC3 RGB, or per `gray`. Alpha is dropped; 16-bit colour
 // files keep their high bytes.
 absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image,
                                     absl::string_view field,
                                     const ImageLimits& limits,
-                                    GrayHandling gray = GrayHandling::kReplicateToRgb);
+                                    GrayHandling gray = GrayHandling::kReplicateToRgb,
+                                    ExifOrientation orientation = ExifOrientation::kApply);
 
 }  // namespace depth::server
 

@@ -76,14 +76,18 @@ namespace {
 
 absl::Status Invalid(absl::string_view message) { return absl::InvalidArgumentError(message); }
 
-// Decodes both views, keeping a gray pair single-channel.
+// Decodes both views, keeping a gray pair single-channel. A calibration
+// refers to the sensor's pixels, so with one EXIF orientation is ignored (as
+// the clients do when they colour point clouds).
 absl::Status DecodePair(const depth::v1::StereoRequest& request, const RequestLimits& limits,
                         StereoInput* input) {
+  const ExifOrientation orientation =
+      request.has_calibration() ? ExifOrientation::kIgnore : ExifOrientation::kApply;
   absl::StatusOr<cv::Mat> left =
-      DecodeImage(request.left(), "left", limits.image, GrayHandling::kKeepGray);
+      DecodeImage(request.left(), "left", limits.image, GrayHandling::kKeepGray, orientation);
   if (!left.ok()) return left.status();
   absl::StatusOr<cv::Mat> right =
-      DecodeImage(request.right(), "right", limits.image, GrayHandling::kKeepGray);
+      DecodeImage(request.right(), "right", limits.image, GrayHandling::kKeepGray, orientation);
   if (!right.ok()) return right.status();
   if (left->size() != right->size()) {
     return Invalid(absl::StrCat("right: size ", right->cols, "x", right->rows,

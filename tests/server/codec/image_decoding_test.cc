@@ -5,7 +5,10 @@
 #include <cstring>
 #include <vector>
 
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+
+#include "tests/server/codec/exif_jpeg.h"
 
 namespace depth::server {
 namespace {
@@ -158,6 +161,30 @@ TEST(ImageDecodingTest, RejectsDecompressionBombFromTheHeader) {
   tight.max_pixels = 100;
   EXPECT_EQ(CodeOf(Encoded(Encode(TestPattern(11, 10), ".png")), tight),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ImageDecodingTest, ExifOrientationIsAppliedUnlessIgnored) {
+  const cv::Mat bgr = TestPattern(40, 24);
+  const std::string plain = Encode(bgr, ".jpg");
+  absl::StatusOr<cv::Mat> upright = DecodeImage(Encoded(plain), "left", {});
+  ASSERT_TRUE(upright.ok()) << upright.status();
+  const Image rotated = Encoded(testing::WithExifOrientation(plain, 3));
+  absl::StatusOr<cv::Mat> applied = DecodeImage(rotated, "left", {});
+  ASSERT_TRUE(applied.ok()) << applied.status();
+  cv::Mat turned;
+  cv::rotate(*upright, turned, cv::ROTATE_180);
+  EXPECT_EQ(cv::norm(*applied, turned, cv::NORM_INF), 0);
+  for (GrayHandling gray : {GrayHandling::kReplicateToRgb, GrayHandling::kKeepGray}) {
+    absl::StatusOr<cv::Mat> ignored =
+        DecodeImage(rotated, "left", {}, gray, ExifOrientation::kIgnore);
+    ASSERT_TRUE(ignored.ok()) << ignored.status();
+    EXPECT_EQ(cv::norm(*ignored, *upright, cv::NORM_INF), 0);
+  }
+  // A quarter turn changes the size: ignored, the sensor's size stays.
+  absl::StatusOr<cv::Mat> quarter = DecodeImage(Encoded(testing::WithExifOrientation(plain, 6)), "left",
+                                                {}, GrayHandling::kKeepGray, ExifOrientation::kIgnore);
+  ASSERT_TRUE(quarter.ok()) << quarter.status();
+  EXPECT_EQ(quarter->size(), bgr.size());
 }
 
 }  // namespace

@@ -7,10 +7,12 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "absl/strings/match.h"
 #include "proto/wire/image_codec.h"
 #include "proto/wire/map_codec.h"
+#include "tests/server/codec/exif_jpeg.h"
 #include "tests/server/codec/synthetic_stereo.h"
 
 namespace depth::server {
@@ -280,6 +282,30 @@ TEST(PrepareStereoTest, UnrectifiedCalibrationRemapsViewsAndClientMonoMaps) {
   const cv::Point at(int(std::lround(rect[0].x)), int(std::lround(rect[0].y)));
   EXPECT_NEAR(prepared->job.input.mono_left.at<float>(at), 200.0f / rig.width, 0.01f);
   EXPECT_NEAR(prepared->job.input.left_rgb.at<cv::Vec3b>(at)[0], 200 * 255 / rig.width, 3);
+}
+
+TEST(PrepareStereoTest, WithACalibrationExifOrientationIsIgnored) {
+  const testing::RectifiedRig rig;
+  cv::Mat bgr(rig.height, rig.width, CV_8UC3);
+  cv::randu(bgr, 0, 255);
+  std::vector<unsigned char> jpeg;
+  ASSERT_TRUE(cv::imencode(".jpg", bgr, jpeg));
+  const std::string plain(jpeg.begin(), jpeg.end());
+  StereoRequest request;
+  for (depth::v1::Image* image : {request.mutable_left(), request.mutable_right()}) {
+    image->set_format(depth::v1::PIXEL_FORMAT_ENCODED);
+    image->set_data(testing::WithExifOrientation(plain, 3));
+  }
+  cv::Mat sensor = cv::imdecode(jpeg, cv::IMREAD_COLOR), upright;
+  cv::cvtColor(sensor, sensor, cv::COLOR_BGR2RGB);
+  cv::rotate(sensor, upright, cv::ROTATE_180);
+  absl::StatusOr<PreparedStereo> viewed = PrepareStereo(request, {}, {});
+  ASSERT_TRUE(viewed.ok()) << viewed.status();
+  EXPECT_EQ(cv::norm(viewed->job.input.left_rgb, upright, cv::NORM_INF), 0);
+  *request.mutable_calibration() = rig.Proto();
+  absl::StatusOr<PreparedStereo> calibrated = PrepareStereo(request, {}, {});
+  ASSERT_TRUE(calibrated.ok()) << calibrated.status();
+  EXPECT_EQ(cv::norm(calibrated->job.input.left_rgb, sensor, cv::NORM_INF), 0);
 }
 
 TEST(FillStereoResponseTest, MinConfidenceInvalidatesEveryGeometricOutput) {
