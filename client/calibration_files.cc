@@ -45,6 +45,14 @@ const DistortionModelInfo& InfoOf(v1::DistortionModel model) {
   return DistortionModels().front();
 }
 
+// A line of `text` starting with `prefix` (after indentation).
+bool HasLineStart(const std::string& text, absl::string_view prefix) {
+  for (absl::string_view line : absl::StrSplit(text, '\n')) {
+    if (absl::StartsWith(absl::StripLeadingAsciiWhitespace(line), prefix)) return true;
+  }
+  return false;
+}
+
 // "0, 4, 5 or 8".
 std::string Alternatives(const std::vector<int>& counts) {
   const std::vector<int> head(counts.begin(), counts.end() - 1);
@@ -232,6 +240,48 @@ absl::StatusOr<CalibrationFile> ParseMiddlebury(const std::string& text) {
   return file;
 }
 
+// KITTI raw: cameras 02 and 03 before rectification, x_i = R_0i x_0 + T_0i.
+absl::StatusOr<std::optional<v1::StereoCalibration>> KittiRaw(
+    const std::map<std::string, std::string>& entries) {
+  const char* keys[] = {"K_02", "D_02", "R_02", "T_02", "S_02", "K_03", "D_03", "R_03", "T_03", "S_03"};
+  const size_t counts[] = {9, 5, 9, 3, 2, 9, 5, 9, 3, 2};
+  int present = 0;
+  for (const char* key : keys) present += entries.count(key) ? 1 : 0;
+  if (present == 0) return std::nullopt;
+  std::vector<double> v[10];
+  for (int i = 0; i < 10; ++i) {
+    if (!entries.count(keys[i])) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "no ", keys[i], " entry (the raw cameras need K, D, R, T and S of 02 and 03)"));
+    }
+    absl::StatusOr<std::vector<double>> values = Entry(entries, keys[i], counts[i]);
+    if (!values.ok()) return values.status();
+    v[i] = *std::move(values);
+  }
+  absl::StatusOr<cv::Size> size = ImageSize(v[4][0], v[4][1], "S_02");
+  if (!size.ok()) return size.status();
+  if (v[9] != v[4]) return absl::InvalidArgumentError("S_03: differs from S_02");
+  const cv::Mat r02 = cv::Mat(v[2], true).reshape(1, 3), r03 = cv::Mat(v[7], true).reshape(1, 3);
+  const cv::Mat t02 = cv::Mat(v[3], true), t03 = cv::Mat(v[8], true);
+  const cv::Mat r = r03 * r02.t();
+  const cv::Mat t = t03 - r * t02;
+  OpenCvCameraModel model;
+  model.image_size = *size;
+  absl::StatusOr<v1::StereoCalibration> raw = CalibrationFromOpenCv(
+      cv::Mat(v[0], true), cv::Mat(v[1], true), cv::Mat(v[5], true), cv::Mat(v[6], true), r, t,
+      model);
+  if (!raw.ok()) {
+    // Name KITTI's entries rather than OpenCV's.
+    std::string message(raw.status().message());
+    for (auto [from, to] : {std::pair{"K1", "K_02"}, std::pair{"D1", "D_02"},
+                            std::pair{"K2", "K_03"}, std::pair{"D2", "D_03"}}) {
+      if (absl::StartsWith(message, from)) message = to + message.substr(2);
+    }
+    return absl::InvalidArgumentError(message);
+  }
+  return std::optional<v1::StereoCalibration>(*std::move(raw));
+}
+
 absl::StatusOr<CalibrationFile> ParseKitti(const std::string& text) {
   const std::map<std::string, std::string> entries = Entries(text, ':');
   // P_rect_0i = K [I | t_i]: t_i x fx is the i-th camera's x offset, negated.
@@ -260,13 +310,29 @@ absl::StatusOr<CalibrationFile> ParseKitti(const std::string& text) {
   if (!calibration.ok()) return calibration.status();
   file.calibration = *std::move(calibration);
   file.length_unit = kMetres;
+  absl::StatusOr<std::optional<v1::StereoCalibration>> raw = KittiRaw(entries);
+  if (!raw.ok()) return raw.status();
+  file.unrectified = *std::move(raw);
   return file;
 }
 
-absl::StatusOr<cv::Mat> Matrix(const cv::FileStorage& storage, const std::vector<std::string>& names) {
+// One calibration's FileStorage documents (OpenCV's sample splits it into
+// intrinsics.yml and extrinsics.yml); an entry is taken from the first that
+// has it.
+using Storages = std::vector<const cv::FileStorage*>;
+
+cv::FileNode Node(const Storages& storages, const std::string& name) {
+  for (const cv::FileStorage* storage : storages) {
+    cv::FileNode node = (*storage)[name];
+    if (!node.empty() && !node.isNone()) return node;
+  }
+  return cv::FileNode();
+}
+
+absl::StatusOr<cv::Mat> Matrix(const Storages& storages, const std::vector<std::string>& names) {
   for (const std::string& name : names) {
-    const cv::FileNode node = storage[name];
-    if (node.empty() || node.isNone()) continue;
+    const cv::FileNode node = Node(storages, name);
+    if (node.empty()) continue;
     cv::Mat m;
     try {
       node >> m;
@@ -281,17 +347,20 @@ absl::StatusOr<cv::Mat> Matrix(const cv::FileStorage& storage, const std::vector
   return absl::InvalidArgumentError(absl::StrCat("no ", absl::StrJoin(names, " or "), " matrix"));
 }
 
-absl::StatusOr<CalibrationFile> ParseOpenCv(const std::string& text) {
-  cv::FileStorage storage;
+absl::Status OpenStorage(const std::string& text, cv::FileStorage* storage) {
   try {
-    storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+    storage->open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
   } catch (const cv::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat("not readable by cv::FileStorage: ", e.msg));
   }
-  if (!storage.isOpened()) return absl::InvalidArgumentError("not readable by cv::FileStorage");
+  if (!storage->isOpened()) return absl::InvalidArgumentError("not readable by cv::FileStorage");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<CalibrationFile> ParseOpenCv(const Storages& storage) {
   OpenCvCameraModel model;
-  const cv::FileNode model_node = storage["distortion_model"];
-  const bool model_given = !model_node.empty() && !model_node.isNone();
+  const cv::FileNode model_node = Node(storage, "distortion_model");
+  const bool model_given = !model_node.empty();
   if (model_given) {
     if (!model_node.isString()) return absl::InvalidArgumentError("distortion_model: not a name");
     absl::StatusOr<v1::DistortionModel> named =
@@ -322,8 +391,8 @@ absl::StatusOr<CalibrationFile> ParseOpenCv(const std::string& text) {
       }
     }
   }
-  const cv::FileNode width = storage["image_width"], height = storage["image_height"];
-  const cv::FileNode image_size = storage["imageSize"];
+  const cv::FileNode width = Node(storage, "image_width"), height = Node(storage, "image_height");
+  const cv::FileNode image_size = Node(storage, "imageSize");
   if (!width.empty() || !height.empty()) {
     if (!width.isInt() || !height.isInt()) {
       return absl::InvalidArgumentError("image_width, image_height: give both, as whole numbers");
@@ -347,10 +416,152 @@ absl::StatusOr<CalibrationFile> ParseOpenCv(const std::string& text) {
       CalibrationFromOpenCv(m[0], m[1], m[2], m[3], m[4], m[5], model);
   if (!calibration.ok()) return calibration.status();
   file.calibration = *std::move(calibration);
-  const cv::FileNode unit = storage["length_unit"];
+  const cv::FileNode unit = Node(storage, "length_unit");
   if (unit.isString()) file.length_unit = static_cast<std::string>(unit);
-  const cv::FileNode rms = storage["rms"];
+  const cv::FileNode rms = Node(storage, "rms");
   if (rms.isReal()) file.rms_reprojection_error_px = static_cast<double>(rms);
+  return file;
+}
+
+// One camera of a ROS camera_info YAML (camera_calibration's and the camera
+// drivers' format).
+struct RosCamera {
+  cv::Mat k, d, r, p;
+  v1::DistortionModel model = v1::DISTORTION_MODEL_UNSPECIFIED;
+  cv::Size size;
+};
+
+bool IsRosCameraInfo(const std::string& text) {
+  return HasLineStart(text, "camera_matrix:") && HasLineStart(text, "projection_matrix:");
+}
+
+// NAME: {rows: R, cols: C, data: [...]}.
+absl::StatusOr<cv::Mat> RosMatrix(const cv::FileStorage& storage, const std::string& name,
+                                  int rows, int cols) {
+  const cv::FileNode node = storage[name];
+  if (node.empty() || node.isNone()) return absl::InvalidArgumentError(absl::StrCat("no ", name));
+  const cv::FileNode data = node["data"];
+  if (!node.isMap() || !data.isSeq()) {
+    return absl::InvalidArgumentError(absl::StrCat(name, ": expected rows, cols and data: [...]"));
+  }
+  const int n = static_cast<int>(data.size());
+  const cv::FileNode r = node["rows"], c = node["cols"];
+  if (!r.isInt() || !c.isInt() || static_cast<int>(r) * static_cast<int>(c) != n ||
+      (rows > 0 && (static_cast<int>(r) != rows || static_cast<int>(c) != cols))) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        name, ": expected ", rows > 0 ? absl::StrCat(rows, "x", cols) : "rows x cols",
+        " values, got rows ", r.isInt() ? absl::StrCat(static_cast<int>(r)) : "?", ", cols ",
+        c.isInt() ? absl::StrCat(static_cast<int>(c)) : "?", " and ", n, " values"));
+  }
+  cv::Mat m(1, n, CV_64F);
+  for (int i = 0; i < n; ++i) {
+    if (!data[i].isReal() && !data[i].isInt()) {
+      return absl::InvalidArgumentError(absl::StrCat(name, ": data[", i, "] is not a number"));
+    }
+    m.at<double>(i) = static_cast<double>(data[i]);
+    if (!std::isfinite(m.at<double>(i))) {
+      return absl::InvalidArgumentError(absl::StrCat(name, ": values must be finite"));
+    }
+  }
+  return rows > 0 ? m.reshape(1, rows) : m;
+}
+
+absl::StatusOr<RosCamera> ParseRosCamera(const std::string& text) {
+  // cv::FileStorage reads ROS's YAML once it carries OpenCV's header.
+  std::string body = text;
+  if (absl::StartsWith(absl::StripLeadingAsciiWhitespace(body), "%YAML")) {
+    body = body.substr(body.find('\n') + 1);
+  }
+  cv::FileStorage storage;
+  if (absl::Status s = OpenStorage("%YAML:1.0\n---\n" + body, &storage); !s.ok()) return s;
+  RosCamera camera;
+  const cv::FileNode width = storage["image_width"], height = storage["image_height"];
+  if (!width.isInt() || !height.isInt()) {
+    return absl::InvalidArgumentError("image_width, image_height: give both, as whole numbers");
+  }
+  absl::StatusOr<cv::Size> size = ImageSize(static_cast<int>(width), static_cast<int>(height),
+                                            "image_width, image_height");
+  if (!size.ok()) return size.status();
+  camera.size = *size;
+  const cv::FileNode model = storage["distortion_model"];
+  if (!model.isString()) return absl::InvalidArgumentError("no distortion_model");
+  absl::StatusOr<v1::DistortionModel> named =
+      DistortionModelNamed(static_cast<std::string>(model), "distortion_model");
+  if (!named.ok()) return named.status();
+  camera.model = *named;
+  absl::StatusOr<cv::Mat> k = RosMatrix(storage, "camera_matrix", 3, 3);
+  if (!k.ok()) return k.status();
+  absl::StatusOr<cv::Mat> d = RosMatrix(storage, "distortion_coefficients", 0, 0);
+  if (!d.ok()) return d.status();
+  absl::StatusOr<cv::Mat> r = RosMatrix(storage, "rectification_matrix", 3, 3);
+  if (!r.ok()) return r.status();
+  absl::StatusOr<cv::Mat> p = RosMatrix(storage, "projection_matrix", 3, 4);
+  if (!p.ok()) return p.status();
+  camera.k = *k;
+  camera.d = *d;
+  camera.r = *r;
+  camera.p = *p;
+  v1::CameraIntrinsics check;
+  if (absl::Status s = FillIntrinsics(camera.k, camera.d, camera.model, "camera_matrix",
+                                      "distortion_coefficients", &check);
+      !s.ok()) {
+    return s;
+  }
+  const cv::Matx33d rotation(camera.r);
+  const cv::Matx33d error = rotation.t() * rotation - cv::Matx33d::eye();
+  for (double e : error.val) {
+    if (std::abs(e) > 1e-4) return absl::InvalidArgumentError("rectification_matrix: not a rotation");
+  }
+  if (!(camera.p.at<double>(0, 0) > 0)) {
+    return absl::InvalidArgumentError("projection_matrix: fx' must be > 0");
+  }
+  return camera;
+}
+
+bool IsIdentity(const cv::Mat& m) { return cv::norm(m, cv::Mat::eye(3, 3, CV_64F), cv::NORM_INF) < 1e-9; }
+
+// The stereo pair of two camera_info files: x_right = R x_left + T with
+// R = R2^T R1 and T = R2^T (P2[0,3] / P2[0,0], 0, 0); identity R and zero D
+// on both: an already rectified pair.
+absl::StatusOr<CalibrationFile> RosPair(const RosCamera& left, const RosCamera& right) {
+  if (right.size != left.size) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "right image_width, image_height: ", right.size.width, "x", right.size.height,
+        " differs from the left camera's ", left.size.width, "x", left.size.height));
+  }
+  if (right.model != left.model) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "right distortion_model: ", InfoOf(right.model).file_name, " differs from the left's ",
+        InfoOf(left.model).file_name, " (a pair shares one model)"));
+  }
+  const double left_tx = left.p.at<double>(0, 3);
+  if (std::abs(left_tx) > 1e-9 * left.p.at<double>(0, 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "left projection_matrix: Tx = ", left_tx,
+        " is not 0: give the left camera's file first, then the right's"));
+  }
+  const double tx = right.p.at<double>(0, 3) / right.p.at<double>(0, 0);
+  if (!(tx < 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "right projection_matrix: Tx / fx' = ", tx,
+        " must be < 0 (the right camera right of the left one; files swapped?)"));
+  }
+  const cv::Mat r = right.r.t() * left.r;
+  const cv::Mat t = right.r.t() * (cv::Mat_<double>(3, 1) << tx, 0, 0);
+  const bool rectified = IsIdentity(left.r) && IsIdentity(right.r) &&
+                         cv::countNonZero(left.d) == 0 && cv::countNonZero(right.d) == 0;
+  OpenCvCameraModel model;
+  model.rectified = rectified;
+  model.distortion_model = rectified ? v1::DISTORTION_MODEL_UNSPECIFIED : left.model;
+  model.image_size = left.size;
+  absl::StatusOr<v1::StereoCalibration> calibration =
+      CalibrationFromOpenCv(left.k, rectified ? cv::Mat() : left.d, right.k,
+                            rectified ? cv::Mat() : right.d, r, t, model);
+  if (!calibration.ok()) return calibration.status();
+  CalibrationFile file;
+  file.calibration = *std::move(calibration);
+  // REP 104: P's Tx = -fx' * baseline in metres.
+  file.length_unit = kMetres;
   return file;
 }
 
@@ -412,6 +623,59 @@ CalibrationMatrices ToOpenCv(const v1::StereoCalibration& c) {
   return m;
 }
 
+const v1::StereoCalibration& CalibrationForImages(const CalibrationFile& file, cv::Size images) {
+  const auto size_of = [](const v1::StereoCalibration& c) {
+    return cv::Size(static_cast<int>(c.image_width()), static_cast<int>(c.image_height()));
+  };
+  if (file.unrectified && size_of(*file.unrectified) == images &&
+      size_of(file.calibration) != images) {
+    return *file.unrectified;
+  }
+  return file.calibration;
+}
+
+absl::StatusOr<CalibrationFile> ReadCalibrationFiles(const std::string& first,
+                                                     const std::string& second) {
+  absl::StatusOr<std::string> first_text = ReadFileBytes(first);
+  if (!first_text.ok()) return first_text.status();
+  absl::StatusOr<std::string> second_text = ReadFileBytes(second);
+  if (!second_text.ok()) return second_text.status();
+  const auto named = [](const std::string& path, const absl::Status& s) {
+    return absl::Status(s.code(), absl::StrCat("calibration ", path, ": ", s.message()));
+  };
+  absl::StatusOr<CalibrationFile> file;
+  if (IsRosCameraInfo(*first_text) || IsRosCameraInfo(*second_text)) {
+    absl::StatusOr<RosCamera> left = ParseRosCamera(*first_text);
+    if (!left.ok()) return named(first, left.status());
+    absl::StatusOr<RosCamera> right = ParseRosCamera(*second_text);
+    if (!right.ok()) return named(second, right.status());
+    file = RosPair(*left, *right);
+  } else {
+    cv::FileStorage intrinsics, extrinsics;
+    if (absl::Status s = OpenStorage(*first_text, &intrinsics); !s.ok()) return named(first, s);
+    if (absl::Status s = OpenStorage(*second_text, &extrinsics); !s.ok()) return named(second, s);
+    // OpenCV's stereo_calib sample: M1 D1 M2 D2 in the first, R T in the second.
+    for (const char* name : {"R", "T"}) {
+      const cv::FileNode node = extrinsics[name];
+      if (node.empty() || node.isNone()) {
+        return named(second, absl::InvalidArgumentError(absl::StrCat(
+                                 "no ", name, " matrix (the second file holds the extrinsics)")));
+      }
+    }
+    file = ParseOpenCv({&intrinsics, &extrinsics});
+  }
+  if (!file.ok()) return named(absl::StrCat(first, ",", second), file.status());
+  return file;
+}
+
+absl::StatusOr<CalibrationFile> ReadCalibrationFlag(const std::string& value) {
+  const std::vector<std::string> paths = absl::StrSplit(value, ',');
+  if (paths.size() == 1) return ReadCalibrationFile(paths[0]);
+  if (paths.size() == 2) return ReadCalibrationFiles(paths[0], paths[1]);
+  return absl::InvalidArgumentError(
+      absl::StrCat("calibration ", value, ": give one file or two separated by a comma"));
+}
+
 absl::StatusOr<CalibrationFile> ReadCalibrationFile(const std::string& path) {
   absl::StatusOr<std::string> text = ReadFileBytes(path);
   if (!text.ok()) return text.status();
@@ -419,7 +683,16 @@ absl::StatusOr<CalibrationFile> ReadCalibrationFile(const std::string& path) {
   absl::StatusOr<CalibrationFile> file;
   if (absl::StartsWith(start, "<?xml") || absl::StartsWith(start, "<opencv_storage") ||
       absl::StartsWith(start, "%YAML") || absl::StrContains(*text, "!!opencv-matrix")) {
-    file = ParseOpenCv(*text);
+    cv::FileStorage storage;
+    if (absl::Status s = OpenStorage(*text, &storage); !s.ok()) {
+      file = s;
+    } else {
+      file = ParseOpenCv({&storage});
+    }
+  } else if (IsRosCameraInfo(*text)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "calibration ", path, ": a ROS camera_info holds one camera; give the left and the right "
+        "file (left.yaml,right.yaml)"));
   } else if (HasLine(*text, R"(^\s*cam0\s*=)")) {
     file = ParseMiddlebury(*text);
   } else if (HasLine(*text, R"(^\s*P_rect_02\s*:)")) {

@@ -16,8 +16,20 @@
 // Every reader puts the calibration's image size into the message's
 // image_width / image_height when the file gives it (the server then refuses
 // images of another size).
+//   With K_02 D_02 R_02 T_02 S_02 and those of camera 03, also the raw
+//   (unrectified) cameras: R = R_03 R_02^T, T = T_03 - R T_02, size S_02.
+// ReadCalibrationFiles reads calibrations that come as two files:
+// - ROS camera_info YAML of the left and the right camera (image size,
+//   camera_matrix, distortion_model, distortion_coefficients,
+//   rectification_matrix R1 / R2, projection_matrix P1 / P2): x_right =
+//   R x_left + T with R = R2^T R1, T = R2^T (P2[0,3] / P2[0,0], 0, 0), in
+//   metres (REP 104); identity R and zero D on both: an already rectified pair.
+// - OpenCV's stereo_calib sample: intrinsics.yml (M1 D1 M2 D2), extrinsics.yml
+//   (R T).
 // Blocks on file I/O only. Errors name the file and the entry: NOT_FOUND for a
-// missing file, INVALID_ARGUMENT for an unknown format or a bad entry.
+// missing file, INVALID_ARGUMENT for an unknown format, a bad entry or one
+// that the reader understands only half of (an unknown distortion model, a
+// half-given size, a missing raw camera entry).
 #ifndef DEPTH_CLIENT_CALIBRATION_FILES_H_
 #define DEPTH_CLIENT_CALIBRATION_FILES_H_
 
@@ -45,9 +57,20 @@ struct CalibrationFile {
   int disparity_levels = 0;
   // depthctl calibrate's overall RMS reprojection error, when given.
   std::optional<double> rms_reprojection_error_px;
+  // KITTI's raw cameras (before rectification) beside the rectified
+  // `calibration`, when the file has them; see CalibrationForImages.
+  std::optional<v1::StereoCalibration> unrectified;
 };
 
 absl::StatusOr<CalibrationFile> ReadCalibrationFile(const std::string& path);
+absl::StatusOr<CalibrationFile> ReadCalibrationFiles(const std::string& first,
+                                                     const std::string& second);
+// --calib's value: one file, or two separated by a comma.
+absl::StatusOr<CalibrationFile> ReadCalibrationFlag(const std::string& value);
+
+// The calibration of images of `images` size: KITTI's raw cameras when the
+// images have their size and not the rectified one's, else `calibration`.
+const v1::StereoCalibration& CalibrationForImages(const CalibrationFile& file, cv::Size images);
 
 // What a calibration says besides its matrices.
 struct OpenCvCameraModel {

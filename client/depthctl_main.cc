@@ -108,8 +108,10 @@ ABSL_FLAG(double, duration_s, kBenchDefaults.duration_s,
 ABSL_FLAG(std::string, service, "", "Health: service name ('' = whole server)");
 // Calibrated cameras and geometry.
 ABSL_FLAG(std::string, calib, "",
-          "Calibration file: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury calib.txt or KITTI "
-          "calib_cam_to_cam.txt; also writes depth.pfm, depth_mm.png (metres) and points.ply");
+          "Calibration: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury calib.txt or KITTI "
+          "calib_cam_to_cam.txt, or two files separated by a comma: ROS camera_info "
+          "left.yaml,right.yaml or OpenCV's intrinsics.yml,extrinsics.yml; also writes "
+          "depth.pfm, depth_mm.png (metres) and points.ply");
 ABSL_FLAG(std::string, outputs, "",
           "Comma-separated outputs to ask for: disparity, confidence, scaled_mono_left, "
           "scaled_mono_right, mono_left, mono_right, depth, point_cloud, disparity_right, "
@@ -198,7 +200,7 @@ depth::client::StereoCallOptions CallFromFlags() {
 absl::StatusOr<std::optional<depth::client::CalibrationFile>> CalibrationFromFlag() {
   const std::string path = absl::GetFlag(FLAGS_calib);
   if (path.empty()) return std::nullopt;
-  absl::StatusOr<depth::client::CalibrationFile> file = depth::client::ReadCalibrationFile(path);
+  absl::StatusOr<depth::client::CalibrationFile> file = depth::client::ReadCalibrationFlag(path);
   if (!file.ok()) return file.status();
   return std::optional<depth::client::CalibrationFile>(*std::move(file));
 }

@@ -1,6 +1,7 @@
 #include "client/cli/stereo_command.h"
 
 #include <cstdio>
+#include <optional>
 
 #include "absl/strings/str_format.h"
 #include "client/cli/gt_metrics.h"
@@ -44,15 +45,26 @@ absl::Status RunStereo(const StereoCommandOptions& options) {
   absl::StatusOr<std::unique_ptr<DepthClient>> client = DepthClient::Create(options.client);
   if (!client.ok()) return client.status();
   StereoCallOptions call = options.call;
-  if (options.calibration) call.calibration = options.calibration->calibration;
+  // The left view as stored (EXIF ignored): its size picks KITTI's raw or
+  // rectified cameras, its pixels colour the point cloud.
+  std::optional<cv::Mat> left;
+  if (options.calibration) {
+    absl::StatusOr<cv::Mat> decoded = DecodeImageBgr(frame->left, options.left_path);
+    if (!decoded.ok()) return decoded.status();
+    left = *std::move(decoded);
+    call.calibration = CalibrationForImages(*options.calibration, left->size());
+  }
   if (call.stereo.outputs().empty()) SetOutputs(DefaultStereoOutputs(call), &call.stereo);
   absl::StatusOr<StereoResult> result = (*client)->EstimateStereo(*frame, call);
   if (!result.ok()) return result.status();
   GeometryFiles geometry;
   geometry.depth_in_metres = options.calibration && options.calibration->length_unit == kMetres;
   if (!result->point_cloud.empty()) {
-    absl::StatusOr<cv::Mat> left = DecodeImageBgr(frame->left, options.left_path);
-    if (!left.ok()) return left.status();
+    if (!left) {
+      absl::StatusOr<cv::Mat> decoded = DecodeImageBgr(frame->left, options.left_path);
+      if (!decoded.ok()) return decoded.status();
+      left = *std::move(decoded);
+    }
     absl::StatusOr<cv::Mat> colors =
         LeftViewColors(call.calibration).InMapFrame(*left, result->rectification);
     if (!colors.ok()) return colors.status();

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "absl/strings/str_split.h"
+
 #include "tests/support/build_paths.h"
 #include "tests/support/test_directory.h"
 
@@ -223,6 +225,106 @@ TEST(SharedCalibrationFilesTest, DistortionModelAndImageSizeAreRead) {
   absl::StatusOr<CalibrationFile> again = ReadCalibrationFile(path);
   ASSERT_TRUE(again.ok()) << again.status();
   EXPECT_EQ(again->calibration.SerializeAsString(), c.SerializeAsString());
+}
+
+std::string Shared(const std::string& name) {
+  return std::string(depth::testing::SourceDir()) + "/tests/client/testdata/calibration/" + name;
+}
+
+void ExpectSameCameras(const v1::StereoCalibration& got, const v1::StereoCalibration& want,
+                       double tolerance) {
+  const CalibrationMatrices g = ToOpenCv(got), w = ToOpenCv(want);
+  for (auto [a, b] : {std::pair{g.k1, w.k1}, std::pair{g.d1, w.d1}, std::pair{g.k2, w.k2},
+                      std::pair{g.d2, w.d2}, std::pair{g.r, w.r}, std::pair{g.t, w.t}}) {
+    ASSERT_EQ(a.total(), b.total());
+    EXPECT_LE(cv::norm(a, b, cv::NORM_INF), tolerance) << a << " vs " << b;
+  }
+}
+
+TEST(SharedCalibrationFilesTest, RosCameraInfoPairGivesTheStereoExtrinsics) {
+  absl::StatusOr<CalibrationFile> ros =
+      ReadCalibrationFlag(Shared("ros_left.yaml") + "," + Shared("ros_right.yaml"));
+  ASSERT_TRUE(ros.ok()) << ros.status();
+  absl::StatusOr<CalibrationFile> expected = ReadCalibrationFile(Shared("ros_pair_expected.yml"));
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  ExpectSameCameras(ros->calibration, expected->calibration, 1e-12);
+  EXPECT_FALSE(ros->calibration.rectified());
+  EXPECT_EQ(ros->calibration.left().distortion_model(), v1::DISTORTION_MODEL_PLUMB_BOB);
+  EXPECT_EQ(ros->calibration.image_width(), 640u);
+  EXPECT_EQ(ros->calibration.image_height(), 480u);
+  EXPECT_EQ(ros->length_unit, kMetres);
+
+  absl::StatusOr<CalibrationFile> rectified = ReadCalibrationFiles(
+      Shared("ros_rectified_left.yaml"), Shared("ros_rectified_right.yaml"));
+  ASSERT_TRUE(rectified.ok()) << rectified.status();
+  EXPECT_TRUE(rectified->calibration.rectified());
+  EXPECT_EQ(rectified->calibration.left().distortion_size(), 0);
+  EXPECT_NEAR(rectified->calibration.translation(0), -0.12, 1e-12);
+}
+
+TEST(SharedCalibrationFilesTest, OpenCvSampleTwoFilesAreMerged) {
+  absl::StatusOr<CalibrationFile> two = ReadCalibrationFiles(Shared("opencv_intrinsics.yml"),
+                                                            Shared("opencv_extrinsics.yml"));
+  ASSERT_TRUE(two.ok()) << two.status();
+  absl::StatusOr<CalibrationFile> expected = ReadCalibrationFile(Shared("ros_pair_expected.yml"));
+  ASSERT_TRUE(expected.ok());
+  ExpectSameCameras(two->calibration, expected->calibration, 0);
+  EXPECT_EQ(two->length_unit, "");
+}
+
+TEST(SharedCalibrationFilesTest, EveryReaderRefusesTheBadPairsNamingTheEntry) {
+  std::ifstream list(Shared("pair_refusals.txt"));
+  ASSERT_TRUE(list.good());
+  int cases = 0;
+  for (std::string line; std::getline(list, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    const std::vector<std::string> parts = absl::StrSplit(line, '\t');
+    ASSERT_EQ(parts.size(), 3u) << line;
+    absl::StatusOr<CalibrationFile> file = ReadCalibrationFiles(Shared(parts[0]), Shared(parts[1]));
+    EXPECT_EQ(file.status().code(), absl::StatusCode::kInvalidArgument) << line << ": " << file.status();
+    EXPECT_NE(file.status().message().find(parts[2]), std::string::npos) << file.status();
+    ++cases;
+  }
+  EXPECT_GE(cases, 8);
+  EXPECT_EQ(ReadCalibrationFlag("a,b,c").status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(CalibrationFilesKittiTest, RawCamerasAreBuiltBesideTheRectifiedOnes) {
+  // KITTI raw 2011_09_26's calib_cam_to_cam.txt, cameras 02 and 03.
+  const std::string path = ::testing::TempDir() + "/calib_cam_to_cam.txt";
+  std::ofstream(path)
+      << "S_02: 1.392000e+03 5.120000e+02\n"
+         "K_02: 9.597910e+02 0.000000e+00 6.960217e+02 0.000000e+00 9.569251e+02 2.241806e+02 0.000000e+00 0.000000e+00 1.000000e+00\n"
+         "D_02: -3.691481e-01 1.968681e-01 1.353473e-03 5.677587e-04 -6.770705e-02\n"
+         "R_02: 9.999758e-01 -5.267463e-03 -4.552439e-03 5.251945e-03 9.999804e-01 -3.413835e-03 4.570332e-03 3.389843e-03 9.999838e-01\n"
+         "T_02: 5.956621e-02 2.900141e-04 2.577209e-03\n"
+         "S_rect_02: 1.242000e+03 3.750000e+02\n"
+         "P_rect_02: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+02 1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 2.745884e-03\n"
+         "S_03: 1.392000e+03 5.120000e+02\n"
+         "K_03: 9.037596e+02 0.000000e+00 6.957519e+02 0.000000e+00 9.019653e+02 2.242509e+02 0.000000e+00 0.000000e+00 1.000000e+00\n"
+         "D_03: -3.639558e-01 1.788651e-01 6.029694e-04 -3.922424e-04 -5.382460e-02\n"
+         "R_03: 9.995599e-01 1.699522e-02 -2.431313e-02 -1.704422e-02 9.998531e-01 -1.809756e-03 2.427880e-02 2.223358e-03 9.997028e-01\n"
+         "T_03: -4.731050e-01 5.551470e-03 -5.250882e-03\n"
+         "P_rect_03: 7.215377e+02 0.000000e+00 6.095593e+02 -3.395242e+02 0.000000e+00 7.215377e+02 1.728540e+02 2.199936e+00 0.000000e+00 0.000000e+00 1.000000e+00 2.729905e-03\n";
+  absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(path);
+  ASSERT_TRUE(file.ok()) << file.status();
+  ASSERT_TRUE(file->unrectified.has_value());
+  const v1::StereoCalibration& raw = *file->unrectified;
+  EXPECT_FALSE(raw.rectified());
+  EXPECT_EQ(raw.image_width(), 1392u);
+  EXPECT_EQ(raw.image_height(), 512u);
+  EXPECT_EQ(raw.left().fx(), 959.791);
+  EXPECT_EQ(raw.right().distortion_size(), 5);
+  // T = T_03 - R_03 R_02^T T_02: about 0.53 m to the left of camera 03's view.
+  EXPECT_NEAR(raw.translation(0), -0.532, 0.002);
+  EXPECT_EQ(&CalibrationForImages(*file, cv::Size(1392, 512)), &*file->unrectified);
+  EXPECT_EQ(&CalibrationForImages(*file, cv::Size(1242, 375)), &file->calibration);
+  EXPECT_EQ(&CalibrationForImages(*file, cv::Size(621, 188)), &file->calibration);
+
+  std::ofstream(path) << "P_rect_02: 700 0 300 0 0 700 200 0 0 0 1 0\n"
+                         "P_rect_03: 700 0 300 -300 0 700 200 0 0 0 1 0\nK_02: 1 0 0 0 1 0 0 0 1\n";
+  absl::StatusOr<CalibrationFile> half = ReadCalibrationFile(path);
+  EXPECT_NE(half.status().message().find("no D_02 entry"), std::string::npos) << half.status();
 }
 
 TEST(CalibrationFromOpenCvTest, TakesAnyMemoryLayout) {
