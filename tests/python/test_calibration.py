@@ -164,3 +164,74 @@ def test_from_opencv_takes_any_layout():
     calibration = Calibration.from_opencv(P1[:, :3], None, P1[:, :3], None, np.eye(3),
                                           np.array([[9, -0.1, 0, 0]])[0, 1:])
     assert calibration.to_proto().left.cx == 320 and calibration.t[0] == -0.1
+
+
+def _same_cameras(got, want, tolerance):
+    for a, b in ((got.k1, want.k1), (got.d1, want.d1), (got.k2, want.k2), (got.d2, want.d2),
+                 (got.r, want.r), (got.t, want.t)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=tolerance)
+
+
+def test_ros_camera_info_pair_gives_the_stereo_extrinsics():
+    ros = Calibration.from_ros(SHARED / "ros_left.yaml", SHARED / "ros_right.yaml")
+    expected = Calibration.read(SHARED / "ros_pair_expected.yml")
+    _same_cameras(ros, expected, 1e-12)
+    assert not ros.rectified and ros.distortion_model == "plumb_bob"
+    assert ros.image_size == (640, 480) and ros.length_unit == "m"
+    assert Calibration.read_pair(SHARED / "ros_left.yaml", SHARED / "ros_right.yaml").source \
+        == f"{SHARED / 'ros_left.yaml'},{SHARED / 'ros_right.yaml'}"
+    rectified = Calibration.read_pair(SHARED / "ros_rectified_left.yaml",
+                                      SHARED / "ros_rectified_right.yaml")
+    assert rectified.rectified and rectified.d1.size == 0
+    assert rectified.t[0] == pytest.approx(-0.12, abs=1e-12)
+
+
+def test_opencv_sample_two_files_are_merged():
+    two = Calibration.read_pair(SHARED / "opencv_intrinsics.yml", SHARED / "opencv_extrinsics.yml")
+    _same_cameras(two, Calibration.read(SHARED / "ros_pair_expected.yml"), 0)
+    assert two.length_unit == ""
+
+
+def _pair_refusals():
+    for line in (SHARED / "pair_refusals.txt").read_text().splitlines():
+        if line and not line.startswith("#"):
+            yield tuple(line.split("\t"))
+
+
+@pytest.mark.parametrize("first, second, entry", list(_pair_refusals()))
+def test_every_reader_refuses_the_shared_bad_pairs_naming_the_entry(first, second, entry):
+    with pytest.raises(ValueError) as error:
+        Calibration.read_pair(SHARED / first, SHARED / second)
+    assert entry in str(error.value)
+
+
+def test_kitti_raw_cameras_are_built_beside_the_rectified_ones(tmp_path):
+    path = tmp_path / "calib_cam_to_cam.txt"
+    path.write_text(
+        "S_02: 1.392000e+03 5.120000e+02\n"
+        "K_02: 9.597910e+02 0 6.960217e+02 0 9.569251e+02 2.241806e+02 0 0 1\n"
+        "D_02: -3.691481e-01 1.968681e-01 1.353473e-03 5.677587e-04 -6.770705e-02\n"
+        "R_02: 9.999758e-01 -5.267463e-03 -4.552439e-03 5.251945e-03 9.999804e-01 "
+        "-3.413835e-03 4.570332e-03 3.389843e-03 9.999838e-01\n"
+        "T_02: 5.956621e-02 2.900141e-04 2.577209e-03\n"
+        "S_rect_02: 1.242000e+03 3.750000e+02\n"
+        "P_rect_02: 7.215377e+02 0 6.095593e+02 4.485728e+01 0 7.215377e+02 1.728540e+02 "
+        "2.163791e-01 0 0 1 2.745884e-03\n"
+        "S_03: 1.392000e+03 5.120000e+02\n"
+        "K_03: 9.037596e+02 0 6.957519e+02 0 9.019653e+02 2.242509e+02 0 0 1\n"
+        "D_03: -3.639558e-01 1.788651e-01 6.029694e-04 -3.922424e-04 -5.382460e-02\n"
+        "R_03: 9.995599e-01 1.699522e-02 -2.431313e-02 -1.704422e-02 9.998531e-01 "
+        "-1.809756e-03 2.427880e-02 2.223358e-03 9.997028e-01\n"
+        "T_03: -4.731050e-01 5.551470e-03 -5.250882e-03\n"
+        "P_rect_03: 7.215377e+02 0 6.095593e+02 -3.395242e+02 0 7.215377e+02 1.728540e+02 "
+        "2.199936e+00 0 0 1 2.729905e-03\n")
+    calibration = Calibration.read(path)
+    raw = calibration.unrectified
+    assert raw is not None and not raw.rectified and raw.image_size == (1392, 512)
+    assert raw.t[0] == pytest.approx(-0.532, abs=0.002)
+    assert calibration.for_images(1392, 512) is raw
+    assert calibration.for_images(1242, 375) is calibration
+    path.write_text("P_rect_02: 700 0 300 0 0 700 200 0 0 0 1 0\n"
+                    "P_rect_03: 700 0 300 -300 0 700 200 0 0 0 1 0\nK_02: 1 0 0 0 1 0 0 0 1\n")
+    with pytest.raises(ValueError, match="no D_02 entry"):
+        Calibration.read(path)

@@ -13,8 +13,15 @@ the messages of the C++ reader (client/calibration_files.h):
 - Middlebury calib.txt (cam0, cam1, baseline in mm, width, height, ndisp):
   already rectified; the baseline is converted to metres.
 - KITTI calib_cam_to_cam.txt (P_rect_02, P_rect_03, S_rect_02): already
-  rectified, baseline in metres.
-Malformed or incomplete files raise ValueError naming the file and the entry.
+  rectified, baseline in metres; with K D R T S of cameras 02 and 03 also the
+  raw cameras (`unrectified`: R = R_03 R_02^T, T = T_03 - R T_02), which
+  for_images() picks for images of their size.
+Calibration.read_pair() reads calibrations of two files: ROS camera_info YAML
+of the left and the right camera (from_ros: R = R2^T R1, T = R2^T
+(P2[0,3] / P2[0,0], 0, 0) in metres; identity R and zero D on both: already
+rectified), or OpenCV's stereo_calib sample (intrinsics.yml, extrinsics.yml).
+Malformed, incomplete or half-understood files raise ValueError naming the
+file and the entry.
 """
 from __future__ import annotations
 
@@ -116,6 +123,8 @@ class Calibration:
     disparity_levels: int = 0
     # Where it was read from, for messages; "" when built in code.
     source: str = field(default="", compare=False)
+    # KITTI's raw cameras beside these rectified ones, when the file has them.
+    unrectified: Optional["Calibration"] = field(default=None, compare=False)
 
     @classmethod
     def from_opencv(cls, K1, D1, K2, D2, R, T, *, rectified: bool = False,
@@ -161,6 +170,9 @@ class Calibration:
             reader = _read_middlebury
         elif re.search(r"^\s*P_rect_02\s*:", text, re.M):
             reader = _read_kitti
+        elif _is_ros(text):
+            raise ValueError(f"calibration {name}: a ROS camera_info holds one camera; give the "
+                             "left and the right file (read_pair, from_ros)")
         else:
             raise ValueError(f"calibration {name}: neither OpenCV YAML/XML with K1 D1 K2 D2 R T, "
                              "Middlebury calib.txt nor KITTI calib_cam_to_cam.txt")
@@ -169,6 +181,54 @@ class Calibration:
         except ValueError as e:
             raise ValueError(f"calibration {name}: {e}") from None
         return _with_source(calibration, name)
+
+    @classmethod
+    def read_pair(cls, first: PathLike, second: PathLike) -> "Calibration":
+        """A calibration of two files: ROS camera_info (left, right) or
+        OpenCV's intrinsics.yml, extrinsics.yml."""
+        (first_name, first_text), (second_name, second_text) = _read_text(first), _read_text(second)
+        if _is_ros(first_text) or _is_ros(second_text):
+            return cls.from_ros(first, second)
+        names = f"{first_name},{second_name}"
+        try:
+            intrinsics, _ = _opencv_entries(first_text)
+            extrinsics, _ = _opencv_entries(second_text)
+        except ValueError as e:
+            raise ValueError(f"calibration {names}: {e}") from None
+        for name in ("R", "T"):
+            if name not in extrinsics:
+                raise ValueError(f"calibration {second_name}: no {name} matrix (the second file "
+                                 "holds the extrinsics)")
+        try:
+            calibration = _opencv_calibration({**extrinsics, **intrinsics}, {})
+        except ValueError as e:
+            raise ValueError(f"calibration {names}: {e}") from None
+        return _with_source(calibration, names)
+
+    @classmethod
+    def from_ros(cls, left: PathLike, right: PathLike) -> "Calibration":
+        """The stereo pair of two ROS camera_info YAML files, in metres."""
+        cameras = []
+        for path in (left, right):
+            name, text = _read_text(path)
+            try:
+                cameras.append(_ros_camera(text))
+            except ValueError as e:
+                raise ValueError(f"calibration {name}: {e}") from None
+        names = f"{os.fspath(left)},{os.fspath(right)}"
+        try:
+            calibration = _ros_pair(*cameras)
+        except ValueError as e:
+            raise ValueError(f"calibration {names}: {e}") from None
+        return _with_source(calibration, names)
+
+    def for_images(self, width: int, height: int) -> "Calibration":
+        """KITTI's raw cameras for images of their size (and not of the
+        rectified size), else this calibration."""
+        if self.unrectified is not None and self.unrectified.image_size == (width, height) \
+                and self.image_size != (width, height):
+            return self.unrectified
+        return self
 
     @property
     def baseline(self) -> float:
@@ -200,7 +260,100 @@ def _with_source(calibration: Calibration, source: str) -> Calibration:
     return Calibration(calibration.k1, calibration.d1, calibration.k2, calibration.d2,
                        calibration.r, calibration.t, calibration.rectified,
                        calibration.distortion_model, calibration.image_size,
-                       calibration.length_unit, calibration.disparity_levels, source)
+                       calibration.length_unit, calibration.disparity_levels, source,
+                       calibration.unrectified)
+
+
+def _is_ros(text: str) -> bool:
+    return (re.search(r"^\s*camera_matrix:", text, re.M) is not None
+            and re.search(r"^\s*projection_matrix:", text, re.M) is not None)
+
+
+def _top_level(text: str) -> Dict[str, str]:
+    """A YAML document's top-level keys, each with the text under it."""
+    entries: Dict[str, str] = {}
+    key = None
+    for line in text.splitlines():
+        if not line.strip() or line.lstrip().startswith("#") or line.startswith("%") \
+                or line.strip() == "---":
+            continue
+        if not line[0].isspace():
+            key, _, value = line.partition(":")
+            key = key.strip()
+            entries[key] = value.strip()
+        elif key is not None:
+            entries[key] += "\n" + line.strip()
+    return entries
+
+
+def _ros_matrix(entries: Dict[str, str], name: str, rows: int, cols: int) -> np.ndarray:
+    if name not in entries:
+        raise ValueError(f"no {name}")
+    block = entries[name]
+    r = re.search(r"^rows:\s*(\S+)", block, re.M)
+    c = re.search(r"^cols:\s*(\S+)", block, re.M)
+    data = re.search(r"^data:\s*\[([^\]]*)\]", block, re.M | re.S)
+    if not data:
+        raise ValueError(f"{name}: expected rows, cols and data: [...]")
+    numbers = data.group(1).replace(",", " ")
+    values = _parse_values(numbers, len(numbers.split()), name)
+    got_r = r.group(1) if r else "?"
+    got_c = c.group(1) if c else "?"
+    ok = r and c and got_r.isdigit() and got_c.isdigit() and int(got_r) * int(got_c) == values.size
+    if not ok or (rows and (int(got_r), int(got_c)) != (rows, cols)):
+        wanted = f"{rows}x{cols}" if rows else "rows x cols"
+        raise ValueError(f"{name}: expected {wanted} values, got rows {got_r}, cols {got_c} and "
+                         f"{values.size} values")
+    return values.reshape(rows, cols) if rows else values
+
+
+def _ros_camera(text: str) -> dict:
+    entries = _top_level(text)
+    if "image_width" not in entries or "image_height" not in entries:
+        raise ValueError("image_width, image_height: give both, as whole numbers")
+    size = _image_size(entries["image_width"], entries["image_height"],
+                       "image_width, image_height")
+    if "distortion_model" not in entries:
+        raise ValueError("no distortion_model")
+    model = _model(entries["distortion_model"].strip('"'))
+    if model == "":
+        raise ValueError("distortion_model: unknown distortion model ''")
+    k, d = _camera(_ros_matrix(entries, "camera_matrix", 3, 3),
+                   _ros_matrix(entries, "distortion_coefficients", 0, 0), model,
+                   "camera_matrix", "distortion_coefficients")
+    rect = _ros_matrix(entries, "rectification_matrix", 3, 3)
+    if np.abs(rect.T @ rect - np.eye(3)).max() > 1e-4:
+        raise ValueError("rectification_matrix: not a rotation")
+    projection = _ros_matrix(entries, "projection_matrix", 3, 4)
+    if not projection[0, 0] > 0:
+        raise ValueError("projection_matrix: fx' must be > 0")
+    return dict(k=k, d=d, r=rect, p=projection, model=model, size=size)
+
+
+def _ros_pair(left: dict, right: dict) -> Calibration:
+    if right["size"] != left["size"]:
+        raise ValueError("right image_width, image_height: {}x{} differs from the left "
+                         "camera's {}x{}".format(*right["size"], *left["size"]))
+    if right["model"] != left["model"]:
+        raise ValueError(f"right distortion_model: {right['model']} differs from the left's "
+                         f"{left['model']} (a pair shares one model)")
+    if abs(left["p"][0, 3]) > 1e-9 * left["p"][0, 0]:
+        raise ValueError(f"left projection_matrix: Tx = {left['p'][0, 3]} is not 0: give the "
+                         "left camera's file first, then the right's")
+    tx = right["p"][0, 3] / right["p"][0, 0]
+    if not tx < 0:
+        raise ValueError(f"right projection_matrix: Tx / fx' = {tx} must be < 0 (the right "
+                         "camera right of the left one; files swapped?)")
+    r = right["r"].T @ left["r"]
+    t = right["r"].T @ np.array([tx, 0.0, 0.0])
+    rectified = (np.abs(left["r"] - np.eye(3)).max() < 1e-9
+                 and np.abs(right["r"] - np.eye(3)).max() < 1e-9
+                 and not left["d"].any() and not right["d"].any())
+    return Calibration.from_opencv(
+        left["k"], None if rectified else left["d"], right["k"],
+        None if rectified else right["d"], r, t, rectified=rectified,
+        distortion_model="" if rectified else left["model"], image_size=left["size"],
+        length_unit=METRES)
 
 
 def _opencv_calibration(matrices: Dict[str, np.ndarray], scalars: Dict[str, str]) -> Calibration:
@@ -239,7 +392,23 @@ def _opencv_calibration(matrices: Dict[str, np.ndarray], scalars: Dict[str, str]
 _YAML_SCALARS = ("distortion_model", "image_width", "image_height", "imageSize", "length_unit")
 
 
+def _opencv_entries(text: str) -> Tuple[Dict[str, np.ndarray], Dict[str, str]]:
+    """A FileStorage document's matrices and scalars, YAML or XML."""
+    stripped = text.lstrip()
+    if stripped.startswith("<?xml") or stripped.startswith("<opencv_storage"):
+        return _opencv_xml_entries(text)
+    return _opencv_yaml_entries(text)
+
+
 def _read_opencv_yaml(text: str) -> Calibration:
+    return _opencv_calibration(*_opencv_yaml_entries(text))
+
+
+def _read_opencv_xml(text: str) -> Calibration:
+    return _opencv_calibration(*_opencv_xml_entries(text))
+
+
+def _opencv_yaml_entries(text: str) -> Tuple[Dict[str, np.ndarray], Dict[str, str]]:
     # cv::FileStorage writes each matrix as a tagged mapping:
     #   NAME: !!opencv-matrix
     #      rows: 3
@@ -255,10 +424,10 @@ def _read_opencv_yaml(text: str) -> Calibration:
     for name, value in re.findall(r"^(\w+):[ \t]*(\S[^\n]*?)[ \t]*$", text, re.M):
         if name in _YAML_SCALARS:
             scalars[name] = value.strip('"')
-    return _opencv_calibration(matrices, scalars)
+    return matrices, scalars
 
 
-def _read_opencv_xml(text: str) -> Calibration:
+def _opencv_xml_entries(text: str) -> Tuple[Dict[str, np.ndarray], Dict[str, str]]:
     try:
         root = ElementTree.fromstring(text)
     except ElementTree.ParseError as e:
@@ -270,7 +439,7 @@ def _read_opencv_xml(text: str) -> Calibration:
             matrices[node.tag] = _parse_values(node.findtext("data", ""), rows * cols, node.tag)
         elif node.tag in _YAML_SCALARS:
             scalars[node.tag] = (node.text or "").strip().strip('"')
-    return _opencv_calibration(matrices, scalars)
+    return matrices, scalars
 
 
 def _parse_values(text: str, count: int, name: str) -> np.ndarray:
@@ -347,5 +516,36 @@ def _read_kitti(text: str) -> Calibration:
     size = None
     if "S_rect_02" in entries:
         size = _image_size(*_entry(entries, "S_rect_02", 2), "S_rect_02")
-    return Calibration.rectified_pair(fx, left[1, 1], left[0, 2], right[0, 2], left[1, 2],
-                                      baseline, image_size=size, length_unit=METRES)
+    rectified = Calibration.rectified_pair(fx, left[1, 1], left[0, 2], right[0, 2], left[1, 2],
+                                           baseline, image_size=size, length_unit=METRES)
+    raw = _kitti_raw(entries)
+    if raw is None:
+        return rectified
+    return Calibration(rectified.k1, rectified.d1, rectified.k2, rectified.d2, rectified.r,
+                       rectified.t, rectified.rectified, rectified.distortion_model,
+                       rectified.image_size, rectified.length_unit, unrectified=raw)
+
+
+_KITTI_RAW = (("K_02", 9), ("D_02", 5), ("R_02", 9), ("T_02", 3), ("S_02", 2),
+              ("K_03", 9), ("D_03", 5), ("R_03", 9), ("T_03", 3), ("S_03", 2))
+
+
+def _kitti_raw(entries: Dict[str, str]) -> Optional[Calibration]:
+    """Cameras 02 and 03 before rectification: x_i = R_0i x_0 + T_0i."""
+    if not any(key in entries for key, _ in _KITTI_RAW):
+        return None
+    values = {}
+    for key, count in _KITTI_RAW:
+        if key not in entries:
+            raise ValueError(f"no {key} entry (the raw cameras need K, D, R, T and S of 02 "
+                             "and 03)")
+        values[key] = _entry(entries, key, count)
+    size = _image_size(*values["S_02"], "S_02")
+    if tuple(values["S_03"]) != tuple(values["S_02"]):
+        raise ValueError("S_03: differs from S_02")
+    r02, r03 = values["R_02"].reshape(3, 3), values["R_03"].reshape(3, 3)
+    r = r03 @ r02.T
+    t = values["T_03"] - r @ values["T_02"]
+    k1, d1 = _camera(values["K_02"], values["D_02"], "", "K_02", "D_02")
+    k2, d2 = _camera(values["K_03"], values["D_03"], "", "K_03", "D_03")
+    return Calibration.from_opencv(k1, d1, k2, d2, r, t, image_size=size, length_unit=METRES)

@@ -87,8 +87,10 @@ def _parser() -> argparse.ArgumentParser:
     stereo.add_argument("--gt_scale", type=float, default=1.0,
                         help="Ground-truth disparity = stored value / gt_scale")
     stereo.add_argument("--calib", default="",
-                        help="Calibration file: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury "
-                             "calib.txt or KITTI calib_cam_to_cam.txt; also writes depth.pfm, "
+                        help="Calibration: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury "
+                             "calib.txt or KITTI calib_cam_to_cam.txt, or two files separated "
+                             "by a comma: ROS camera_info left.yaml,right.yaml or OpenCV's "
+                             "intrinsics.yml,extrinsics.yml; also writes depth.pfm, "
                              "depth_mm.png (metres) and points.ply")
     _connection_flags(stereo)
 
@@ -161,6 +163,24 @@ def bad_pixels(disparity: np.ndarray, confidence: Optional[np.ndarray], gt: np.n
     confident_bad = 100.0 * int((bad & confident).sum()) / n_confident if n_confident else 0.0
     return (f"gt_pixels={n_known} bad2={bad_pct:.2f}% bad2_confident={confident_bad:.2f}% "
             f"confident_coverage={coverage:.2f}%")
+
+
+def read_calibration(value: str, left_path: str) -> Calibration:
+    """--calib: one file, or two separated by a comma (ROS camera_info
+    left,right or OpenCV's intrinsics,extrinsics), for the left image's size
+    (KITTI's raw or rectified cameras), as depthctl reads it."""
+    paths = value.split(",")
+    if len(paths) > 2:
+        raise ValueError(f"calibration {value}: give one file or two separated by a comma")
+    calibration = Calibration.read(paths[0]) if len(paths) == 1 else \
+        Calibration.read_pair(*paths)
+    if calibration.unrectified is None:
+        return calibration
+    cv2 = _cv2()
+    image = cv2.imread(left_path, cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"left: {left_path} is not a PNG or JPEG image")
+    return calibration.for_images(image.shape[1], image.shape[0])
 
 
 def left_colors(path: str, calibration: Optional[Calibration], rectification) -> np.ndarray:
@@ -236,7 +256,7 @@ def run_stereo(args: argparse.Namespace) -> None:
     mono_left = read_pfm(args.mono_left) if args.mono_left else None
     mono_right = read_pfm(args.mono_right) if args.mono_right else None
     gt = read_ground_truth(args.gt, args.gt_scale) if args.gt else None
-    calibration = Calibration.read(args.calib) if args.calib else None
+    calibration = read_calibration(args.calib, args.left) if args.calib else None
     outputs = list(ALL_STEREO_OUTPUTS)
     if args.focal_baseline > 0 or calibration is not None:
         outputs.append("depth")
