@@ -262,5 +262,83 @@ TEST_F(SgbmServerTest, RawChessboardPairWithItsCalibrationNeedsServerCalibration
   EXPECT_LT(median, 0.10);
 }
 
+// A ROS camera_info YAML of one camera, as camera_calibration writes it.
+void WriteRosCameraInfo(const std::string& path, const std::string& name, const cv::Mat& k,
+                        const cv::Mat& d, const cv::Mat& r, const cv::Mat& p, cv::Size size) {
+  const auto matrix = [](const char* key, const cv::Mat& m) {
+    std::string data;
+    for (int i = 0; i < static_cast<int>(m.total()); ++i) {
+      absl::StrAppendFormat(&data, "%s%.17g", i ? ", " : "", m.at<double>(i));
+    }
+    return absl::StrFormat("%s:\n  rows: %d\n  cols: %d\n  data: [%s]\n", key, m.rows, m.cols,
+                           data);
+  };
+  std::ofstream(path) << "image_width: " << size.width << "\nimage_height: " << size.height
+                      << "\ncamera_name: " << name << "\n"
+                      << matrix("camera_matrix", k) << "distortion_model: plumb_bob\n"
+                      << matrix("distortion_coefficients", d.reshape(1, 1))
+                      << matrix("rectification_matrix", r) << matrix("projection_matrix", p);
+}
+
+// The chessboard sample's own calibration as a ROS camera_info pair gives the
+// depth its OpenCV YAML gives; a pair of another size is refused.
+TEST_F(SgbmServerTest, RosCameraInfoPairGivesTheDepthOfTheOpenCvYamlNeedsServerCalibration) {
+  if (!fs::exists(kOpenCvData / "left01.jpg")) GTEST_SKIP() << "opencv-doc's chessboard pairs are not installed";
+  std::string output;
+  ASSERT_EQ(Depthctl({"calibrate", "--left_glob=" + (kOpenCvData / "left*[0-9].jpg").string(),
+                      "--right_glob=" + (kOpenCvData / "right*[0-9].jpg").string(), "--board=9x6",
+                      "--square=0.025", "--out=" + Path("calib.yml")},
+                     &output), 0) << output;
+  absl::StatusOr<client::CalibrationFile> calib = client::ReadCalibrationFile(Path("calib.yml"));
+  ASSERT_TRUE(calib.ok()) << calib.status();
+  const client::CalibrationMatrices m = client::ToOpenCv(calib->calibration);
+  const cv::Size size(640, 480);
+  cv::Mat r1, r2, p1, p2, q;
+  cv::stereoRectify(m.k1, m.d1, m.k2, m.d2, size, m.r, m.t, r1, r2, p1, p2, q,
+                    cv::CALIB_ZERO_DISPARITY, 0, size);
+  WriteRosCameraInfo(Path("left.yaml"), "left", m.k1, m.d1, r1, p1, size);
+  WriteRosCameraInfo(Path("right.yaml"), "right", m.k2, m.d2, r2, p2, size);
+
+  const std::string left = (kOpenCvData / "left01.jpg").string();
+  const std::string right = (kOpenCvData / "right01.jpg").string();
+  for (const auto& [calib_flag, out] :
+       {std::pair{Path("calib.yml"), Path("yaml")},
+        std::pair{Path("left.yaml") + "," + Path("right.yaml"), Path("ros")}}) {
+    ASSERT_EQ(Depthctl({"stereo", "--server=" + address_, "--left=" + left, "--right=" + right,
+                        "--calib=" + calib_flag, "--max_disparity=256", "--outputs=disparity,depth",
+                        "--out_dir=" + out}, &output), 0) << output;
+  }
+  absl::StatusOr<cv::Mat> yaml = client::ReadPfm(Path("yaml/depth.pfm"));
+  absl::StatusOr<cv::Mat> ros = client::ReadPfm(Path("ros/depth.pfm"));
+  ASSERT_TRUE(yaml.ok() && ros.ok()) << yaml.status() << ros.status();
+  ASSERT_EQ(yaml->size(), ros->size());
+  std::vector<double> differences;
+  for (int i = 0; i < static_cast<int>(yaml->total()); ++i) {
+    const float a = yaml->at<float>(i), b = ros->at<float>(i);
+    if (std::isfinite(a) && std::isfinite(b) && a > 0) differences.push_back(std::abs(b - a) / a);
+  }
+  ASSERT_GT(differences.size(), yaml->total() / 4);
+  std::nth_element(differences.begin(), differences.begin() + differences.size() / 2,
+                   differences.end());
+  const double median = differences[differences.size() / 2];
+  std::printf("ROS vs OpenCV YAML depth: %zu pixels, median relative difference %.3g\n",
+              differences.size(), median);
+  RecordProperty("ros_vs_yaml_median_relative_depth_difference", absl::StrCat(median));
+  EXPECT_LT(median, 1e-3);
+
+  // Half-size images with the 640x480 calibration: refused naming both sizes.
+  cv::Mat half_left, half_right;
+  cv::resize(cv::imread(left), half_left, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(cv::imread(right), half_right, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::imwrite(Path("half_left.png"), half_left);
+  cv::imwrite(Path("half_right.png"), half_right);
+  EXPECT_NE(Depthctl({"stereo", "--server=" + address_, "--left=" + Path("half_left.png"),
+                      "--right=" + Path("half_right.png"), "--calib=" + Path("calib.yml"),
+                      "--out_dir=" + Path("half")}, &output), 0);
+  EXPECT_TRUE(absl::StrContains(output, "calibration.image_width: the calibration was made at "
+                                        "640x480 but the images are 320x240"))
+      << output;
+}
+
 }  // namespace
 }  // namespace depth
