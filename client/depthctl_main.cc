@@ -128,7 +128,9 @@ ABSL_FLAG(double, square, kCalibrateDefaults.chessboard.square_m,
 ABSL_FLAG(std::string, out, "calib.yml", "Calibrate: the calibration file written");
 ABSL_FLAG(std::string, dataset, "", "Eval: the dataset folder");
 ABSL_FLAG(std::string, format, depth::client::cli::DatasetFormatName(kEvalDefaults.format),
-          "Eval: dataset layout, middlebury (2014) or kitti (2015)");
+          "Eval: dataset layout, middlebury (MiddEval3's disp0GT.pfm or the 2014 scenes' "
+          "disp0.pfm; mask0nocc.png for non-occluded figures) or kitti (2015; disp_noc_0 for "
+          "non-occluded figures)");
 
 namespace {
 

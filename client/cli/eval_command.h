@@ -22,10 +22,14 @@ struct EvalCommandOptions {
 };
 
 // One call per pair, in name order, with a progress bar on a terminal.
-// Prints per pair `pair=NAME size=WxH gt_pixels=N density=% bad1=% bad2=%
-// bad3=% epe=PX d1=% total_ms=MS`, then `pairs=N` and the same figures pooled
-// over every pair's pixels (see DisparityErrors). Stops at the first failed
-// call or file, naming it.
+// Prints a header line (the format, the pairs, the hole policy of
+// DisparityErrors), per pair `pair=NAME size=WxH gt_pixels=N density=%
+// bad1=% bad2=% bad3=% epe=PX d1=%` (then the same with nocc_ over the
+// non-occluded pixels, when the pair has a mask or disp_noc_0) and
+// `total_ms=MS`, then `pairs=N` and the figures pooled over every pair's
+// pixels, `mean_pairs=N mean_...` averaged pair by pair (Middlebury's
+// per-image figures), and both again with nocc_ when any pair had them.
+// Stops at the first failed call or file, naming it.
 absl::Status RunEval(const EvalCommandOptions& options);
 
 }  // namespace depth::client::cli

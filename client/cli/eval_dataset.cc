@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <system_error>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "client/calibration_files.h"
@@ -33,8 +36,15 @@ absl::StatusOr<std::vector<EvalPair>> ListMiddlebury(const fs::path& dir) {
     if (!scene.is_directory() || !fs::exists(scene.path() / "im0.png")) continue;
     EvalPair pair{scene.path().filename().string(), (scene.path() / "im0.png").string(),
                   (scene.path() / "im1.png").string(), (scene.path() / "disp0GT.pfm").string()};
-    for (const std::string& path : {pair.right_path, pair.gt_path}) {
-      if (absl::Status s = RequireFile(path); !s.ok()) return s;
+    if (absl::Status s = RequireFile(pair.right_path); !s.ok()) return s;
+    // MiddEval3 names it disp0GT.pfm, the Middlebury 2014 scenes disp0.pfm.
+    if (!fs::exists(pair.gt_path)) pair.gt_path = (scene.path() / "disp0.pfm").string();
+    if (!fs::exists(pair.gt_path)) {
+      return absl::NotFoundError(absl::StrCat("missing ", (scene.path() / "disp0GT.pfm").string(),
+                                              " (MiddEval3) or disp0.pfm (Middlebury 2014)"));
+    }
+    if (fs::exists(scene.path() / "mask0nocc.png")) {
+      pair.nocc_path = (scene.path() / "mask0nocc.png").string();
     }
     if (fs::exists(scene.path() / "calib.txt")) {
       absl::StatusOr<CalibrationFile> calib = ReadCalibrationFile((scene.path() / "calib.txt").string());
@@ -59,6 +69,7 @@ absl::StatusOr<std::vector<EvalPair>> ListKitti(const fs::path& dir) {
     for (const std::string& path : {pair.right_path, pair.gt_path}) {
       if (absl::Status s = RequireFile(path); !s.ok()) return s;
     }
+    if (fs::exists(dir / "disp_noc_0" / file)) pair.nocc_path = (dir / "disp_noc_0" / file).string();
     pairs.push_back(std::move(pair));
   }
   if (error) {
@@ -110,6 +121,28 @@ absl::StatusOr<cv::Mat> ReadDatasetGroundTruth(const EvalPair& pair, DatasetForm
     }
   }
   return gt;
+}
+
+absl::StatusOr<cv::Mat> NonOccludedGroundTruth(const EvalPair& pair, DatasetFormat format,
+                                               const cv::Mat& gt) {
+  if (format == DatasetFormat::kKitti) {
+    absl::StatusOr<cv::Mat> noc = ReadPng16(pair.nocc_path, kKittiDisparityScale);
+    if (!noc.ok()) return noc.status();
+    if (noc->size() != gt.size()) {
+      return absl::DataLossError(absl::StrCat(pair.nocc_path, ": ", noc->cols, "x", noc->rows,
+                                              ", the ground truth is ", gt.cols, "x", gt.rows));
+    }
+    return noc;
+  }
+  const cv::Mat mask = cv::imread(pair.nocc_path, cv::IMREAD_UNCHANGED);
+  if (mask.type() != CV_8UC1 || mask.size() != gt.size()) {
+    return absl::DataLossError(absl::StrCat(pair.nocc_path, ": not an 8-bit gray mask of the ",
+                                            gt.cols, "x", gt.rows, " ground truth"));
+  }
+  // MiddEval3: 255 not occluded, 128 occluded, 0 unknown.
+  cv::Mat nocc = cv::Mat::zeros(gt.size(), CV_32FC1);
+  gt.copyTo(nocc, mask == 255);
+  return nocc;
 }
 
 }  // namespace depth::client::cli

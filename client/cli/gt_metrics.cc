@@ -94,4 +94,27 @@ absl::StatusOr<DisparityErrors> MeasureDisparityErrors(const cv::Mat& disparity,
   return e;
 }
 
+void MeanDisparityErrors::Add(const DisparityErrors& pair) {
+  ++pairs;
+  density += pair.Density();
+  bad1 += pair.Bad1();
+  bad2 += pair.Bad2();
+  bad3 += pair.Bad3();
+  epe += pair.Epe();
+  d1 += pair.D1();
+}
+
+MeanDisparityErrors MeanDisparityErrors::Mean() const {
+  MeanDisparityErrors mean;
+  mean.pairs = pairs;
+  if (pairs == 0) return mean;
+  mean.density = density / pairs;
+  mean.bad1 = bad1 / pairs;
+  mean.bad2 = bad2 / pairs;
+  mean.bad3 = bad3 / pairs;
+  mean.epe = epe / pairs;
+  mean.d1 = d1 / pairs;
+  return mean;
+}
+
 }  // namespace depth::client::cli

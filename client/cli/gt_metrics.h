@@ -62,6 +62,17 @@ struct DisparityErrors {
   double Percent(int64_t n) const { return gt_pixels > 0 ? 100.0 * n / gt_pixels : 0.0; }
 };
 
+// The figures of several pairs averaged pair by pair (Middlebury's per-image
+// mean), beside DisparityErrors::Add's pooling of their pixels.
+struct MeanDisparityErrors {
+  int pairs = 0;
+  double density = 0, bad1 = 0, bad2 = 0, bad3 = 0, epe = 0, d1 = 0;
+
+  void Add(const DisparityErrors& pair);
+  // The means (0 without pairs).
+  MeanDisparityErrors Mean() const;
+};
+
 // Both CV_32FC1; INVALID_ARGUMENT naming both sizes when they differ.
 absl::StatusOr<DisparityErrors> MeasureDisparityErrors(const cv::Mat& disparity,
                                                        const cv::Mat& gt);

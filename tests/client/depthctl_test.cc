@@ -522,6 +522,14 @@ TEST_F(DepthctlTest, EvalScoresMiddleburyAndKittiFolders) {
   // Pooled over both scenes: twice the pixels, the same rates.
   EXPECT_TRUE(Contains(run.output, absl::StrFormat("pairs=2 gt_pixels=%d density=100.00%% bad1=50.00%%",
                                                    2 * (kHeight - 1) * kWidth))) << run.output;
+  // The hole policy is stated; per-image means beside the pooled figures.
+  EXPECT_TRUE(Contains(run.output, "eval format=middlebury pairs=2: figures over the pixels with "
+                                   "ground truth; a pixel without an estimate counts as disparity 0"))
+      << run.output;
+  EXPECT_TRUE(Contains(run.output, "mean_pairs=2 mean_density=100.00% mean_bad1=50.00% "
+                                   "mean_bad2=50.00% mean_bad3=0.00% mean_epe=1.250"))
+      << run.output;
+  EXPECT_FALSE(Contains(run.output, "nocc_gt_pixels=")) << run.output;  // no masks here
   // Each scene's ndisp bounds the search; only the disparity is asked for.
   EXPECT_EQ(server_.service().stereo_requests().at(0).options().max_disparity(), 64u);
   EXPECT_EQ(server_.service().stereo_requests().at(0).options().outputs_size(), 1);
@@ -539,6 +547,19 @@ TEST_F(DepthctlTest, EvalScoresMiddleburyAndKittiFolders) {
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, absl::StrCat("pair=000000_10 size=48x32 ", expected))) << run.output;
   EXPECT_TRUE(Contains(run.output, absl::StrCat("pairs=1 ", expected))) << run.output;
+  // disp_noc_0 without the odd (2.5 px off) columns: non-occluded figures beside.
+  fs::create_directories(dir_ / "kitti/disp_noc_0");
+  for (int x = 1; x < kWidth; x += 2) stored.col(x).setTo(0);
+  ASSERT_TRUE(cv::imwrite(Out("kitti/disp_noc_0/000000_10.png"), stored));
+  run = Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=kitti"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string nocc = absl::StrFormat(
+      "nocc_gt_pixels=%d nocc_density=100.00%% nocc_bad1=0.00%% nocc_bad2=0.00%%",
+      (kHeight - 1) * kWidth / 2);
+  EXPECT_TRUE(Contains(run.output, absl::StrCat(expected, " ", nocc))) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("nocc_pairs=1 ", nocc))) << run.output;
+  EXPECT_TRUE(Contains(run.output, "mean_nocc_pairs=1 mean_nocc_density=100.00% mean_nocc_bad1=0.00%"))
+      << run.output;
 
   EXPECT_EQ(Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=eth3d"))
                 .exit_code, 2);

@@ -77,6 +77,62 @@ TEST(EvalDatasetTest, KittiFramesTenWithDisparityTimes256) {
   EXPECT_EQ(gt->at<float>(1), 7.5f);
 }
 
+TEST(EvalDatasetTest, BothMiddleburyLayoutsAndTheNonOccludedMask) {
+  const fs::path dir = FreshDir("middlebury_layouts");
+  const cv::Mat gt = (cv::Mat_<float>(1, 3) << 12.5f, 30.f, 7.f);
+  for (const std::string scene : {"MiddEval3Scene", "Scene2014"}) {
+    fs::create_directories(dir / scene);
+    Touch(dir / scene / "im0.png");
+    Touch(dir / scene / "im1.png");
+    const std::string gt_name = scene == "Scene2014" ? "disp0.pfm" : "disp0GT.pfm";
+    ASSERT_TRUE(WritePfm((dir / scene / gt_name).string(), gt).ok());
+  }
+  // 255 not occluded, 128 occluded, 0 unknown.
+  ASSERT_TRUE(cv::imwrite((dir / "MiddEval3Scene" / "mask0nocc.png").string(),
+                          cv::Mat((cv::Mat_<uchar>(1, 3) << 255, 128, 0))));
+  absl::StatusOr<std::vector<EvalPair>> pairs = ListDataset(dir.string(), DatasetFormat::kMiddlebury);
+  ASSERT_TRUE(pairs.ok()) << pairs.status();
+  ASSERT_EQ(pairs->size(), 2u);
+  EXPECT_EQ((*pairs)[1].gt_path, (dir / "Scene2014" / "disp0.pfm").string());
+  EXPECT_EQ((*pairs)[1].nocc_path, "");
+  EXPECT_EQ((*pairs)[0].nocc_path, (dir / "MiddEval3Scene" / "mask0nocc.png").string());
+  absl::StatusOr<cv::Mat> nocc = NonOccludedGroundTruth((*pairs)[0], DatasetFormat::kMiddlebury, gt);
+  ASSERT_TRUE(nocc.ok()) << nocc.status();
+  EXPECT_EQ(nocc->at<float>(0), 12.5f);
+  EXPECT_EQ(nocc->at<float>(1), 0.f);
+  EXPECT_EQ(nocc->at<float>(2), 0.f);
+  EXPECT_EQ(NonOccludedGroundTruth((*pairs)[0], DatasetFormat::kMiddlebury, cv::Mat(2, 2, CV_32F))
+                .status().code(),
+            absl::StatusCode::kDataLoss);
+
+  fs::remove(dir / "Scene2014" / "disp0.pfm");
+  absl::StatusOr<std::vector<EvalPair>> missing = ListDataset(dir.string(), DatasetFormat::kMiddlebury);
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("disp0GT.pfm (MiddEval3) or disp0.pfm"),
+            std::string::npos) << missing.status();
+}
+
+TEST(EvalDatasetTest, KittiNonOccludedGroundTruthWhenPresent) {
+  const fs::path dir = FreshDir("kitti_noc");
+  for (const char* sub : {"image_2", "image_3", "disp_occ_0", "disp_noc_0"}) {
+    fs::create_directories(dir / sub);
+  }
+  Touch(dir / "image_2" / "000000_10.png");
+  Touch(dir / "image_3" / "000000_10.png");
+  ASSERT_TRUE(cv::imwrite((dir / "disp_occ_0" / "000000_10.png").string(),
+                          cv::Mat((cv::Mat_<uint16_t>(1, 2) << 512, 768))));
+  ASSERT_TRUE(cv::imwrite((dir / "disp_noc_0" / "000000_10.png").string(),
+                          cv::Mat((cv::Mat_<uint16_t>(1, 2) << 512, 0))));
+  absl::StatusOr<std::vector<EvalPair>> pairs = ListDataset(dir.string(), DatasetFormat::kKitti);
+  ASSERT_TRUE(pairs.ok()) << pairs.status();
+  absl::StatusOr<cv::Mat> gt = ReadDatasetGroundTruth((*pairs)[0], DatasetFormat::kKitti);
+  ASSERT_TRUE(gt.ok());
+  absl::StatusOr<cv::Mat> noc = NonOccludedGroundTruth((*pairs)[0], DatasetFormat::kKitti, *gt);
+  ASSERT_TRUE(noc.ok()) << noc.status();
+  EXPECT_EQ(noc->at<float>(0), 2.f);
+  EXPECT_EQ(noc->at<float>(1), 0.f);
+}
+
 TEST(EvalDatasetTest, EmptyFoldersAndUnknownFormatsAreNamed) {
   const fs::path dir = FreshDir("empty");
   absl::StatusOr<std::vector<EvalPair>> none = ListDataset(dir.string(), DatasetFormat::kMiddlebury);

@@ -64,5 +64,26 @@ TEST(DisparityErrorsTest, BadEpeAndKittiOutliersOverValidGroundTruth) {
             absl::StatusCode::kInvalidArgument);
 }
 
+TEST(MeanDisparityErrorsTest, AveragesPairByPairUnlikePooling) {
+  // A small pair all wrong and a large one all right.
+  const cv::Mat small_gt(1, 2, CV_32F, cv::Scalar(10)), small_d(1, 2, CV_32F, cv::Scalar(20));
+  const cv::Mat large_gt(1, 8, CV_32F, cv::Scalar(10)), large_d = large_gt.clone();
+  MeanDisparityErrors mean;
+  DisparityErrors pooled;
+  for (const auto& [d, gt] : {std::pair{small_d, small_gt}, std::pair{large_d, large_gt}}) {
+    absl::StatusOr<DisparityErrors> e = MeasureDisparityErrors(d, gt);
+    ASSERT_TRUE(e.ok());
+    mean.Add(*e);
+    pooled.Add(*e);
+  }
+  const MeanDisparityErrors m = mean.Mean();
+  EXPECT_EQ(m.pairs, 2);
+  EXPECT_DOUBLE_EQ(m.bad2, 50.0);
+  EXPECT_DOUBLE_EQ(m.epe, 5.0);
+  EXPECT_DOUBLE_EQ(pooled.Bad2(), 20.0);
+  EXPECT_DOUBLE_EQ(pooled.Epe(), 2.0);
+  EXPECT_EQ(MeanDisparityErrors().Mean().bad2, 0.0);
+}
+
 }  // namespace
 }  // namespace depth::client::cli
