@@ -487,7 +487,8 @@ TEST_F(DepthctlTest, CalibrateOpenCvChessboardPairs) {
   absl::StatusOr<CalibrationFile> file = ReadCalibrationFile(Out("calib.yml"));
   ASSERT_TRUE(file.ok()) << file.status();
   EXPECT_EQ(file->length_unit, kMetres);
-  EXPECT_EQ(file->image_size, cv::Size(640, 480));
+  EXPECT_EQ(file->calibration.image_width(), 640u);
+  EXPECT_EQ(file->calibration.image_height(), 480u);
   ASSERT_TRUE(file->rms_reprojection_error_px.has_value());
   // Sub-pixel corners on a well-lit board: a fraction of a pixel.
   EXPECT_LT(*file->rms_reprojection_error_px, 1.0) << run.output;
@@ -536,6 +537,14 @@ TEST_F(DepthctlTest, EvalScoresMiddleburyAndKittiFolders) {
   // Pooled over both scenes: twice the pixels, the same rates.
   EXPECT_TRUE(Contains(run.output, absl::StrFormat("pairs=2 gt_pixels=%d density=100.00%% bad1=50.00%%",
                                                    2 * (kHeight - 1) * kWidth))) << run.output;
+  // The hole policy is stated; per-image means beside the pooled figures.
+  EXPECT_TRUE(Contains(run.output, "eval format=middlebury pairs=2: figures over the pixels with "
+                                   "ground truth; a pixel without an estimate counts as disparity 0"))
+      << run.output;
+  EXPECT_TRUE(Contains(run.output, "mean_pairs=2 mean_density=100.00% mean_bad1=50.00% "
+                                   "mean_bad2=50.00% mean_bad3=0.00% mean_epe=1.250"))
+      << run.output;
+  EXPECT_FALSE(Contains(run.output, "nocc_gt_pixels=")) << run.output;  // no masks here
   // Each scene's ndisp bounds the search; only the disparity is asked for.
   EXPECT_EQ(server_.service().stereo_requests().at(0).options().max_disparity(), 64u);
   EXPECT_EQ(server_.service().stereo_requests().at(0).options().outputs_size(), 1);
@@ -553,6 +562,19 @@ TEST_F(DepthctlTest, EvalScoresMiddleburyAndKittiFolders) {
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, absl::StrCat("pair=000000_10 size=48x32 ", expected))) << run.output;
   EXPECT_TRUE(Contains(run.output, absl::StrCat("pairs=1 ", expected))) << run.output;
+  // disp_noc_0 without the odd (2.5 px off) columns: non-occluded figures beside.
+  fs::create_directories(dir_ / "kitti/disp_noc_0");
+  for (int x = 1; x < kWidth; x += 2) stored.col(x).setTo(0);
+  ASSERT_TRUE(cv::imwrite(Out("kitti/disp_noc_0/000000_10.png"), stored));
+  run = Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=kitti"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string nocc = absl::StrFormat(
+      "nocc_gt_pixels=%d nocc_density=100.00%% nocc_bad1=0.00%% nocc_bad2=0.00%%",
+      (kHeight - 1) * kWidth / 2);
+  EXPECT_TRUE(Contains(run.output, absl::StrCat(expected, " ", nocc))) << run.output;
+  EXPECT_TRUE(Contains(run.output, absl::StrCat("nocc_pairs=1 ", nocc))) << run.output;
+  EXPECT_TRUE(Contains(run.output, "mean_nocc_pairs=1 mean_nocc_density=100.00% mean_nocc_bad1=0.00%"))
+      << run.output;
 
   EXPECT_EQ(Depthctl(absl::StrCat("eval ", Server(), " --dataset=", Out("kitti"), " --format=eth3d"))
                 .exit_code, 2);

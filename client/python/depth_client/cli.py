@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 from typing import List, Optional
 
 import numpy as np
 
-from depth_client.calibration import Calibration
+from depth_client.calibration import METRES, Calibration
 from depth_client.channel import ChannelSettings
 from depth_client.client import DepthClient
 from depth_client.errors import DepthError
@@ -93,8 +92,10 @@ def _parser() -> argparse.ArgumentParser:
     stereo.add_argument("--gt_scale", type=float, default=1.0,
                         help="Ground-truth disparity = stored value / gt_scale")
     stereo.add_argument("--calib", default="",
-                        help="Calibration file: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury "
-                             "calib.txt or KITTI calib_cam_to_cam.txt; also writes depth.pfm, "
+                        help="Calibration: OpenCV YAML/XML (K1 D1 K2 D2 R T), Middlebury "
+                             "calib.txt or KITTI calib_cam_to_cam.txt, or two files separated "
+                             "by a comma: ROS camera_info left.yaml,right.yaml or OpenCV's "
+                             "intrinsics.yml,extrinsics.yml; also writes depth.pfm, "
                              "depth_mm.png (metres) and points.ply")
     _connection_flags(stereo)
 
@@ -172,16 +173,22 @@ def bad_pixels(disparity: np.ndarray, confidence: Optional[np.ndarray], gt: np.n
             f"confident_coverage={coverage:.2f}%")
 
 
-def calibration_in_metres(path: str) -> bool:
-    """depthctl's rule: Middlebury and KITTI files are in metres, OpenCV files
-    when they say `length_unit: m` (as depthctl calibrate writes them)."""
-    with open(path, "r", encoding="utf-8", errors="replace") as f:
-        text = f.read()
-    stripped = text.lstrip()
-    if stripped.startswith(("<?xml", "<opencv_storage", "%YAML")) or "!!opencv-matrix" in text:
-        return re.search(r'^length_unit:\s*"?m"?\s*$|<length_unit>\s*"?m"?\s*</length_unit>',
-                         text, re.M) is not None
-    return re.search(r"^\s*(cam0\s*=|P_rect_02\s*:)", text, re.M) is not None
+def read_calibration(value: str, left_path: str) -> Calibration:
+    """--calib: one file, or two separated by a comma (ROS camera_info
+    left,right or OpenCV's intrinsics,extrinsics), for the left image's size
+    (KITTI's raw or rectified cameras), as depthctl reads it."""
+    paths = value.split(",")
+    if len(paths) > 2:
+        raise ValueError(f"calibration {value}: give one file or two separated by a comma")
+    calibration = Calibration.read(paths[0]) if len(paths) == 1 else \
+        Calibration.read_pair(*paths)
+    if calibration.unrectified is None:
+        return calibration
+    cv2 = _cv2()
+    image = cv2.imread(left_path, cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"left: {left_path} is not a PNG or JPEG image")
+    return calibration.for_images(image.shape[1], image.shape[0])
 
 
 def left_colors(path: str, calibration: Optional[Calibration], rectification) -> np.ndarray:
@@ -203,9 +210,16 @@ def left_colors(path: str, calibration: Optional[Calibration], rectification) ->
     if (rectification.width, rectification.height) != (width, height):
         raise ValueError(f"rectification: {rectification.width}x{rectification.height} but the "
                          f"left image is {width}x{height}")
-    distortion = calibration.d1 if calibration.d1.size else None
-    map_x, map_y = cv2.initUndistortRectifyMap(calibration.k1, distortion, rectification.r1,
-                                               rectification.p1, (width, height), cv2.CV_32FC1)
+    # The server's tables (proto/wire/rectify_map.h): its lens model's.
+    if calibration.distortion_model == "equidistant":
+        map_x, map_y = cv2.fisheye.initUndistortRectifyMap(
+            calibration.k1, calibration.d1, rectification.r1, rectification.p1, (width, height),
+            cv2.CV_32FC1)
+    else:
+        distortion = calibration.d1 if calibration.d1.size else None
+        map_x, map_y = cv2.initUndistortRectifyMap(calibration.k1, distortion, rectification.r1,
+                                                   rectification.p1, (width, height),
+                                                   cv2.CV_32FC1)
     return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
@@ -250,7 +264,7 @@ def run_stereo(args: argparse.Namespace) -> None:
     mono_left = read_pfm(args.mono_left) if args.mono_left else None
     mono_right = read_pfm(args.mono_right) if args.mono_right else None
     gt = read_ground_truth(args.gt, args.gt_scale) if args.gt else None
-    calibration = Calibration.read(args.calib) if args.calib else None
+    calibration = read_calibration(args.calib, args.left) if args.calib else None
     outputs = list(ALL_STEREO_OUTPUTS)
     if args.focal_baseline > 0 or calibration is not None:
         outputs.append("depth")
@@ -263,7 +277,7 @@ def run_stereo(args: argparse.Namespace) -> None:
             calibration=calibration, focal_baseline=args.focal_baseline,
             latency_budget_ms=args.latency_budget_ms, priority=args.priority, tag="stereo")
     write_stereo_outputs(result, args.out_dir)
-    if result.depth is not None and args.calib and calibration_in_metres(args.calib):
+    if result.depth is not None and calibration is not None and calibration.length_unit == METRES:
         write_depth_mm(os.path.join(args.out_dir, "depth_mm.png"), result.depth)
     points = None
     if result.point_cloud is not None:
