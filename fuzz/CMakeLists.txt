@@ -18,7 +18,7 @@ function(depth_add_fuzzer name)
   set(work ${CMAKE_BINARY_DIR}/fuzz/corpus_${name})
   file(MAKE_DIRECTORY ${work})
   add_test(NAME ${name}_smoke
-           COMMAND ${name} -max_total_time=${DEPTH_FUZZ_SMOKE_SECONDS} -timeout=10 -rss_limit_mb=4096
+           COMMAND ${name} -max_total_time=${DEPTH_FUZZ_SMOKE_SECONDS} -timeout=3 -rss_limit_mb=4096
                    -artifact_prefix=${CMAKE_BINARY_DIR}/fuzz/${name}- ${work}
                    ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
   # As scripts/fuzz.sh: uninstrumented LibTorch/OpenCV keep allocations to exit.

@@ -2,7 +2,8 @@
 """Writes the small seed corpora of fuzz/corpus/ (run with Debian's python3,
 which has torch). Seeds are tiny valid inputs; the fuzzers mutate from there.
 The two JPEG seeds of corpus/decode_image_fuzzer were written once by
-cv::imwrite (8x6 RGB baseline, 3x5 gray progressive)."""
+cv::imwrite (8x6 RGB baseline, 3x5 gray progressive); the progressive one is
+the base of the repeated-scan seeds (the scan bombs of issue 26)."""
 import io
 import json
 import os
@@ -72,6 +73,15 @@ def stereo_request(left, right, mono=None, options=b""):
     return out
 
 
+def repeated_last_scan(jpeg, scans):
+    """`jpeg` (progressive) with its last scan repeated until it holds `scans`
+    SOS segments. Entropy-coded data stuffs every FF, so the last FF DA
+    starts the last scan."""
+    last, end = jpeg.rfind(b"\xff\xda"), jpeg.rfind(b"\xff\xd9")
+    have = jpeg.count(b"\xff\xda")
+    return jpeg[:end] + jpeg[last:end] * (scans - have) + b"\xff\xd9"
+
+
 def safetensors(tensors, metadata=None):
     header, blob = {}, b""
     for name, (dtype, shape, data) in tensors.items():
@@ -94,6 +104,11 @@ def main():
     write("decode_image_fuzzer", "gray_3x2.png", png(3, 2, 8, 0, 1))
     write("decode_image_fuzzer", "rgb16_2x2.png", png(2, 2, 16, 2, 3))
     write("decode_image_fuzzer", "rgba_2x3.png", png(2, 3, 8, 6, 4))
+    with open(os.path.join(ROOT, "decode_image_fuzzer", "gray_progressive_3x5.jpg"), "rb") as f:
+        progressive = f.read()
+    # At ImageLimits::max_jpeg_scans (decoded) and one above (refused).
+    write("decode_image_fuzzer", "gray_progressive_64_scans.jpg", repeated_last_scan(progressive, 64))
+    write("decode_image_fuzzer", "gray_progressive_65_scans.jpg", repeated_last_scan(progressive, 65))
 
     options = (field_varint(1, 1) + field_varint(1, 2) + field_varint(2, 8) +
                field_varint(3, 2) + varint(5 << 3 | 1) + struct.pack("<d", 100.0))
@@ -104,6 +119,8 @@ def main():
           stereo_request(raw_image(3, 2, 3), raw_image(3, 2, 3), mono_map(3, 2), options))
     encoded = field_varint(1, 1) + field_bytes(2, png(4, 3, 8, 2, 3))
     write("stereo_request_fuzzer", "png.pb", stereo_request(encoded, encoded))
+    jpeg = field_varint(1, 1) + field_bytes(2, repeated_last_scan(progressive, 32))
+    write("stereo_request_fuzzer", "progressive_jpeg.pb", stereo_request(jpeg, jpeg))
 
     write("torch_checkpoint_fuzzer", "flat.pth",
           torch_save({"w": torch.arange(6, dtype=torch.float32).reshape(2, 3), "b": torch.zeros(3)}))

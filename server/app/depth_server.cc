@@ -1,6 +1,7 @@
 #include "server/app/depth_server.h"
 
 #include <algorithm>
+#include <climits>
 #include <future>
 #include <thread>
 #include <utility>
@@ -12,6 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "server/codec/image_decoding.h"
 #include "server/codec/rectifier.h"
 #include "server/scheduling/memory_limit.h"
 
@@ -81,15 +83,24 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
   if (limits.default_iterations < 1 || limits.default_iterations > limits.max_iterations) {
     return absl::InvalidArgumentError("--iters must be between 1 and --max_iters");
   }
-  if (limits.image.max_pixels < 1) return absl::InvalidArgumentError("--max_pixels must be >= 1");
+  if (limits.image.max_pixels < 1 || limits.image.max_pixels > kMaxPixelsLimit) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max_pixels must be between 1 and ", kMaxPixelsLimit,
+                     " (the decoder's int arithmetic)"));
+  }
+  if (limits.image.max_jpeg_scans < 1) {
+    return absl::InvalidArgumentError("--max_jpeg_scans must be >= 1");
+  }
   if (options.max_memory_mb < 0 && options.max_memory_mb != kAutoMemoryBudget) {
     return absl::InvalidArgumentError("--max_memory_mb must be >= 0 (or -1: automatic)");
   }
   if (options.service.stream_window < 1) {
     return absl::InvalidArgumentError("--stream_window must be >= 1");
   }
-  if (options.max_message_bytes < 1) {
-    return absl::InvalidArgumentError("--max_message_bytes must be >= 1");
+  // gRPC holds the limit in an int.
+  if (options.max_message_bytes < 1 || options.max_message_bytes > INT_MAX) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--max_message_bytes must be between 1 and ", INT_MAX, " (the largest gRPC holds)"));
   }
   if (options.executor.threads < 1) {
     return absl::InvalidArgumentError("--decode_threads must be >= 1");

@@ -59,8 +59,12 @@ ABSL_FLAG(int, decode_threads, Defaults().executor.threads,
 ABSL_FLAG(uint64_t, max_queued_decodes, Defaults().executor.max_queued,
           "Requests waiting for decoding beyond which new ones are refused (UNAVAILABLE)");
 ABSL_FLAG(uint64_t, max_pixels, Defaults().service.limits.image.max_pixels,
-          "Largest width x height accepted");
-ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes, "Largest gRPC message");
+          "Largest width x height accepted (at most 2^29)");
+ABSL_FLAG(uint32_t, max_jpeg_scans, Defaults().service.limits.image.max_jpeg_scans,
+          "Most scans a JPEG may hold (each progressive scan is a pass over the whole image; "
+          "cameras write 1, libjpeg's progressive mode 10)");
+ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes,
+          "Largest gRPC message (at most 2147483647, gRPC's int)");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(uint32_t, max_inflight_per_client, Defaults().service.max_inflight_per_client,
@@ -141,6 +145,7 @@ int main(int argc, char** argv) {
   options.service.limits.min_iterations = absl::GetFlag(FLAGS_min_iters);
   options.service.limits.max_iterations = absl::GetFlag(FLAGS_max_iters);
   options.service.limits.image.max_pixels = absl::GetFlag(FLAGS_max_pixels);
+  options.service.limits.image.max_jpeg_scans = absl::GetFlag(FLAGS_max_jpeg_scans);
   options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
   options.service.max_inflight_per_client = absl::GetFlag(FLAGS_max_inflight_per_client);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);

@@ -27,6 +27,12 @@ absl::Status CheckCamera(const depth::v1::CameraIntrinsics& camera, const std::s
   }
   if (!(camera.fx() > 0)) return Invalid(absl::StrCat(name, ".fx"), "must be > 0");
   if (!(camera.fy() > 0)) return Invalid(absl::StrCat(name, ".fy"), "must be > 0");
+  for (const auto& v : {values[0], values[1]}) {
+    if (v.value > kMaxFocalPixels) {
+      return Invalid(absl::StrCat(name, ".", v.field),
+                     absl::StrCat(v.value, " pixels exceeds ", kMaxFocalPixels));
+    }
+  }
   if (!(camera.cx() > 0 && camera.cx() < width)) {
     return Invalid(absl::StrCat(name, ".cx"),
                    absl::StrCat(camera.cx(), " is outside the ", width,
@@ -114,6 +120,12 @@ absl::StatusOr<StereoCameraModel> ValidateCalibration(const depth::v1::StereoCal
   }
   const double baseline = cv::norm(model.translation);
   if (!(baseline > 0)) return Invalid("translation", "zero baseline");
+  const double focal_baseline = model.k_left(0, 0) * baseline;
+  if (!(focal_baseline <= kMaxFocalBaseline)) {
+    return Invalid("translation",
+                   absl::StrCat("left.fx x |T| = ", focal_baseline, " exceeds ", kMaxFocalBaseline,
+                                ": depth would overflow (a unit mix-up?)"));
+  }
 
   if (model.rectified) {
     const cv::Vec3d& t = model.translation;

@@ -20,6 +20,13 @@ inline constexpr double kRotationTolerance = 1e-4;
 // |T| in y and in z (KITTI's rectified projections differ by ~0.6%).
 inline constexpr double kRectifiedOffAxisTolerance = 0.05;
 
+// Largest fx and fy in pixels (a 0.2 degree field of view over 4096 pixels).
+inline constexpr double kMaxFocalPixels = 1e6;
+// Largest focal length x baseline, in pixels x the translation's unit (also
+// options.focal_baseline's bound): beyond any rig (1e5 px x 10 km in mm), and
+// depth = fB / d stays a finite float for every sub-pixel disparity.
+inline constexpr double kMaxFocalBaseline = 1e12;
+
 // A validated calibration in OpenCV's types (stereoCalibrate's conventions:
 // x_right = rotation * x_left + translation).
 struct StereoCameraModel {
@@ -32,7 +39,7 @@ struct StereoCameraModel {
 };
 
 // Checks every field for images of width x height: counts, finiteness,
-// fx/fy > 0, distortion counts 0/4/5/8, an orthonormal right-handed rotation
+// 0 < fx, fy <= kMaxFocalPixels, fx x |T| <= kMaxFocalBaseline, distortion counts 0/4/5/8, an orthonormal right-handed rotation
 // (kRotationTolerance; the identity when `rectified`, where it may be empty),
 // a non-zero baseline, and a principal point inside the image (a calibration
 // made at another resolution is refused rather than silently misapplied).

@@ -72,6 +72,51 @@ absl::StatusOr<EncodedSize> PeekJpegSize(absl::string_view bytes, absl::string_v
   return Invalid(field, "truncated JPEG: no frame header");
 }
 
+// CV_16UC3 to CV_8UC3 by dropping each value's low byte (convertTo would
+// round instead).
+cv::Mat HighBytes(const cv::Mat& wide) {
+  cv::Mat narrow(wide.size(), CV_8UC(wide.channels()));
+  const int values = wide.cols * wide.channels();
+  for (int y = 0; y < wide.rows; ++y) {
+    const uint16_t* in = wide.ptr<uint16_t>(y);
+    uint8_t* out = narrow.ptr<uint8_t>(y);
+    for (int x = 0; x < values; ++x) out[x] = uint8_t(in[x] >> 8);
+  }
+  return narrow;
+}
+
+// Number of SOS segments, walking the marker stream and skipping each scan's
+// entropy-coded data (where FF is followed by 00, a restart marker or fill).
+// Stops at EOI or the end of the bytes; the decoder judges what is corrupt.
+uint64_t CountJpegScans(absl::string_view bytes) {
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  const size_t n = bytes.size();
+  uint64_t scans = 0;
+  size_t i = 2;
+  while (i + 1 < n) {
+    if (p[i] != 0xFF) {  // entropy-coded data: jump to the next FF
+      const void* next = std::memchr(p + i, 0xFF, n - i);
+      if (next == nullptr) break;
+      i = size_t(static_cast<const unsigned char*>(next) - p);
+      continue;
+    }
+    const unsigned char marker = p[i + 1];
+    if (marker == 0xFF) {  // fill byte
+      ++i;
+      continue;
+    }
+    if (marker == 0x00 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD8)) {
+      i += 2;  // stuffed byte, TEM, restart marker, SOI: no length
+      continue;
+    }
+    if (marker == 0xD9) break;  // EOI
+    if (i + 4 > n) break;
+    if (marker == 0xDA) ++scans;
+    i += 2 + BigEndian16(p + i + 2);
+  }
+  return scans;
+}
+
 }  // namespace
 
 absl::StatusOr<EncodedSize> PeekEncodedSize(absl::string_view bytes, absl::string_view field) {
@@ -105,28 +150,35 @@ absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image, absl::string_
       absl::StatusOr<EncodedSize> size = PeekEncodedSize(image.data(), data_field);
       if (!size.ok()) return size.status();
       if (absl::Status s = check_size(size->width, size->height); !s.ok()) return s;
+      if (static_cast<unsigned char>(image.data()[0]) == 0xFF) {
+        const uint64_t scans = CountJpegScans(image.data());
+        if (scans > limits.max_jpeg_scans) {
+          return Invalid(data_field, absl::StrCat("JPEG with ", scans,
+                                                  " scans exceeds max_jpeg_scans ",
+                                                  limits.max_jpeg_scans));
+        }
+      }
       const cv::Mat buffer(1, int(image.data().size()), CV_8UC1,
                            const_cast<char*>(image.data().data()));
       // ANYCOLOR | ANYDEPTH keeps a gray file's single channel and 16 bits
       // (and drops alpha, applies EXIF orientation like IMREAD_COLOR).
-      auto decode = [&buffer](int flags) {
-        try {
-          return cv::imdecode(buffer, flags);
-        } catch (const cv::Exception&) {
-          return cv::Mat();
-        }
-      };
-      cv::Mat decoded =
-          decode(keep_gray ? cv::IMREAD_ANYCOLOR | cv::IMREAD_ANYDEPTH : cv::IMREAD_COLOR);
+      cv::Mat decoded;
+      try {
+        decoded = cv::imdecode(
+            buffer, keep_gray ? cv::IMREAD_ANYCOLOR | cv::IMREAD_ANYDEPTH : cv::IMREAD_COLOR);
+      } catch (const cv::Exception&) {
+        decoded = cv::Mat();
+      }
       if (keep_gray && !decoded.empty() && decoded.channels() == 1) {
         if (decoded.cols != size->width || decoded.rows != size->height) {
           return Invalid(data_field, "decoded size differs from its header");
         }
         return decoded;
       }
-      // A 16-bit colour file: the colour path's exact 8-bit conversion.
-      if (keep_gray && decoded.depth() != CV_8U) decoded = decode(cv::IMREAD_COLOR);
       if (decoded.empty()) return Invalid(data_field, "undecodable image");
+      // A 16-bit colour file: its high bytes, as the colour path's decoder
+      // keeps them (libpng's strip_16), without decoding it again.
+      if (decoded.depth() == CV_16U) decoded = HighBytes(decoded);
       if (decoded.cols != size->width || decoded.rows != size->height) {
         return Invalid(data_field, "decoded size differs from its header");
       }

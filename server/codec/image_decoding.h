@@ -15,9 +15,19 @@
 
 namespace depth::server {
 
+// The largest max_pixels the decoder holds: a CV_8UC3 image's byte count
+// (3 x pixels) stays within an int, as OpenCV's codecs compute it (imdecode
+// itself refuses above 2^30 pixels, CV_IO_MAX_IMAGE_PIXELS).
+inline constexpr uint64_t kMaxPixelsLimit = uint64_t{1} << 29;
+
 struct ImageLimits {
-  // Largest accepted width * height.
+  // Largest accepted width * height (at most kMaxPixelsLimit).
   uint64_t max_pixels = 4096ull * 4096ull;
+  // Most scans (SOS segments) a JPEG may hold. Each progressive scan costs a
+  // pass over every coefficient, so thousands of repeated scans in a small
+  // file cost seconds of CPU; cameras write 1 (baseline), libjpeg's
+  // progressive mode 10, optimising encoders rarely 20.
+  uint32_t max_jpeg_scans = 64;
 };
 
 // Width and height read from a PNG or JPEG header without decoding.
@@ -37,8 +47,10 @@ enum class GrayHandling {
   kKeepGray,
 };
 
-// Decodes to CV_8UC3 RGB, or per `gray`. Alpha is dropped; 16-bit colour
-// files keep their high bytes.
+// Decodes to CV_8UC3 RGB, or per `gray`, decoding each file once. Alpha is
+// dropped; 16-bit colour files keep their high bytes. Sizes (max_pixels) and
+// a JPEG's scan count (max_jpeg_scans) are checked from the encoded markers
+// before any pixel is decoded.
 absl::StatusOr<cv::Mat> DecodeImage(const depth::v1::Image& image,
                                     absl::string_view field,
                                     const ImageLimits& limits,

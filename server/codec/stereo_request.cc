@@ -33,8 +33,9 @@ absl::StatusOr<ResponsePlan> PlanResponse(const depth::v1::StereoOptions& option
     return absl::InvalidArgumentError("options.png16_scale: must be finite and >= 0");
   }
   plan.png16_scale = options.png16_scale();
-  if (!(options.focal_baseline() >= 0) || !std::isfinite(options.focal_baseline())) {
-    return absl::InvalidArgumentError("options.focal_baseline: must be finite and >= 0");
+  if (!(options.focal_baseline() >= 0 && options.focal_baseline() <= kMaxFocalBaseline)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "options.focal_baseline: must be between 0 and ", kMaxFocalBaseline));
   }
   plan.focal_baseline = options.focal_baseline();
   if (!(options.min_confidence() >= 0 && options.min_confidence() <= 1)) {
@@ -78,10 +79,13 @@ absl::Status Invalid(absl::string_view message) { return absl::InvalidArgumentEr
 
 // Decodes both views, keeping a gray pair single-channel.
 absl::Status DecodePair(const depth::v1::StereoRequest& request, const RequestLimits& limits,
-                        StereoInput* input) {
+                        const std::function<absl::Status()>& still_open, StereoInput* input) {
   absl::StatusOr<cv::Mat> left =
       DecodeImage(request.left(), "left", limits.image, GrayHandling::kKeepGray);
   if (!left.ok()) return left.status();
+  if (still_open) {
+    if (absl::Status open = still_open(); !open.ok()) return open;
+  }
   absl::StatusOr<cv::Mat> right =
       DecodeImage(request.right(), "right", limits.image, GrayHandling::kKeepGray);
   if (!right.ok()) return right.status();
@@ -171,7 +175,8 @@ absl::Status PlanGeometry(const depth::v1::StereoRequest& request, const Request
 
 absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& request,
                                              const depth::v1::StereoOptions& options,
-                                             const RequestLimits& limits) {
+                                             const RequestLimits& limits,
+                                             const std::function<absl::Status()>& still_open) {
   absl::StatusOr<ResponsePlan> plan = PlanResponse(options);
   if (!plan.ok()) return plan.status();
   if (options.iterations() > limits.max_iterations) {
@@ -185,7 +190,7 @@ absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& req
   prepared.plan = *std::move(plan);
   ResponsePlan& p = prepared.plan;
   StereoInput& input = prepared.job.input;
-  if (absl::Status s = DecodePair(request, limits, &input); !s.ok()) return s;
+  if (absl::Status s = DecodePair(request, limits, still_open, &input); !s.ok()) return s;
   const int width = input.left_rgb.cols, height = input.left_rgb.rows;
   if (options.max_disparity() > uint32_t(width)) {
     return Invalid(absl::StrCat("options.max_disparity: ", options.max_disparity(),

@@ -9,6 +9,7 @@
 #define DEPTH_SERVER_CODEC_STEREO_REQUEST_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 
@@ -98,10 +99,12 @@ absl::StatusOr<ResponsePlan> PlanResponse(const depth::v1::StereoOptions& option
 // single-channel for the engine, with RGB replicas in job.vfm_*_rgb for the
 // VFM; one gray and one colour image is refused. With an unrectified
 // calibration both views (and client mono maps) are remapped into the
-// rectified frame before the engine.
-absl::StatusOr<PreparedStereo> PrepareStereo(const depth::v1::StereoRequest& request,
-                                             const depth::v1::StereoOptions& options,
-                                             const RequestLimits& limits);
+// rectified frame before the engine. `still_open`, when set, runs between
+// the two decodes and its error ends preparation (a call cancelled or past
+// its deadline while the first view decoded spares the second).
+absl::StatusOr<PreparedStereo> PrepareStereo(
+    const depth::v1::StereoRequest& request, const depth::v1::StereoOptions& options,
+    const RequestLimits& limits, const std::function<absl::Status()>& still_open = nullptr);
 
 // The memory knobs of `options` into `job` (part of PrepareStereo):
 // vol_downsample (unset: limits.default_vol_downsample; at most

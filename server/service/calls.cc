@@ -51,7 +51,8 @@ absl::StatusOr<DecodedStereo> DecodeStereo(const CallEnvironment& env,
   absl::StatusOr<Priority> priority =
       AdmitPriority(call.caller, options.priority(), "options.priority");
   if (!priority.ok()) return priority.status();
-  absl::StatusOr<PreparedStereo> prepared = PrepareStereo(request, options, *env.limits);
+  absl::StatusOr<PreparedStereo> prepared = PrepareStereo(
+      request, options, *env.limits, [&env, &call] { return CheckCallOpen(env, call); });
   if (!prepared.ok()) return prepared.status();
   DecodedStereo decoded{*std::move(prepared), CallTimes{call.start, 0}};
   decoded.times.decode_ms = MillisSince(*env.clock, call.start);

@@ -4,3 +4,6 @@ depth_add_gtest(fault_test SOURCES fault_test.cc LIBS depth_server_app depth_sgb
 add_dependencies(fault_test depth_server depthctl)
 add_executable(crop_image crop_image.cc)
 target_link_libraries(crop_image PRIVATE ${OpenCV_LIBS})
+depth_add_gtest(hostile_client_test SOURCES hostile_client_test.cc
+  LIBS depth_server_app depth_sgbm_engine TIMEOUT 300)
+add_dependencies(hostile_client_test depth_server)

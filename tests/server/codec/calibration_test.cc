@@ -87,6 +87,12 @@ TEST(ValidateCalibrationTest, RefusesEveryBadFieldByName) {
                 "calibration.translation: the baseline is mostly vertical");
   ExpectRefused(Modified([](C* c) { c->set_translation(0, 0.1); }),
                 "calibration.translation: the right camera is left");
+  // Absurd magnitudes that would answer depth +Inf everywhere.
+  ExpectRefused(Modified([](C* c) { c->set_translation(0, -1e200); }),
+                "calibration.translation: left.fx x |T| = ");
+  ExpectRefused(Modified([](C* c) { c->mutable_left()->set_fx(1e308); }),
+                "calibration.left.fx: 1e+308 pixels exceeds 1e+06");
+  ExpectRefused(Modified([](C* c) { c->mutable_right()->set_fy(2e6); }), "calibration.right.fy");
   // A calibration of 640x480 images sent with 320x240 ones.
   ExpectRefused(Modified([](C* c) { c->mutable_left()->set_cx(324); }), "calibration.left.cx: 324 is outside");
   ExpectRefused(Modified([](C* c) { c->mutable_right()->set_cy(-1); }), "calibration.right.cy");

@@ -6,6 +6,9 @@
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "tests/support/jpeg_scan_bomb.h"
 
 namespace depth::server {
 namespace {
@@ -158,6 +161,39 @@ TEST(ImageDecodingTest, RejectsDecompressionBombFromTheHeader) {
   tight.max_pixels = 100;
   EXPECT_EQ(CodeOf(Encoded(Encode(TestPattern(11, 10), ".png")), tight),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ImageDecodingTest, SixteenBitColourKeepsTheColourPathsHighBytes) {
+  cv::Mat colour16(7, 9, CV_16UC3);
+  cv::randu(colour16, 0, 65535);
+  const std::string png = Encode(colour16, ".png");
+  const cv::Mat kept = *DecodeImage(Encoded(png), "left", {}, GrayHandling::kKeepGray);
+  cv::Mat reference = cv::imdecode(std::vector<uchar>(png.begin(), png.end()), cv::IMREAD_COLOR);
+  cv::cvtColor(reference, reference, cv::COLOR_BGR2RGB);
+  ASSERT_EQ(kept.type(), CV_8UC3);
+  EXPECT_EQ(cv::norm(kept, reference, cv::NORM_INF), 0.0);
+}
+
+TEST(ImageDecodingTest, JpegWithTooManyScansIsRefusedNamingLimitAndCount) {
+  cv::Mat gray(64, 64, CV_8UC1);
+  cv::randu(gray, 0, 255);
+  const std::string progressive = depth::testing::ProgressiveJpeg(gray);
+  ASSERT_TRUE(DecodeImage(Encoded(progressive), "left", {}).ok());
+
+  const std::string bomb = depth::testing::JpegScanBomb(gray, 3000);
+  ASSERT_FALSE(bomb.empty());
+  absl::Status s = DecodeImage(Encoded(bomb), "left", {}).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  // libjpeg's progressive gray file has 6 scans.
+  EXPECT_NE(s.message().find("left.data: JPEG with 3006 scans exceeds max_jpeg_scans 64"),
+            absl::string_view::npos)
+      << s.message();
+
+  // The limit is inclusive: a baseline file is one scan.
+  ImageLimits one_scan;
+  one_scan.max_jpeg_scans = 1;
+  EXPECT_TRUE(DecodeImage(Encoded(Encode(TestPattern(16, 16), ".jpg")), "left", one_scan).ok());
+  EXPECT_EQ(CodeOf(Encoded(progressive), one_scan), absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace

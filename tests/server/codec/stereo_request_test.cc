@@ -224,6 +224,26 @@ TEST(PrepareStereoTest, RightViewSearchRangeAndGeometryRequirements) {
                 "options.outputs: OUTPUT_POINT_CLOUD needs calibration");
 }
 
+TEST(PrepareStereoTest, StillOpenRunsBetweenTheTwoDecodesAndEndsPreparation) {
+  int checks = 0;
+  const absl::Status cancelled = PrepareStereo(RawPair(8, 6), {}, {}, [&checks] {
+                                   ++checks;
+                                   return absl::CancelledError("gone");
+                                 }).status();
+  EXPECT_EQ(cancelled.code(), absl::StatusCode::kCancelled);
+  EXPECT_EQ(checks, 1);
+  // A bad left view fails before the check.
+  StereoRequest bad_left = RawPair(8, 6);
+  bad_left.mutable_left()->set_width(9);
+  checks = 0;
+  EXPECT_EQ(PrepareStereo(bad_left, {}, {}, [&checks] {
+              ++checks;
+              return absl::OkStatus();
+            }).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(checks, 0);
+}
+
 TEST(PrepareStereoTest, CalibrationAgainstFocalBaselineAndTheImageSize) {
   const testing::RectifiedRig rig;
   StereoRequest request = RawPair(rig.width, rig.height);
@@ -241,6 +261,9 @@ TEST(PrepareStereoTest, CalibrationAgainstFocalBaselineAndTheImageSize) {
   EXPECT_TRUE(PrepareStereo(request, options, {}).ok());
   options.set_focal_baseline(rig.f * rig.baseline * 1000);  // millimetres for metres
   ExpectInvalid(PrepareStereo(request, options, {}).status(), "options.focal_baseline");
+  StereoOptions huge;
+  huge.set_focal_baseline(1e300);
+  ExpectInvalid(PlanResponse(huge).status(), "options.focal_baseline: must be between 0 and 1e+12");
 
   StereoRequest small = RawPair(rig.width / 2, rig.height / 2);
   *small.mutable_calibration() = rig.Proto();
