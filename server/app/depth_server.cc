@@ -9,6 +9,7 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/resource_quota.h>
 #include <opencv2/core.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -102,6 +103,30 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
     return absl::InvalidArgumentError(absl::StrCat(
         "--max_message_bytes must be between 1 and ", INT_MAX, " (the largest gRPC holds)"));
   }
+  const TransportLimits& transport = options.transport;
+  const int64_t message_mb = (options.max_message_bytes + (1 << 20) - 1) >> 20;
+  if (transport.memory_mb < 0 || (transport.memory_mb > 0 && transport.memory_mb < message_mb)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--grpc_memory_mb must be 0 (no quota) or hold one --max_message_bytes (",
+        message_mb, " MiB)"));
+  }
+  const struct {
+    const char* flag;
+    int64_t value;
+  } non_negative[] = {
+      {"--max_concurrent_streams", transport.max_concurrent_streams},
+      {"--max_connection_idle_s", transport.max_connection_idle_s},
+      {"--max_connection_age_s", transport.max_connection_age_s},
+      {"--max_connection_age_grace_s", transport.max_connection_age_grace_s},
+      {"--min_ping_interval_ms", transport.min_ping_interval_ms},
+  };
+  for (const auto& v : non_negative) {
+    // Seconds become gRPC's int milliseconds.
+    if (v.value < 0 || v.value > INT_MAX / 1000) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(v.flag, " must be between 0 and ", INT_MAX / 1000));
+    }
+  }
   if (options.executor.threads < 1) {
     return absl::InvalidArgumentError("--decode_threads must be >= 1");
   }
@@ -140,6 +165,34 @@ absl::Status ResolveAutomaticSettings(const ComputeDevice& stereo_device,
     }
   }
   return absl::OkStatus();
+}
+
+void ApplyTransportLimits(const TransportLimits& limits, grpc::ServerBuilder& builder) {
+  if (limits.memory_mb > 0) {
+    grpc::ResourceQuota quota("depth_server");
+    quota.Resize(size_t(limits.memory_mb) << 20);
+    builder.SetResourceQuota(quota);
+  }
+  if (limits.max_concurrent_streams > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, limits.max_concurrent_streams);
+  }
+  if (limits.max_connection_idle_s > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS,
+                               limits.max_connection_idle_s * 1000);
+  }
+  if (limits.max_connection_age_s > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, limits.max_connection_age_s * 1000);
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS,
+                               limits.max_connection_age_grace_s > 0
+                                   ? limits.max_connection_age_grace_s * 1000
+                                   : INT_MAX);
+  }
+  if (limits.min_ping_interval_ms > 0) {
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                               limits.min_ping_interval_ms);
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  }
 }
 
 // What GetServerInfo reports: identities, limits, pools and admission.
@@ -251,6 +304,7 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
                            &port_);
   builder.SetMaxReceiveMessageSize(int(options.max_message_bytes));
   builder.SetMaxSendMessageSize(int(options.max_message_bytes));
+  ApplyTransportLimits(options.transport, builder);
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {

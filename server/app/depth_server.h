@@ -48,6 +48,30 @@ struct EngineContext {
   const Clock* clock = nullptr;
 };
 
+// gRPC's own resource limits, so that one connection cannot hold the
+// server's memory or streams. Each 0 turns its limit off.
+struct TransportLimits {
+  // Memory gRPC may use for its buffers (incoming messages included): the
+  // resource quota. Must hold one largest message.
+  int64_t memory_mb = 1024;
+  // HTTP/2 streams (calls) one connection may have open at once, advertised
+  // in SETTINGS_MAX_CONCURRENT_STREAMS: more wait in the client.
+  int max_concurrent_streams = 100;
+  // A connection without a call open this long is closed (GOAWAY).
+  int max_connection_idle_s = 600;
+  // Connections are closed this long after they opened (GOAWAY: clients
+  // reconnect, which also rebalances them) ...
+  int max_connection_age_s = 3600;
+  // ... after calls still open get this long to finish.
+  int max_connection_age_grace_s = 600;
+  // Keepalive enforcement: a client pinging more often than this (with no
+  // call open, or beyond HTTP/2's allowance) is a strike; two strikes close
+  // its connection. Lets depthctl's and the Python client's keepalive_ms of
+  // 10000 and more through, pings with no call open included (0: gRPC's
+  // default, 5 minutes, and pings with no call open are strikes).
+  int min_ping_interval_ms = 10000;
+};
+
 struct DepthServerOptions;
 // Makes the engines `options` name (engine_builder.h's BuildEngines, or a
 // test's fakes).
@@ -74,8 +98,9 @@ struct DepthServerOptions {
   ComputeOptions compute;
   // TLS, mutual TLS and bearer tokens; plaintext by default.
   SecurityOptions security;
-  // Largest gRPC message in either direction.
+  // Largest gRPC message in either direction (at most INT_MAX: gRPC's int).
   int64_t max_message_bytes = 64ll << 20;
+  TransportLimits transport;
   // A pool's batching.max_batch_size of kAutoBatchSize (the default here)
   // picks it from the engine's device: 1 on the CPU (a batch only loses the
   // VFM / stereo overlap there: measured slower per request), 4 on a GPU;

@@ -65,6 +65,22 @@ ABSL_FLAG(uint32_t, max_jpeg_scans, Defaults().service.limits.image.max_jpeg_sca
           "cameras write 1, libjpeg's progressive mode 10)");
 ABSL_FLAG(int64_t, max_message_bytes, Defaults().max_message_bytes,
           "Largest gRPC message (at most 2147483647, gRPC's int)");
+ABSL_FLAG(int64_t, grpc_memory_mb, Defaults().transport.memory_mb,
+          "Memory gRPC may use for its buffers, incoming messages included (its resource "
+          "quota); must hold one --max_message_bytes; 0 = no quota");
+ABSL_FLAG(int, max_concurrent_streams, Defaults().transport.max_concurrent_streams,
+          "Calls (HTTP/2 streams) one connection may have open at once; more wait in the "
+          "client; 0 = no limit");
+ABSL_FLAG(int, max_connection_idle_s, Defaults().transport.max_connection_idle_s,
+          "A connection with no call open this long is closed; 0 = never");
+ABSL_FLAG(int, max_connection_age_s, Defaults().transport.max_connection_age_s,
+          "Connections are closed (GOAWAY; clients reconnect) this long after they opened; "
+          "0 = never");
+ABSL_FLAG(int, max_connection_age_grace_s, Defaults().transport.max_connection_age_grace_s,
+          "Then calls still open get this long to finish; 0 = as long as they take");
+ABSL_FLAG(int, min_ping_interval_ms, Defaults().transport.min_ping_interval_ms,
+          "Keepalive enforcement: a client pinging more often is closed after two strikes; "
+          "0 = gRPC's default (5 minutes, pings with no call open refused)");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(uint32_t, max_inflight_per_client, Defaults().service.max_inflight_per_client,
@@ -131,6 +147,12 @@ int main(int argc, char** argv) {
   options.compute.device = absl::GetFlag(FLAGS_device);
   options.compute.precision = absl::GetFlag(FLAGS_precision);
   options.max_message_bytes = absl::GetFlag(FLAGS_max_message_bytes);
+  options.transport.memory_mb = absl::GetFlag(FLAGS_grpc_memory_mb);
+  options.transport.max_concurrent_streams = absl::GetFlag(FLAGS_max_concurrent_streams);
+  options.transport.max_connection_idle_s = absl::GetFlag(FLAGS_max_connection_idle_s);
+  options.transport.max_connection_age_s = absl::GetFlag(FLAGS_max_connection_age_s);
+  options.transport.max_connection_age_grace_s = absl::GetFlag(FLAGS_max_connection_age_grace_s);
+  options.transport.min_ping_interval_ms = absl::GetFlag(FLAGS_min_ping_interval_ms);
   options.executor.threads = absl::GetFlag(FLAGS_decode_threads);
   options.executor.max_queued = absl::GetFlag(FLAGS_max_queued_decodes);
   options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);

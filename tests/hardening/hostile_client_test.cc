@@ -60,6 +60,79 @@ TEST(HostileClientTest, NormalCallBesideTwoScanBombsAnswersWithinTwoSeconds) {
   EXPECT_TRUE(server.Serving());
 }
 
+std::shared_ptr<grpc::Channel> OwnConnection(int port) {
+  grpc::ChannelArguments args;
+  // Its own connection, not one shared with other channels to the server.
+  args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+  return grpc::CreateCustomChannel(absl::StrCat("127.0.0.1:", port),
+                                   grpc::InsecureChannelCredentials(), args);
+}
+
+grpc::Status Info(grpc::Channel& channel, absl::Duration timeout) {
+  auto stub = depth::v1::DepthService::NewStub(
+      std::shared_ptr<grpc::Channel>(&channel, [](grpc::Channel*) {}));
+  grpc::ClientContext context;
+  context.set_deadline(absl::ToChronoTime(absl::Now() + timeout));
+  depth::v1::ServerInfo info;
+  return stub->GetServerInfo(&context, {}, &info);
+}
+
+// --max_concurrent_streams: an idle stream holds its connection's one slot,
+// so a call on that connection waits (here past its deadline) while other
+// connections are served; closing the stream frees the slot.
+TEST(TransportLimitsTest, ConcurrentStreamsPerConnectionAreBounded) {
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.transport.max_concurrent_streams = 1;
+  InProcessServer server(std::move(options));
+  ASSERT_TRUE(server.ok());
+  std::shared_ptr<grpc::Channel> held = OwnConnection(server.server().port());
+  ASSERT_TRUE(Info(*held, absl::Seconds(10)).ok());
+
+  auto stub = depth::v1::DepthService::NewStub(held);
+  grpc::ClientContext stream_context;
+  stream_context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(60)));
+  auto stream = stub->StreamStereo(&stream_context);
+  EXPECT_EQ(Info(*held, absl::Seconds(1)).error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_TRUE(Info(*OwnConnection(server.server().port()), absl::Seconds(10)).ok());
+  stream->WritesDone();
+  StereoResponse ignored;
+  while (stream->Read(&ignored)) {
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+  EXPECT_TRUE(Info(*held, absl::Seconds(10)).ok());
+}
+
+// --max_connection_idle_s: a connection with no call open is closed by the
+// server (the channel falls back to IDLE), so idle clients hold nothing.
+TEST(TransportLimitsTest, IdleConnectionsAreClosed) {
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.transport.max_connection_idle_s = 1;
+  InProcessServer server(std::move(options));
+  ASSERT_TRUE(server.ok());
+  std::shared_ptr<grpc::Channel> channel = OwnConnection(server.server().port());
+  ASSERT_TRUE(Info(*channel, absl::Seconds(10)).ok());
+  ASSERT_EQ(channel->GetState(false), GRPC_CHANNEL_READY);
+  const auto give_up = std::chrono::system_clock::now() + std::chrono::seconds(20);
+  while (channel->GetState(false) == GRPC_CHANNEL_READY &&
+         channel->WaitForStateChange(GRPC_CHANNEL_READY, give_up)) {
+  }
+  EXPECT_NE(channel->GetState(false), GRPC_CHANNEL_READY);
+}
+
+TEST(TransportLimitsTest, AQuotaThatCannotHoldOneMessageIsRefused) {
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.host = "127.0.0.1";
+  options.port = 0;
+  options.metrics_port = 0;
+  options.transport.memory_mb = 16;
+  const absl::Status s = server::DepthServer::Start(std::move(options)).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("--grpc_memory_mb must be 0 (no quota) or hold one "
+                             "--max_message_bytes (64 MiB)"),
+            std::string::npos)
+      << s;
+}
+
 // The process's own start: flag values gRPC or the decoder cannot hold are
 // refused naming the flag and the largest value, and the server exits 1.
 TEST(HostileClientProcessTest, ValuesBeyondWhatTheServerHoldsAreRefusedAtStart) {
@@ -72,6 +145,7 @@ TEST(HostileClientProcessTest, ValuesBeyondWhatTheServerHoldsAreRefusedAtStart) 
       {"--max_message_bytes=2147483648",
        "--max_message_bytes must be between 1 and 2147483647"},
       {"--max_pixels=1073741824", "--max_pixels must be between 1 and 536870912"},
+      {"--max_connection_age_s=-1", "--max_connection_age_s must be between 0 and 2147483"},
   };
   for (const auto& c : cases) {
     Subprocess server({BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
