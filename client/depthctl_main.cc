@@ -24,6 +24,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "client/calibration_files.h"
+#include "client/file_bytes.h"
 #include "client/cli/bench_command.h"
 #include "client/cli/calibrate_command.h"
 #include "client/cli/eval_command.h"
@@ -57,7 +58,10 @@ ABSL_FLAG(std::string, server, kClientDefaults.target,
 ABSL_FLAG(int64_t, deadline_ms, kClientDefaults.deadline_ms,
           "Deadline of each call in ms (0 = none; streams: none)");
 ABSL_FLAG(std::string, token, kClientDefaults.bearer_token,
-          "Bearer token sent as 'authorization: Bearer <token>'");
+          "Bearer token sent as 'authorization: Bearer <token>' (visible to other users in "
+          "`ps`: prefer --token_file)");
+ABSL_FLAG(std::string, token_file, "",
+          "File holding the bearer token (surrounding whitespace ignored); instead of --token");
 ABSL_FLAG(std::string, client_id, kClientDefaults.client_id,
           "Sent as depth-client-id: the caller the server shares its queues fairly with");
 ABSL_FLAG(bool, tls, kClientDefaults.tls.enabled, "Use TLS");
@@ -146,14 +150,29 @@ struct UsageError {
 };
 
 const std::vector<std::string> kConnectionFlags = {
-    "server", "deadline_ms", "token", "client_id", "tls", "tls_ca", "tls_cert",
+    "server", "deadline_ms", "token", "token_file", "client_id", "tls", "tls_ca", "tls_cert",
     "tls_key", "tls_server_name", "retries", "keepalive_ms", "max_message_mb"};
+
+// --token, or the contents of --token_file (which keeps the secret out of
+// the process list).
+std::string TokenFromFlags() {
+  const std::string path = absl::GetFlag(FLAGS_token_file);
+  if (path.empty()) return absl::GetFlag(FLAGS_token);
+  if (!absl::GetFlag(FLAGS_token).empty()) {
+    throw UsageError{"give --token or --token_file, not both"};
+  }
+  absl::StatusOr<std::string> bytes = depth::client::ReadFileBytes(path);
+  if (!bytes.ok()) throw UsageError{absl::StrCat("--token_file: ", bytes.status().message())};
+  const std::string token(absl::StripAsciiWhitespace(*bytes));
+  if (token.empty()) throw UsageError{absl::StrCat("--token_file: ", path, " is empty")};
+  return token;
+}
 
 ClientOptions ClientFromFlags() {
   ClientOptions o;
   o.target = absl::GetFlag(FLAGS_server);
   o.deadline_ms = absl::GetFlag(FLAGS_deadline_ms);
-  o.bearer_token = absl::GetFlag(FLAGS_token);
+  o.bearer_token = TokenFromFlags();
   o.client_id = absl::GetFlag(FLAGS_client_id);
   o.tls.enabled = absl::GetFlag(FLAGS_tls);
   o.tls.root_certs_path = absl::GetFlag(FLAGS_tls_ca);

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <vector>
 
+#include <openssl/crypto.h>
 #include <openssl/sha.h>
 
 #include "absl/strings/ascii.h"
@@ -16,13 +17,18 @@
 namespace depth::server {
 namespace {
 
+std::array<unsigned char, SHA256_DIGEST_LENGTH> Sha256(absl::string_view text) {
+  std::array<unsigned char, SHA256_DIGEST_LENGTH> digest;
+  SHA256(reinterpret_cast<const unsigned char*>(text.data()), text.size(), digest.data());
+  return digest;
+}
+
 // The name of a tenant the file does not name: derived from the token so
 // that it is stable across restarts, and hashed so that it reveals nothing.
 std::string DerivedTenantName(absl::string_view token) {
-  unsigned char digest[SHA256_DIGEST_LENGTH];
-  SHA256(reinterpret_cast<const unsigned char*>(token.data()), token.size(), digest);
+  const auto digest = Sha256(token);
   return absl::StrCat("token-", absl::BytesToHexString(absl::string_view(
-                                    reinterpret_cast<const char*>(digest), 4)));
+                                    reinterpret_cast<const char*>(digest.data()), 4)));
 }
 
 // The largest weight: far beyond any useful ratio, small enough that
@@ -71,24 +77,34 @@ absl::StatusOr<TenantTable> TenantTable::Parse(absl::string_view text, absl::str
       if (!max.ok()) return error(max.status().message());
       tenant.max_priority = *max;
     }
-    if (table.token_to_tenant_.contains(token)) return error("a token listed twice");
+    const Digest digest = Sha256(token);
+    for (const Token& listed : table.tokens_) {
+      if (listed.digest == digest) return error("a token listed twice");
+    }
     auto [existing, inserted] = table.tenants_.try_emplace(tenant.name, tenant);
     if (!inserted && (existing->second.weight != tenant.weight ||
                       existing->second.max_priority != tenant.max_priority)) {
       return error(absl::StrCat("tenant '", tenant.name,
                                 "' is given another weight or highest priority than before"));
     }
-    table.token_to_tenant_.emplace(token, tenant.name);
+    table.tokens_.push_back({digest, tenant.name});
   }
-  if (table.token_to_tenant_.empty()) {
+  if (table.tokens_.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(source, ": no token"));
   }
   return table;
 }
 
 const Tenant* TenantTable::FindByToken(absl::string_view token) const {
-  auto it = token_to_tenant_.find(token);
-  return it == token_to_tenant_.end() ? nullptr : FindByName(it->second);
+  const Digest digest = Sha256(token);
+  const std::string* tenant = nullptr;
+  for (const Token& listed : tokens_) {
+    // Every digest is compared: the time does not depend on which matched.
+    if (CRYPTO_memcmp(listed.digest.data(), digest.data(), digest.size()) == 0) {
+      tenant = &listed.tenant;
+    }
+  }
+  return tenant == nullptr ? nullptr : FindByName(*tenant);
 }
 
 const Tenant* TenantTable::FindByName(absl::string_view name) const {

@@ -13,7 +13,9 @@
 #ifndef DEPTH_SERVER_SERVICE_TENANTS_H_
 #define DEPTH_SERVER_SERVICE_TENANTS_H_
 
+#include <array>
 #include <string>
+#include <vector>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
@@ -38,13 +40,20 @@ class TenantTable {
   // two lines that disagree on a tenant; a file with no token is one too.
   static absl::StatusOr<TenantTable> Parse(absl::string_view text, absl::string_view source);
 
-  // Null for an unknown token / name.
+  // Null for an unknown token / name. A token is found in time independent
+  // of its content: its SHA-256 is compared (CRYPTO_memcmp) with every
+  // listed token's, so no early exit tells an attacker how much matched.
   const Tenant* FindByToken(absl::string_view token) const;
   const Tenant* FindByName(absl::string_view name) const;
-  size_t token_count() const { return token_to_tenant_.size(); }
+  size_t token_count() const { return tokens_.size(); }
 
  private:
-  absl::flat_hash_map<std::string, std::string> token_to_tenant_;
+  using Digest = std::array<unsigned char, 32>;
+  struct Token {
+    Digest digest;
+    std::string tenant;
+  };
+  std::vector<Token> tokens_;
   absl::flat_hash_map<std::string, Tenant> tenants_;
 };
 

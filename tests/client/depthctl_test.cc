@@ -246,6 +246,30 @@ TEST(DepthctlTlsTest, ConnectsWithMutualTlsFlags) {
   EXPECT_EQ(server.service().authorizations(), std::vector<std::string>{"Bearer t"});
 }
 
+TEST(DepthctlTlsTest, TokenFileKeepsTheSecretOutOfTheCommandLine) {
+  FakeServer server(testing::MutualTlsCredentials());
+  const std::filesystem::path dir = depth::testing::FreshTestDirectory();
+  const std::string token_file = (dir / "token").string();
+  std::ofstream(token_file) << "  file-secret\n";
+  const std::string tls = absl::StrCat(
+      " --tls --tls_ca=", testing::TlsFile("ca.pem"), " --tls_cert=", testing::TlsFile("client.pem"),
+      " --tls_key=", testing::TlsFile("client.key"), " --tls_server_name=depth-server.test");
+  CliRun run = Depthctl(absl::StrCat("info --server=", server.address(), tls,
+                                     " --token_file=", token_file));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_EQ(server.service().authorizations(), std::vector<std::string>{"Bearer file-secret"});
+
+  run = Depthctl(absl::StrCat("info --server=", server.address(), tls, " --token=t --token_file=",
+                              token_file));
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  EXPECT_TRUE(Contains(run.output, "give --token or --token_file, not both")) << run.output;
+  run = Depthctl(absl::StrCat("info --server=", server.address(), tls, " --token_file=",
+                              (dir / "missing").string()));
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  EXPECT_TRUE(Contains(run.output, "--token_file: ")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "missing")) << run.output;
+}
+
 TEST_F(DepthctlTest, UnreachableServerIsNamed) {
   const CliRun run = Depthctl("info --server=127.0.0.1:1 --retries=1");
   EXPECT_EQ(run.exit_code, 1);

@@ -1,11 +1,12 @@
 """TLS, mutual TLS, tokens, round robin and a server killed mid-call."""
+import sys
 import threading
 import time
 
 import grpc
 import pytest
 
-from conftest import TLS_SERVER_NAME, TOKEN, textured_pair, tls_file, tokens_file
+from conftest import TLS_SERVER_NAME, TOKEN, run, textured_pair, tls_file, tokens_file
 from depth_client import DepthClient, DepthError
 
 
@@ -26,6 +27,26 @@ def test_tls_with_tokens(start_server, tmp_path, small_pair):
         with pytest.raises(DepthError) as error:
             plaintext.server_info()
         assert error.value.code == grpc.StatusCode.UNAVAILABLE
+
+
+def test_token_file_from_the_library_and_the_cli(start_server, tmp_path):
+    server = start_server(f"--tls_cert={tls_file('server.pem')}",
+                          f"--tls_key={tls_file('server.key')}",
+                          f"--auth_token_file={tokens_file(tmp_path)}")
+    token_file = tmp_path / "token"
+    token_file.write_text(f"  {TOKEN}\n")
+    secure = dict(tls=True, ca=tls_file("ca.pem"), server_name=TLS_SERVER_NAME)
+    with DepthClient(server.address, token_file=str(token_file), **secure) as client:
+        assert client.server_info().stereo_model.engine == "sgbm"
+    with pytest.raises(ValueError, match="token, token_file"):
+        DepthClient(server.address, token="x", token_file=str(token_file), **secure)
+    with pytest.raises(ValueError, match="token_file: cannot read"):
+        DepthClient(server.address, token_file=str(tmp_path / "missing"), **secure)
+    cli = run([sys.executable, "-m", "depth_client", "info", f"--server={server.address}",
+               "--tls", f"--tls_ca={tls_file('ca.pem')}",
+               f"--tls_server_name={TLS_SERVER_NAME}", f"--token_file={token_file}"])
+    assert cli.returncode == 0, cli.stderr
+    assert "engine: sgbm" in cli.stdout
 
 
 def test_mutual_tls_needs_the_client_certificate(start_server):

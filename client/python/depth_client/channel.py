@@ -30,6 +30,9 @@ class ChannelSettings:
     key: Optional[str] = None
     server_name: Optional[str] = None
     token: Optional[str] = None
+    # A file holding the token (read once, surrounding whitespace stripped),
+    # so that it stays out of command lines and the process list.
+    token_file: Optional[str] = None
     # Sent as depth-client-id: without tokens the server tells callers apart
     # by it (else by their address) to share its queues fairly.
     client_id: Optional[str] = None
@@ -39,6 +42,16 @@ class ChannelSettings:
     retries: int = 3
     max_message_mb: int = 64
     keepalive_ms: int = 0
+
+    def __post_init__(self) -> None:
+        if self.token_file is None:
+            return
+        if self.token:
+            raise ValueError("token, token_file: give one of them, not both")
+        token = _read(self.token_file, "token_file").decode("utf-8", "replace").strip()
+        if not token:
+            raise ValueError(f"token_file: {os.fspath(self.token_file)} is empty")
+        object.__setattr__(self, "token", token)
 
     def validate(self) -> None:
         if not isinstance(self.target, str) or not self.target:

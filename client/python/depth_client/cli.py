@@ -48,7 +48,11 @@ def _connection_flags(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--deadline_ms", type=int, default=round((defaults.deadline_s or 0) * 1000),
                        help="Deadline of each call in ms (0 = none)")
     group.add_argument("--token", default="",
-                       help="Bearer token sent as 'authorization: Bearer <token>'")
+                       help="Bearer token sent as 'authorization: Bearer <token>' (visible to "
+                            "other users in `ps`: prefer --token_file)")
+    group.add_argument("--token_file", default="",
+                       help="File holding the bearer token (surrounding whitespace ignored); "
+                            "instead of --token")
     # absl style: --tls, --tls=true, --notls.
     group.add_argument("--client_id", default="",
                        help="Sent as depth-client-id: the caller the server shares its queues "
@@ -120,7 +124,8 @@ def _parser() -> argparse.ArgumentParser:
 def _client(args: argparse.Namespace) -> DepthClient:
     return DepthClient(args.server, tls=args.tls, ca=args.tls_ca or None,
                        cert=args.tls_cert or None, key=args.tls_key or None,
-                       token=args.token or None, client_id=args.client_id or None,
+                       token=args.token or None, token_file=args.token_file or None,
+                       client_id=args.client_id or None,
                        deadline_s=args.deadline_ms / 1000.0,
                        retries=args.retries, max_message_mb=args.max_message_mb,
                        server_name=args.tls_server_name or None, keepalive_ms=args.keepalive_ms)

@@ -21,6 +21,19 @@ TEST(TenantTableTest, ATokenAloneKeepsTheOldMeaning) {
             tenant->name);
 }
 
+TEST(TenantTableTest, OnlyTheWholeTokenMatchesAmongSeveral) {
+  absl::StatusOr<TenantTable> table =
+      TenantTable::Parse("alpha-token a\nbeta-token b # second\ngamma-token c\n", "t.txt");
+  ASSERT_TRUE(table.ok()) << table.status();
+  EXPECT_EQ(table->token_count(), 3u);
+  EXPECT_EQ(table->FindByToken("alpha-token")->name, "a");
+  EXPECT_EQ(table->FindByToken("beta-token")->name, "b");
+  EXPECT_EQ(table->FindByToken("gamma-token")->name, "c");
+  for (const char* near : {"beta-toke", "beta-token ", "Beta-token", "", "beta-token # second"}) {
+    EXPECT_EQ(table->FindByToken(near), nullptr) << near;
+  }
+}
+
 TEST(TenantTableTest, TenantWeightAndHighestClass) {
   absl::StatusOr<TenantTable> table = TenantTable::Parse(
       "tok-a robots 2.5 HIGH   # the fleet\n"
