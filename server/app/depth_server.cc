@@ -1,6 +1,7 @@
 #include "server/app/depth_server.h"
 
 #include <algorithm>
+#include <climits>
 #include <future>
 #include <thread>
 #include <utility>
@@ -8,10 +9,12 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/resource_quota.h>
 #include <opencv2/core.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "server/codec/image_decoding.h"
 #include "server/codec/rectifier.h"
 #include "server/scheduling/memory_limit.h"
 
@@ -81,15 +84,48 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
   if (limits.default_iterations < 1 || limits.default_iterations > limits.max_iterations) {
     return absl::InvalidArgumentError("--iters must be between 1 and --max_iters");
   }
-  if (limits.image.max_pixels < 1) return absl::InvalidArgumentError("--max_pixels must be >= 1");
+  if (limits.image.max_pixels < 1 || limits.image.max_pixels > kMaxPixelsLimit) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max_pixels must be between 1 and ", kMaxPixelsLimit,
+                     " (the decoder's int arithmetic)"));
+  }
+  if (limits.image.max_jpeg_scans < 1) {
+    return absl::InvalidArgumentError("--max_jpeg_scans must be >= 1");
+  }
   if (options.max_memory_mb < 0 && options.max_memory_mb != kAutoMemoryBudget) {
     return absl::InvalidArgumentError("--max_memory_mb must be >= 0 (or -1: automatic)");
   }
   if (options.service.stream_window < 1) {
     return absl::InvalidArgumentError("--stream_window must be >= 1");
   }
-  if (options.max_message_bytes < 1) {
-    return absl::InvalidArgumentError("--max_message_bytes must be >= 1");
+  // gRPC holds the limit in an int.
+  if (options.max_message_bytes < 1 || options.max_message_bytes > INT_MAX) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--max_message_bytes must be between 1 and ", INT_MAX, " (the largest gRPC holds)"));
+  }
+  const TransportLimits& transport = options.transport;
+  const int64_t message_mb = (options.max_message_bytes + (1 << 20) - 1) >> 20;
+  if (transport.memory_mb < 0 || (transport.memory_mb > 0 && transport.memory_mb < message_mb)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--grpc_memory_mb must be 0 (no quota) or hold one --max_message_bytes (",
+        message_mb, " MiB)"));
+  }
+  const struct {
+    const char* flag;
+    int64_t value;
+  } non_negative[] = {
+      {"--max_concurrent_streams", transport.max_concurrent_streams},
+      {"--max_connection_idle_s", transport.max_connection_idle_s},
+      {"--max_connection_age_s", transport.max_connection_age_s},
+      {"--max_connection_age_grace_s", transport.max_connection_age_grace_s},
+      {"--min_ping_interval_ms", transport.min_ping_interval_ms},
+  };
+  for (const auto& v : non_negative) {
+    // Seconds become gRPC's int milliseconds.
+    if (v.value < 0 || v.value > INT_MAX / 1000) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(v.flag, " must be between 0 and ", INT_MAX / 1000));
+    }
   }
   if (options.executor.threads < 1) {
     return absl::InvalidArgumentError("--decode_threads must be >= 1");
@@ -129,6 +165,34 @@ absl::Status ResolveAutomaticSettings(const ComputeDevice& stereo_device,
     }
   }
   return absl::OkStatus();
+}
+
+void ApplyTransportLimits(const TransportLimits& limits, grpc::ServerBuilder& builder) {
+  if (limits.memory_mb > 0) {
+    grpc::ResourceQuota quota("depth_server");
+    quota.Resize(size_t(limits.memory_mb) << 20);
+    builder.SetResourceQuota(quota);
+  }
+  if (limits.max_concurrent_streams > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, limits.max_concurrent_streams);
+  }
+  if (limits.max_connection_idle_s > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS,
+                               limits.max_connection_idle_s * 1000);
+  }
+  if (limits.max_connection_age_s > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, limits.max_connection_age_s * 1000);
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS,
+                               limits.max_connection_age_grace_s > 0
+                                   ? limits.max_connection_age_grace_s * 1000
+                                   : INT_MAX);
+  }
+  if (limits.min_ping_interval_ms > 0) {
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                               limits.min_ping_interval_ms);
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  }
 }
 
 // What GetServerInfo reports: identities, limits, pools and admission.
@@ -240,6 +304,7 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
                            &port_);
   builder.SetMaxReceiveMessageSize(int(options.max_message_bytes));
   builder.SetMaxSendMessageSize(int(options.max_message_bytes));
+  ApplyTransportLimits(options.transport, builder);
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {
