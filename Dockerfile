@@ -29,6 +29,9 @@ RUN groupadd --system --gid 10001 depth \
  && mkdir -p /models
 COPY deploy/docker/entrypoint.sh /usr/local/bin/depth-entrypoint
 ENV PORT=50051 METRICS_PORT=9464 DEVICE=cpu STEREO_WEIGHTS="" VFM_WEIGHTS="" VFM_TORCHSCRIPT=""
+# The NVIDIA container runtime mounts the GPUs and the driver's compute
+# libraries only when asked; harmless on CPU nodes.
+ENV NVIDIA_VISIBLE_DEVICES=all NVIDIA_DRIVER_CAPABILITIES=compute,utility
 VOLUME /models
 EXPOSE 50051 9464
 USER depth

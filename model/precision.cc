@@ -1,5 +1,6 @@
 #include "model/precision.h"
 
+#include <ATen/Context.h>
 #include <ATen/autocast_mode.h>
 #include <torch/version.h>
 
@@ -80,6 +81,10 @@ AutocastScope::AutocastScope(Precision precision, const c10::Device& device)
       previous_dtype_(AutocastDtype(cuda_)) {
   CheckPrecisionSupported(precision, device);
   const bool enable = precision != Precision::kFloat32;
+  if (!enable) {
+    at::globalContext().setAllowTF32CuDNN(false);
+    at::globalContext().setAllowTF32CuBLAS(false);
+  }
   SetAutocast(cuda_, enable, enable ? ComputeDtype(precision) : previous_dtype_);
 }
 

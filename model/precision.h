@@ -30,7 +30,9 @@ void CheckPrecisionSupported(Precision precision, const c10::Device& device);
 
 // Runs this thread's operations on `device`'s type at `precision` while alive:
 // autocast to its 16-bit type, or autocast off for fp32 (so a scope can keep
-// a step of a 16-bit run exact). The previous state comes back afterwards;
+// a step of a 16-bit run exact). fp32 also turns TF32 off for the process:
+// LibTorch runs fp32 cuDNN convolutions in TF32 by default on recent GPUs,
+// about 1e-3 off the reference; 16-bit precisions leave the flags alone. The previous state comes back afterwards;
 // leaving the outermost autocast drops the 16-bit weight copies it cached.
 // Not movable: one per scope.
 class AutocastScope {

@@ -4,7 +4,10 @@
 # LibTorch inside that PyTorch (-DDEPTH_BUILD_SERVICE=OFF: no gRPC or OpenCV
 # needed), checks fp32 parity on the device when the seeded fixtures are
 # given, then times Stereo Anywhere (seeded or random weights) and a randomly
-# initialised Depth Anything v2 vitl in each precision. Prints key=value lines.
+# initialised Depth Anything v2 vitl in each precision. Prints key=value lines:
+# the machine first (GPU, driver, CUDA and LibTorch versions), then each
+# precision's figures prefixed with it (fp32_stereo_forward_ms=...). A failed
+# parity check is reported (parity_ok=0) and the timings still run.
 #
 #   scripts/gpu_bench.sh [FIXTURE_DIR]    FIXTURE_DIR holds stereoanywhere_seeded.pth
 #                                         and pipeline_shared.safetensors
@@ -31,21 +34,35 @@ cmake -S . -B "$BUILD_DIR" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release -DDEPTH_
 cmake --build "$BUILD_DIR" --target depth_model_bench -j"$(nproc)" >"$BUILD_DIR/build.log" 2>&1 ||
   { tail -50 "$BUILD_DIR/build.log"; exit 1; }
 bench=$BUILD_DIR/bin/depth_model_bench
+
+if command -v nvidia-smi >/dev/null; then
+  nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader |
+    head -n 1 | awk -F', ' '{print "gpu=" $1; print "driver=" $2; print "gpu_memory=" $3}'
+else
+  echo "gpu=none (no nvidia-smi)"
+fi
+python3 -c 'import torch; print(f"libtorch={torch.__version__}\ncuda={torch.version.cuda}")'
 echo "libtorch_prefix=$LIBTORCH_PREFIX"
 
 stereo=()
 if [ -n "$FIXTURES" ]; then
   stereo=(--stereo_weights="$FIXTURES/stereoanywhere_seeded.pth")
   echo "# fp32 parity on $DEVICE against the reference fixture"
-  "$bench" --device="$DEVICE" "${stereo[@]}" --height=64 --width=128 --iters=2 --repeats=1 \
-    --parity_fixture="$FIXTURES/pipeline_shared.safetensors"
+  if "$bench" --device="$DEVICE" "${stereo[@]}" --height=64 --width=128 --iters=2 --repeats=1 \
+    --parity_fixture="$FIXTURES/pipeline_shared.safetensors" | sed 's/^/parity_/'; then
+    echo "parity_ok=1"
+  else
+    echo "parity_ok=0"
+  fi
+else
+  echo "# no fixtures: parity skipped (carry ../shared/fixtures/stereoanywhere, 57 MB, and pass its path)"
 fi
 
 for precision in $PRECISIONS; do
   echo "# $precision: Stereo Anywhere ${SIZE}x${SIZE}, $ITERS iterations, + DAv2 vitl (random) at 518"
   "$bench" --device="$DEVICE" --precision="$precision" "${stereo[@]}" --height="$SIZE" \
     --width="$SIZE" --iters="$ITERS" --repeats="$REPEATS" --vfm_encoder=vitl --vfm_input_size=518 |
-    tee "$BUILD_DIR/$precision.txt"
-  awk -F= -v p="$precision" '/^stereo_forward_ms=/ {s = $2} /^vfm_forward_ms=/ {v = $2}
+    sed "s/^\([a-z0-9_]*=\)/${precision}_\1/" | tee "$BUILD_DIR/$precision.txt"
+  awk -F= -v p="$precision" '$1 == p "_stereo_forward_ms" {s = $2} $1 == p "_vfm_forward_ms" {v = $2}
     END {printf "%s_stereo_plus_vfm_ms=%.2f\n", p, s + v}' "$BUILD_DIR/$precision.txt"
 done

@@ -15,16 +15,6 @@ nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel, int64_t stride = 1)
       nn::Conv2dOptions(in, out, kernel).stride(stride).padding(kernel / 2));
 }
 
-// Instance norm (no parameters), in place and in the input's memory layout
-// (at::instance_norm would copy channels-last maps to NCHW). Two passes (mean,
-// then the mean square of the centred maps) are as exact as the reference's
-// and, being plain vectorised reductions, several times faster than
-// var_mean's Welford loop.
-torch::Tensor InstanceNormInPlace(torch::Tensor x) {
-  x.sub_(x.mean({2, 3}, /*keepdim=*/true));
-  const torch::Tensor var = x.square().mean({2, 3}, /*keepdim=*/true);
-  return x.mul_(torch::rsqrt(var + 1e-5));
-}
 
 // `x` is a fresh convolution output, normalised in place; a folded batch norm
 // is already part of that convolution.
@@ -40,6 +30,14 @@ nn::BatchNorm2d MaybeBatchNorm(NormKind kind, int64_t channels) {
 }
 
 }  // namespace
+
+torch::Tensor InstanceNormInPlace(torch::Tensor x) {
+  x.sub_(x.mean({2, 3}, /*keepdim=*/true));
+  // fp16 ends at 65504: squares of values above 256 would overflow.
+  const torch::Tensor centred = x.scalar_type() == torch::kHalf ? x.to(torch::kFloat) : x;
+  const torch::Tensor var = centred.square().mean({2, 3}, /*keepdim=*/true);
+  return x.mul_(torch::rsqrt(var + 1e-5));
+}
 
 void FoldBatchNormIntoConv(nn::Conv2dImpl& conv,
                            const nn::BatchNorm2dImpl& norm) {

@@ -25,6 +25,13 @@ enum class NormKind {
 
 // Folds an eval-mode batch norm that follows `conv` (with bias) into its
 // weight and bias.
+// Instance norm (no parameters), in place and in the input's memory layout
+// (at::instance_norm would copy channels-last maps to NCHW). Two passes (mean,
+// then the mean square of the centred maps) are as exact as the reference's
+// and, being plain vectorised reductions, several times faster than
+// var_mean's Welford loop. The variance of fp16 maps is taken in fp32.
+torch::Tensor InstanceNormInPlace(torch::Tensor x);
+
 void FoldBatchNormIntoConv(torch::nn::Conv2dImpl& conv,
                            const torch::nn::BatchNorm2dImpl& norm);
 

@@ -16,7 +16,7 @@
 #include "absl/time/clock.h"
 #include "server/codec/image_decoding.h"
 #include "server/codec/rectifier.h"
-#include "server/scheduling/memory_limit.h"
+#include "server/scheduling/process_limits.h"
 
 namespace depth::server {
 namespace {
@@ -155,7 +155,8 @@ absl::Status ResolveAutomaticSettings(const ComputeDevice& stereo_device,
   } else {
     options.pipeline.memory_budget_bytes = options.max_memory_mb << 20;
   }
-  const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
+  const int cores =
+      ProcessCpuLimit(int(std::max(1u, std::thread::hardware_concurrency())));
   for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
     if (pool->batching.max_batch_size == kAutoBatchSize) {
       pool->batching.max_batch_size = stereo_device.is_cuda() ? 4 : 1;

@@ -7,7 +7,7 @@ add_library(depth_scheduling STATIC
   flow.cc
   largest_fit.cc
   memory_budget.cc
-  memory_limit.cc)
+  process_limits.cc)
 target_link_libraries(depth_scheduling PUBLIC depth_engine_api depth_server_base opencv_core
   opencv_imgproc absl::status absl::statusor absl::strings absl::synchronization absl::time
   absl::flat_hash_map absl::hash Threads::Threads)

@@ -80,6 +80,13 @@ class DeploymentTest(unittest.TestCase):
         self.assertEqual(gpu["name"], self.container["name"])
         self.assertEqual(gpu["resources"]["limits"]["nvidia.com/gpu"], 1)
         self.assertIn({"name": "DEVICE", "value": "cuda"}, gpu["env"])
+        self.assertEqual(patch["spec"]["template"]["spec"]["runtimeClassName"], "nvidia")
+
+    def test_gpu_variant_scales_on_waiting_work_not_cpu(self):
+        hpa = one("gpu/hpa-gpu.yaml", "HorizontalPodAutoscaler")
+        self.assertEqual(hpa["metadata"]["name"], one("base/hpa.yaml", "HorizontalPodAutoscaler")["metadata"]["name"])
+        self.assertEqual([m["type"] for m in hpa["spec"]["metrics"]], ["Pods"])
+        self.assertTrue(hpa["spec"]["metrics"][0]["pods"]["metric"]["name"].startswith("depth_"))
 
 
 class ServicesTest(unittest.TestCase):

@@ -1,5 +1,6 @@
 #include "model/precision.h"
 
+#include <ATen/Context.h>
 #include <ATen/autocast_mode.h>
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -26,6 +27,18 @@ TEST(PrecisionTest, Fp16NeedsCuda) {
   EXPECT_THROW(AutocastScope(Precision::kFloat16, torch::kCPU), PrecisionError);
   EXPECT_NO_THROW(CheckPrecisionSupported(Precision::kFloat16, torch::Device(torch::kCUDA)));
   EXPECT_NO_THROW(CheckPrecisionSupported(Precision::kBFloat16, torch::kCPU));
+}
+
+// TF32 would put fp32 convolutions on a GPU 1e-3 off the reference.
+TEST(PrecisionTest, Fp32TurnsTf32OffAnd16BitPrecisionsLeaveIt) {
+  at::globalContext().setAllowTF32CuDNN(true);
+  at::globalContext().setAllowTF32CuBLAS(true);
+  { const AutocastScope bf16(Precision::kBFloat16, torch::kCPU); }
+  EXPECT_TRUE(at::globalContext().allowTF32CuDNN());
+  EXPECT_TRUE(at::globalContext().allowTF32CuBLAS());
+  { const AutocastScope fp32(Precision::kFloat32, torch::kCPU); }
+  EXPECT_FALSE(at::globalContext().allowTF32CuDNN());
+  EXPECT_FALSE(at::globalContext().allowTF32CuBLAS());
 }
 
 TEST(PrecisionTest, Bf16ScopeConvolvesIn16BitsAndRestoresTheThreadState) {

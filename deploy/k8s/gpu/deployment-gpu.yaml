@@ -5,6 +5,8 @@ metadata:
 spec:
   template:
     spec:
+      # The NVIDIA container runtime (GPU Operator / nvidia-container-toolkit).
+      runtimeClassName: nvidia
       tolerations:
         - key: nvidia.com/gpu
           operator: Exists

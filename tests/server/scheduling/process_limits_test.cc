@@ -1,4 +1,4 @@
-#include "server/scheduling/memory_limit.h"
+#include "server/scheduling/process_limits.h"
 
 #include <gtest/gtest.h>
 
@@ -16,7 +16,7 @@ namespace fs = std::filesystem;
 // A fake root with /proc and /sys/fs/cgroup files.
 class FakeRoot {
  public:
-  FakeRoot() : root_(fs::temp_directory_path() / ("memory_limit_test_" + std::to_string(getpid()) +
+  FakeRoot() : root_(fs::temp_directory_path() / ("process_limits_test_" + std::to_string(getpid()) +
                                                   "_" + std::to_string(counter_++))) {
     fs::create_directories(root_);
     Write("proc/meminfo", "MemTotal:       16384000 kB\nMemFree:         1000 kB\n");
@@ -73,6 +73,37 @@ TEST(MemoryLimitTest, ThisMachineHasALimit) {
   const absl::StatusOr<int64_t> limit = ProcessMemoryLimitBytes();
   ASSERT_TRUE(limit.ok()) << limit.status();
   EXPECT_GT(*limit, int64_t{1} << 28);
+}
+
+TEST(CpuLimitTest, TheMachinesCpusWithoutAQuota) {
+  FakeRoot root;
+  root.Write("proc/self/cgroup", "0::/user.slice\n");
+  root.Write("sys/fs/cgroup/user.slice/cpu.max", "max 100000\n");
+  EXPECT_EQ(ProcessCpuLimit(16, root.path()), 16);
+  EXPECT_EQ(ProcessCpuLimit(16, "/no/such/root"), 16);
+}
+
+TEST(CpuLimitTest, ACgroupV2QuotaRoundsUpAndTheTightestBinds) {
+  FakeRoot root;
+  root.Write("proc/self/cgroup", "0::/kubepods/pod1/c1\n");
+  root.Write("sys/fs/cgroup/kubepods/pod1/c1/cpu.max", "250000 100000\n");  // 2.5 CPUs
+  EXPECT_EQ(ProcessCpuLimit(16, root.path()), 3);
+  root.Write("sys/fs/cgroup/kubepods/pod1/cpu.max", "150000 100000\n");
+  EXPECT_EQ(ProcessCpuLimit(16, root.path()), 2);
+  // Never more than the machine has, never less than one.
+  EXPECT_EQ(ProcessCpuLimit(1, root.path()), 1);
+  root.Write("sys/fs/cgroup/kubepods/cpu.max", "10000 100000\n");
+  EXPECT_EQ(ProcessCpuLimit(16, root.path()), 1);
+}
+
+TEST(CpuLimitTest, CgroupV1CfsQuota) {
+  FakeRoot root;
+  root.Write("proc/self/cgroup", "5:memory:/docker/abc\n4:cpu,cpuacct:/docker/abc\n");
+  root.Write("sys/fs/cgroup/cpu,cpuacct/docker/abc/cpu.cfs_quota_us", "400000\n");
+  root.Write("sys/fs/cgroup/cpu,cpuacct/docker/abc/cpu.cfs_period_us", "100000\n");
+  root.Write("sys/fs/cgroup/cpu,cpuacct/cpu.cfs_quota_us", "-1\n");  // the root: none
+  root.Write("sys/fs/cgroup/cpu,cpuacct/cpu.cfs_period_us", "100000\n");
+  EXPECT_EQ(ProcessCpuLimit(16, root.path()), 4);
 }
 
 }  // namespace
