@@ -60,6 +60,18 @@ class SgbmServerTest : public ::testing::Test {
 
   std::string Path(const std::string& relative) const { return (dir_ / relative).string(); }
 
+  // `depthctl calibrate` on OpenCV's 13 chessboard pairs into calib.yml, read
+  // back. The test asserts on what it returns.
+  absl::StatusOr<client::CalibrationFile> CalibrateChessboardPairs() {
+    std::string output;
+    const int code = Depthctl({"calibrate", "--left_glob=" + (kOpenCvData / "left*[0-9].jpg").string(),
+                               "--right_glob=" + (kOpenCvData / "right*[0-9].jpg").string(),
+                               "--board=9x6", "--square=0.025", "--out=" + Path("calib.yml")},
+                              &output);
+    if (code != 0) return absl::InternalError("depthctl calibrate failed: " + output);
+    return client::ReadCalibrationFile(Path("calib.yml"));
+  }
+
   fs::path dir_;
   std::unique_ptr<Subprocess> server_;
   std::string address_;
@@ -191,11 +203,7 @@ TEST_F(SgbmServerTest, RectifiedAloeCalibGivesMetricDepthAndPointsNeedsServerCal
 TEST_F(SgbmServerTest, RawChessboardPairWithItsCalibrationNeedsServerCalibration) {
   if (!fs::exists(kOpenCvData / "left01.jpg")) GTEST_SKIP() << "opencv-doc's chessboard pairs are not installed";
   std::string output;
-  ASSERT_EQ(Depthctl({"calibrate", "--left_glob=" + (kOpenCvData / "left*[0-9].jpg").string(),
-                      "--right_glob=" + (kOpenCvData / "right*[0-9].jpg").string(), "--board=9x6",
-                      "--square=0.025", "--out=" + Path("calib.yml")},
-                     &output), 0) << output;
-  absl::StatusOr<client::CalibrationFile> calib = client::ReadCalibrationFile(Path("calib.yml"));
+  absl::StatusOr<client::CalibrationFile> calib = CalibrateChessboardPairs();
   ASSERT_TRUE(calib.ok()) << calib.status();
 
   const std::string left = (kOpenCvData / "left01.jpg").string();
@@ -285,11 +293,7 @@ void WriteRosCameraInfo(const std::string& path, const std::string& name, const 
 TEST_F(SgbmServerTest, RosCameraInfoPairGivesTheDepthOfTheOpenCvYamlNeedsServerCalibration) {
   if (!fs::exists(kOpenCvData / "left01.jpg")) GTEST_SKIP() << "opencv-doc's chessboard pairs are not installed";
   std::string output;
-  ASSERT_EQ(Depthctl({"calibrate", "--left_glob=" + (kOpenCvData / "left*[0-9].jpg").string(),
-                      "--right_glob=" + (kOpenCvData / "right*[0-9].jpg").string(), "--board=9x6",
-                      "--square=0.025", "--out=" + Path("calib.yml")},
-                     &output), 0) << output;
-  absl::StatusOr<client::CalibrationFile> calib = client::ReadCalibrationFile(Path("calib.yml"));
+  absl::StatusOr<client::CalibrationFile> calib = CalibrateChessboardPairs();
   ASSERT_TRUE(calib.ok()) << calib.status();
   const client::CalibrationMatrices m = client::ToOpenCv(calib->calibration);
   const cv::Size size(640, 480);
