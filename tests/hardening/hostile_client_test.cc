@@ -151,9 +151,10 @@ TEST(HostileClientProcessTest, ValuesBeyondWhatTheServerHoldsAreRefusedAtStart) 
     Subprocess server({BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
                        "--metrics_port=0", "--stereo_engine=sgbm", c.flag});
     ASSERT_TRUE(server.started());
-    // A server that wrongly starts is killed rather than waited for.
+    // A server that wrongly starts is killed rather than waited for. Other
+    // lines may come first (a sanitizer build warns about the allocator).
     const bool refused =
-        server.WaitForLine("depth_server: |listening on port", std::chrono::seconds(60)) &&
+        server.WaitForLine(c.expected + "|listening on port", std::chrono::seconds(60)) &&
         server.output().find(c.expected) != std::string::npos;
     if (!refused) server.Signal(SIGKILL);
     EXPECT_TRUE(refused) << c.flag << ": " << server.output();
