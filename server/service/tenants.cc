@@ -41,9 +41,10 @@ absl::StatusOr<Priority> ParsePriorityName(absl::string_view name) {
   std::string lower = absl::AsciiStrToLower(name);
   absl::string_view bare = lower;
   absl::ConsumePrefix(&bare, "priority_");
-  if (bare == "high") return Priority::kHigh;
-  if (bare == "normal") return Priority::kNormal;
-  if (bare == "background") return Priority::kBackground;
+  // The names are the scheduling classes' own (metric labels too).
+  for (int c = 0; c < kPriorityClasses; ++c) {
+    if (bare == PriorityName(Priority(c))) return Priority(c);
+  }
   return absl::InvalidArgumentError(
       absl::StrCat("unknown priority '", name, "' (high, normal or background)"));
 }
