@@ -1,7 +1,7 @@
 # The composition root. depth_server_app wires a server from options and an
 # engine builder (no LibTorch: tests give it fakes); depth_engine_builder
 # builds the configured engines (LibTorch); main.cc joins the two.
-add_library(depth_server_app STATIC depth_server.cc engine_config.cc)
+add_library(depth_server_app STATIC depth_server.cc engine_config.cc pair_sizes.cc)
 target_link_libraries(depth_server_app PUBLIC
   depth_service depth_codec depth_scheduling depth_engine_api
   gRPC::grpc++ gRPC::grpc++_reflection absl::status absl::statusor absl::strings absl::time)

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <climits>
-#include <future>
 #include <thread>
 #include <utility>
 
@@ -41,29 +40,6 @@ void FillPoolInfo(const WorkerPoolOptions& pool, depth::v1::PoolInfo* out) {
   out->set_max_queue(uint32_t(pool.batching.max_queue));
 }
 
-// Runs one small pair through the pipeline so that first requests do not pay
-// for lazy initialisation. Without a VFM, an engine that needs mono maps gets
-// synthetic ones, as a client would send.
-absl::Status WarmUp(DepthPipeline& pipeline, const ServiceOptions& service) {
-  StereoJob job;
-  cv::Mat left(64, 128, CV_8UC3);
-  cv::randu(left, 0, 255);
-  job.input.left_rgb = left;
-  job.input.right_rgb = left.clone();
-  if (pipeline.stereo_engine().NeedsMono() && !pipeline.has_vfm()) {
-    cv::Mat ramp(64, 128, CV_32F);
-    for (int x = 0; x < ramp.cols; ++x) ramp.col(x).setTo(float(x) / float(ramp.cols - 1));
-    job.input.mono_left = ramp;
-    job.input.mono_right = ramp.clone();
-  }
-  job.input.iterations = int(service.limits.default_iterations);
-  std::promise<absl::Status> done;
-  absl::Status submitted = pipeline.SubmitStereo(
-      std::move(job), [&done](absl::StatusOr<StereoJobResult> r) { done.set_value(r.status()); });
-  if (!submitted.ok()) return submitted;
-  return done.get_future().get();
-}
-
 }  // namespace
 
 DepthServerOptions::DepthServerOptions() {
@@ -71,6 +47,8 @@ DepthServerOptions::DepthServerOptions() {
     pool->batching.max_batch_size = kAutoBatchSize;
     pool->threads_per_worker = kAutoThreads;
   }
+  // VGA, what most robot stereo cameras send.
+  pipeline.warm_up.sizes = {cv::Size(640, 480)};
 }
 
 namespace {
@@ -265,9 +243,6 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   auto pipeline =
       DepthPipeline::Create(options.pipeline, *std::move(engines), server->metrics_.get());
   if (!pipeline.ok()) return pipeline.status();
-  if (absl::Status s = WarmUp(**pipeline, options.service); !s.ok()) {
-    return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
-  }
 
   server->info_ = BuildServerInfo(options, **pipeline);
   server->metrics_->SetModelInfo("stereo", (*pipeline)->stereo_engine().Identity());

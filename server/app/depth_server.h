@@ -106,7 +106,8 @@ struct DepthServerOptions {
   // A pool's batching.max_batch_size of kAutoBatchSize (the default here)
   // picks it from the engine's device: 1 on the CPU (a batch only loses the
   // VFM / stereo overlap there: measured slower per request), 4 on a GPU;
-  // threads_per_worker of kAutoThreads (the default) is cores / workers.
+  // threads_per_worker of kAutoThreads (the default) is cores / workers;
+  // every worker warms up at 640x480 (warm_up.sizes).
   PipelineOptions pipeline;
   ServiceOptions service;
   // The executor decoding requests and completing responses off gRPC's

@@ -11,6 +11,7 @@
 #include "model/host_memory.h"
 #include "server/app/depth_server.h"
 #include "server/app/engine_builder.h"
+#include "server/app/pair_sizes.h"
 #include "server/engine_api/compute_options.h"
 
 namespace {
@@ -105,6 +106,11 @@ ABSL_FLAG(std::string, auth_token_file, "",
           "Accepted bearer tokens, one per line: TOKEN [TENANT [WEIGHT [MAX_PRIORITY]]] "
           "(needs TLS)");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
+ABSL_FLAG(depth::server::PairSizes, warmup_sizes,
+          depth::server::PairSizes{Defaults().pipeline.warm_up.sizes},
+          "Pair sizes (WIDTHxHEIGHT,...) every worker computes once before the server reports "
+          "SERVING, so that first calls at those sizes do not pay for lazy initialisation; "
+          "none: no warm-up");
 ABSL_FLAG(int, lame_duck_ms, 1000,
           "On SIGTERM, how long new calls are refused with UNAVAILABLE (retryable on another "
           "replica) before the transport closes; part of the drain timeout");
@@ -172,6 +178,7 @@ int main(int argc, char** argv) {
   options.service.max_inflight_per_client = absl::GetFlag(FLAGS_max_inflight_per_client);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
+  options.pipeline.warm_up.sizes = absl::GetFlag(FLAGS_warmup_sizes).sizes;
   options.build_engines = depth::server::BuildEngines;
 
   auto server = depth::server::DepthServer::Start(std::move(options));

@@ -15,7 +15,8 @@ std::optional<IterationCost> IterationCostModel::Estimate(const ResolutionKey& k
   absl::MutexLock lock(&mu_);
   // A lookup never inserts: unseen sizes must not evict the learned ones.
   const Entry* e = entries_.Find(key);
-  if (e == nullptr || !e->seen_prepare || !e->seen_iteration || !e->seen_finish) {
+  if (e == nullptr || e->prepare_samples < 2 || e->iteration_samples < 2 ||
+      e->finish_samples < 2) {
     return std::nullopt;
   }
   return e->cost;
@@ -25,11 +26,16 @@ void IterationCostModel::Observe(const ResolutionKey& key, absl::Duration Iterat
                                  absl::Duration d) {
   absl::MutexLock lock(&mu_);
   Entry& e = entries_.GetOrCreate(key, [] { return Entry{}; });
-  bool& seen = field == &IterationCost::prepare     ? e.seen_prepare
-               : field == &IterationCost::finish    ? e.seen_finish
-                                                    : e.seen_iteration;
-  e.cost.*field = seen ? (1 - smoothing_) * (e.cost.*field) + smoothing_ * d : d;
-  seen = true;
+  int& samples = field == &IterationCost::prepare  ? e.prepare_samples
+                 : field == &IterationCost::finish ? e.finish_samples
+                                                   : e.iteration_samples;
+  // The first sample is discarded (see Estimate), the second starts the mean.
+  if (samples == 1) {
+    e.cost.*field = d;
+  } else if (samples > 1) {
+    e.cost.*field = (1 - smoothing_) * (e.cost.*field) + smoothing_ * d;
+  }
+  ++samples;
 }
 
 BudgetedRun RunWithinBudget(IterationCostModel& model, const ResolutionKey& key,

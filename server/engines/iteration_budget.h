@@ -44,7 +44,10 @@ class IterationCostModel {
   IterationCostModel() : IterationCostModel(Options{}) {}
   explicit IterationCostModel(const Options& options);
 
-  // Empty until the key has been observed once completely.
+  // Empty until each stage of the key has been observed twice: the first
+  // sample of a stage is discarded, since the first run at a size also pays
+  // for one-time set-up (kernel and primitive selection, workspaces) that
+  // later runs do not.
   std::optional<IterationCost> Estimate(const ResolutionKey& key) const;
 
   void ObservePrepare(const ResolutionKey& key, absl::Duration d) { Observe(key, &IterationCost::prepare, d); }
@@ -56,7 +59,8 @@ class IterationCostModel {
  private:
   struct Entry {
     IterationCost cost;
-    bool seen_prepare = false, seen_iteration = false, seen_finish = false;
+    // Samples observed per stage, the discarded first one included.
+    int prepare_samples = 0, iteration_samples = 0, finish_samples = 0;
   };
   using CostCache = LruCache<ResolutionKey, Entry>;
   void Observe(const ResolutionKey& key, absl::Duration IterationCost::*field, absl::Duration d);

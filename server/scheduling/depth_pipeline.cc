@@ -16,19 +16,83 @@ namespace {
 
 std::string SizeKey(const cv::Mat& image) { return absl::StrCat(image.cols, "x", image.rows); }
 
-// A pool whose workers each wrap one engine instance of `factory` in a Runner.
+// One warm-up computation and its memory estimate.
+template <typename In>
+struct WarmUpRun {
+  In input;
+  int64_t memory_bytes = 0;
+};
+
+// Runs each of `runs` through `runner` on its own, holding its estimate in
+// `memory` (may be null) as a batch would: the workers of a pool warm up at
+// once. The first error names the pool.
+template <typename Runner, typename In>
+absl::Status WarmUpRunner(Runner& runner, const std::string& pool,
+                          const std::vector<WarmUpRun<In>>& runs, MemoryBudget* memory) {
+  for (const WarmUpRun<In>& run : runs) {
+    MemoryReservation reservation;
+    if (memory != nullptr) reservation = memory->Reserve(run.memory_bytes);
+    auto out = runner.Run({&run.input});
+    if (!out.ok()) {
+      return absl::Status(out.status().code(),
+                          absl::StrCat(pool, " warm-up failed: ", out.status().message()));
+    }
+  }
+  return absl::OkStatus();
+}
+
+// A random colour pair of `size`, both views the same.
+cv::Mat RandomImage(cv::Size size) {
+  cv::Mat image(size, CV_8UC3);
+  cv::randu(image, 0, 255);
+  return image;
+}
+
+// A horizontal ramp in [0, 1]: mono maps shaped like a VFM's.
+cv::Mat RampMap(cv::Size size) {
+  cv::Mat ramp(size, CV_32F);
+  for (int x = 0; x < ramp.cols; ++x) {
+    ramp.col(x).setTo(size.width > 1 ? float(x) / float(size.width - 1) : 0.f);
+  }
+  return ramp;
+}
+
+std::vector<WarmUpRun<StereoInput>> StereoWarmUps(const std::vector<cv::Size>& sizes,
+                                                  int iterations, bool needs_mono) {
+  std::vector<WarmUpRun<StereoInput>> runs;
+  for (const cv::Size& size : sizes) {
+    StereoInput in;
+    in.left_rgb = RandomImage(size);
+    in.right_rgb = in.left_rgb.clone();
+    if (needs_mono) {
+      in.mono_left = RampMap(size);
+      in.mono_right = in.mono_left.clone();
+    }
+    in.iterations = iterations;
+    in.min_iterations = iterations;
+    runs.push_back({std::move(in), 0});
+  }
+  return runs;
+}
+
+// A pool whose workers each wrap one engine instance of `factory` in a Runner
+// and run it on `warm_ups` before taking work.
 template <typename Pool, typename Runner, typename Factory>
 absl::StatusOr<std::unique_ptr<Pool>> CreateEnginePool(const WorkerPoolOptions& options,
                                                        Factory* factory,
+                                                       std::vector<WarmUpRun<StereoInput>> warm_ups,
                                                        PoolObserver* observer) {
   const int threads = options.threads_per_worker;
   return Pool::Create(
       options,
-      [factory, threads](int) -> absl::StatusOr<std::unique_ptr<typename Pool::Runner>> {
+      [factory, threads, name = options.name, memory = options.memory,
+       warm_ups = std::move(warm_ups)](int) -> absl::StatusOr<std::unique_ptr<typename Pool::Runner>> {
         factory->InitWorkerThread(threads);
         auto engine = factory->CreateInstance();
         if (!engine.ok()) return engine.status();
-        return std::make_unique<Runner>(std::move(*engine));
+        auto runner = std::make_unique<Runner>(std::move(*engine));
+        if (absl::Status s = WarmUpRunner(*runner, name, warm_ups, memory); !s.ok()) return s;
+        return runner;
       },
       observer);
 }
@@ -157,17 +221,39 @@ absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(
   if (pipeline->memory_.limited()) {
     stereo_pool_options.memory = vfm_pool_options.memory = &pipeline->memory_;
   }
+  absl::StatusOr<std::vector<cv::Size>> warm_up_sizes = pipeline->WarmUpSizes(options.warm_up);
+  if (!warm_up_sizes.ok()) return warm_up_sizes.status();
+  std::vector<WarmUpRun<StereoInput>> stereo_warm_ups = StereoWarmUps(
+      *warm_up_sizes, options.warm_up.iterations, pipeline->engines_.stereo->NeedsMono());
+  for (WarmUpRun<StereoInput>& run : stereo_warm_ups) {
+    run.memory_bytes = pipeline->StereoBytes(run.input.left_rgb.cols, run.input.left_rgb.rows,
+                                             run.input);
+  }
   auto stereo_pool = CreateEnginePool<StereoPool, StereoRunner>(
-      stereo_pool_options, pipeline->engines_.stereo.get(), observer);
+      stereo_pool_options, pipeline->engines_.stereo.get(), std::move(stereo_warm_ups), observer);
   if (!stereo_pool.ok()) return stereo_pool.status();
   pipeline->stereo_pool_ = std::move(*stereo_pool);
 
   if (MonoEngineFactory* vfm = pipeline->engines_.vfm.get()) {
     MonoEngineFactory* estimate_mono = pipeline->engines_.estimate_mono.get();
     const int threads = vfm_pool_options.threads_per_worker;
+    // Pairs as stereo jobs send them, and single images for SubmitMono's own
+    // model when there is one.
+    std::vector<WarmUpRun<VfmInput>> warm_ups;
+    for (const cv::Size& size : *warm_up_sizes) {
+      const cv::Mat image = RandomImage(size);
+      warm_ups.push_back({VfmInput{{image, image.clone()}, false},
+                          pipeline->VfmBytes(size.width, size.height, 2)});
+      if (estimate_mono != nullptr) {
+        warm_ups.push_back(
+            {VfmInput{{image}, true}, pipeline->VfmBytes(size.width, size.height, 1)});
+      }
+    }
     auto vfm_pool = VfmPool::Create(
         vfm_pool_options,
-        [vfm, estimate_mono, threads](int) -> absl::StatusOr<std::unique_ptr<VfmPool::Runner>> {
+        [vfm, estimate_mono, threads, name = vfm_pool_options.name,
+         memory = vfm_pool_options.memory,
+         warm_ups = std::move(warm_ups)](int) -> absl::StatusOr<std::unique_ptr<VfmPool::Runner>> {
           vfm->InitWorkerThread(threads);
           auto engine = vfm->CreateInstance();
           if (!engine.ok()) return engine.status();
@@ -177,7 +263,9 @@ absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(
             if (!instance.ok()) return instance.status();
             mono = std::move(*instance);
           }
-          return std::make_unique<VfmRunner>(std::move(*engine), std::move(mono));
+          auto runner = std::make_unique<VfmRunner>(std::move(*engine), std::move(mono));
+          if (absl::Status s = WarmUpRunner(*runner, name, warm_ups, memory); !s.ok()) return s;
+          return runner;
         },
         observer);
     if (!vfm_pool.ok()) return vfm_pool.status();
@@ -191,6 +279,31 @@ DepthPipeline::~DepthPipeline() { Shutdown(); }
 void DepthPipeline::Shutdown() {
   if (vfm_pool_) vfm_pool_->Shutdown();
   if (stereo_pool_) stereo_pool_->Shutdown();
+}
+
+absl::StatusOr<std::vector<cv::Size>> DepthPipeline::WarmUpSizes(
+    const WarmUpOptions& warm_up) const {
+  if (!warm_up.sizes.empty() && warm_up.iterations < 1) {
+    return absl::InvalidArgumentError("warm-up iterations must be >= 1");
+  }
+  std::vector<cv::Size> sizes;
+  for (const cv::Size& size : warm_up.sizes) {
+    if (size.width < 1 || size.height < 1) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("warm-up size ", size.width, "x", size.height, " is empty"));
+    }
+    // What a request of this size runs at when it may be downscaled.
+    StereoJob job;
+    job.input.left_rgb = cv::Mat(size, CV_8UC3);
+    job.allow_downscale = true;
+    absl::StatusOr<double> scale = ChooseScale(job, NeedsVfm(job));
+    if (!scale.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("warm-up size ", size.width, "x",
+                                                     size.height, ": ", scale.status().message()));
+    }
+    sizes.push_back(ScaledSize(size, *scale));
+  }
+  return sizes;
 }
 
 int64_t DepthPipeline::StereoBytes(int width, int height, const StereoInput& options) const {

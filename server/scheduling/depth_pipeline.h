@@ -114,9 +114,26 @@ struct PipelineEngines {
   std::unique_ptr<MonoEngineFactory> estimate_mono;
 };
 
+// Runs on every worker before the pipeline takes jobs, so that no request
+// pays for an engine's lazy initialisation (kernel and primitive selection,
+// CUDA handles and streams), which is per worker, not per engine.
+struct WarmUpOptions {
+  // Pair sizes (width x height) each stereo and VFM worker computes once, on
+  // random pairs (synthetic mono maps for a stereo engine that needs them),
+  // at the inference scale a request of that size with allow_downscale runs
+  // at. Empty: no warm-up.
+  std::vector<cv::Size> sizes;
+  // Refinement iterations of each stereo warm-up run: the second already
+  // reuses everything the first set up.
+  int iterations = 2;
+};
+
 struct PipelineOptions {
   WorkerPoolOptions stereo_pool{"stereo"};
   WorkerPoolOptions vfm_pool{"vfm"};
+  // INVALID_ARGUMENT for a size below 1 x 1 or one that fits the memory
+  // budget at no scale; a failing warm-up run fails Create with its error.
+  WarmUpOptions warm_up;
   // Admission reads it, and both pools get it; null = RealClock::Get().
   const Clock* clock = nullptr;
   // Bytes the batches computing at once may take together (memory
@@ -126,8 +143,9 @@ struct PipelineOptions {
 
 class DepthPipeline {
  public:
-  // INVALID_ARGUMENT without a stereo engine or for bad pool options; an
-  // engine instance that cannot be created fails it with its error.
+  // INVALID_ARGUMENT without a stereo engine or for bad pool or warm-up
+  // options; an engine instance that cannot be created or warmed up fails it
+  // with its error. Blocks until every worker is warm.
   // `observer` may be null; it must outlive the pipeline.
   static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(const PipelineOptions& options,
                                                                PipelineEngines engines,
@@ -181,6 +199,9 @@ class DepthPipeline {
   int64_t StereoBytes(int width, int height, const StereoInput& options) const;
   int64_t VfmBytes(int width, int height, int images) const;
   bool StagesFit(int width, int height, const StereoInput& options, bool runs_vfm) const;
+  // The sizes the engines see for each warm-up size (downscaled where the
+  // budget requires, as allow_downscale does), or INVALID_ARGUMENT.
+  absl::StatusOr<std::vector<cv::Size>> WarmUpSizes(const WarmUpOptions& warm_up) const;
   // Whether the job's stereo stage waits for the VFM's maps.
   bool NeedsVfm(const StereoJob& job) const;
   // The scale the job runs at, or RESOURCE_EXHAUSTED.

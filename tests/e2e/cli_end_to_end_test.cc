@@ -32,7 +32,9 @@ struct RunningServer {
 
 RunningServer StartServer(const std::vector<std::string>& flags) {
   std::vector<std::string> argv = {testing::BuiltBinary("depth_server"), "--host=127.0.0.1",
-                                   "--port=0", "--metrics_port=0"};
+                                   "--port=0", "--metrics_port=0",
+                                   // The tests' pairs are small; 640x480 adds seconds.
+                                   "--warmup_sizes=128x64"};
   argv.insert(argv.end(), flags.begin(), flags.end());
   RunningServer server{std::make_unique<Subprocess>(argv), ""};
   const auto port = server.process->WaitForLine("listening on port ([0-9]+)", std::chrono::seconds(300));

@@ -1,6 +1,6 @@
 # The composition root: flags' types, the real engines behind the service,
 # and depth_server processes.
-depth_add_gtest(engine_config_test SOURCES engine_config_test.cc
+depth_add_gtest(engine_config_test SOURCES engine_config_test.cc pair_sizes_test.cc
   LIBS depth_server_app absl::flags_marshalling)
 depth_add_gtest(neural_service_test SOURCES neural_service_test.cc LIBS depth_engine_builder
   TIMEOUT 900 SANITIZE)

@@ -71,7 +71,7 @@ class MemoryAdmissionProcessTest : public ::testing::Test {
     server_ = std::make_unique<Subprocess>(std::vector<std::string>{
         testing::BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0", "--metrics_port=-1",
         "--stereo_weights=" + weights, "--max_memory_mb=" + std::to_string(kBudgetMiB),
-        "--stereo_workers=2", "--stereo_threads=1", "--iters=1"});
+        "--stereo_workers=2", "--stereo_threads=1", "--iters=1", "--warmup_sizes=128x64"});
     ASSERT_TRUE(server_->started());
     const std::optional<testing::ServerPorts> ports =
         testing::WaitForServerPorts(*server_, std::chrono::seconds(120));

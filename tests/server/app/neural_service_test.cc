@@ -50,6 +50,8 @@ std::unique_ptr<DepthServer> StartServer(DepthServerOptions options) {
   options.port = 0;
   options.metrics_port = 0;
   options.build_engines = BuildEngines;
+  // The tests' pairs are small; the default 640x480 would add seconds a server.
+  options.pipeline.warm_up.sizes = {cv::Size(128, 64)};
   auto server = DepthServer::Start(std::move(options));
   EXPECT_TRUE(server.ok()) << server.status();
   return server.ok() ? std::move(*server) : nullptr;

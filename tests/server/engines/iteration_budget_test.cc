@@ -38,8 +38,10 @@ TEST(IterationBudgetTest, GenerousBudgetRunsTheRequestedCount) {
 TEST(IterationBudgetTest, TightBudgetRunsWhatFitsAndNeverBelowTheMinimum) {
   IterationCostModel model;
   FakeEngine engine;
-  // Learn the costs once.
-  RunWithinBudget(model, kKey, absl::InfiniteFuture(), 8, 4, engine.Stages(), engine.clock);
+  // Learn the costs: the first run's samples are discarded, the second's kept.
+  for (int i = 0; i < 2; ++i) {
+    RunWithinBudget(model, kKey, absl::InfiniteFuture(), 8, 4, engine.Stages(), engine.clock);
+  }
   // 100 ms prepare + 20 ms finish leave 80 ms: 8 iterations of 10 ms.
   engine.iterations_done = 0;
   BudgetedRun run = RunWithinBudget(model, kKey, engine.clock.Now() + absl::Milliseconds(200), 32,
@@ -56,11 +58,33 @@ TEST(IterationBudgetTest, TightBudgetRunsWhatFitsAndNeverBelowTheMinimum) {
 TEST(IterationBudgetTest, LookingUpUnseenSizesKeepsTheLearnedCosts) {
   IterationCostModel model;  // remembers 32 sizes
   FakeEngine engine;
-  RunWithinBudget(model, kKey, engine.clock.Now() + absl::Seconds(10), 4, 1, engine.Stages(),
-                  engine.clock);
+  for (int i = 0; i < 2; ++i) {
+    RunWithinBudget(model, kKey, engine.clock.Now() + absl::Seconds(10), 4, 1, engine.Stages(),
+                    engine.clock);
+  }
   ASSERT_TRUE(model.Estimate(kKey).has_value());
   for (int i = 0; i < 40; ++i) EXPECT_FALSE(model.Estimate({64 + 8 * i, 48, 1}).has_value());
   EXPECT_TRUE(model.Estimate(kKey).has_value());
+}
+
+TEST(IterationBudgetTest, TheFirstRunAtASizeDoesNotEnterTheEstimate) {
+  IterationCostModel model;
+  FakeEngine engine;
+  // The first run pays for one-time set-up in every stage.
+  engine.prepare = absl::Milliseconds(900);
+  engine.per_iteration = absl::Milliseconds(300);
+  engine.finish = absl::Milliseconds(500);
+  RunWithinBudget(model, kKey, absl::InfiniteFuture(), 1, 1, engine.Stages(), engine.clock);
+  EXPECT_FALSE(model.Estimate(kKey).has_value());
+  engine.prepare = absl::Milliseconds(100);
+  engine.per_iteration = absl::Milliseconds(10);
+  engine.finish = absl::Milliseconds(20);
+  RunWithinBudget(model, kKey, absl::InfiniteFuture(), 4, 4, engine.Stages(), engine.clock);
+  const std::optional<IterationCost> cost = model.Estimate(kKey);
+  ASSERT_TRUE(cost.has_value());
+  EXPECT_EQ(cost->prepare, absl::Milliseconds(100));
+  EXPECT_EQ(cost->per_iteration, absl::Milliseconds(10));
+  EXPECT_EQ(cost->finish, absl::Milliseconds(20));
 }
 
 TEST(IterationBudgetTest, EstimateConvergesAndAdaptsToAChange) {

@@ -5,9 +5,13 @@
 #include <algorithm>
 #include <cmath>
 #include <future>
+#include <string>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "tests/server/fake_engines.h"
 
@@ -335,4 +339,172 @@ TEST(DepthPipelineMemoryTest, LargestFullScaleIsTheBiggestSizeOfTheAspectThatFit
   EXPECT_EQ(fit.height, 900);
 }
 
+namespace {
+
+// Records, per engine instance, the size of every input it computed: warm-up
+// must reach every worker, not whichever took one job.
+struct InstanceLog {
+  absl::Mutex mu;
+  // One entry per instance, in creation order: "WxH/iN/mono" per input.
+  std::vector<std::vector<std::string>> runs ABSL_GUARDED_BY(mu);
+  int NewInstance() {
+    absl::MutexLock lock(&mu);
+    runs.emplace_back();
+    return int(runs.size()) - 1;
+  }
+  void Add(int instance, std::string what) {
+    absl::MutexLock lock(&mu);
+    runs[size_t(instance)].push_back(std::move(what));
+  }
+  std::vector<std::vector<std::string>> Runs() {
+    absl::MutexLock lock(&mu);
+    return runs;
+  }
+};
+
+class RecordingStereoFactory final : public StereoEngineFactory {
+ public:
+  RecordingStereoFactory(InstanceLog* log, bool fail) : log_(log), fail_(fail) {}
+  absl::StatusOr<std::unique_ptr<StereoEngine>> CreateInstance() override {
+    return std::make_unique<Engine>(log_, log_->NewInstance(), fail_);
+  }
+  EngineIdentity Identity() const override { return {"recording_stereo", "test"}; }
+  bool NeedsMono() const override { return true; }
+  std::optional<int64_t> EstimatePeakBytes(int width, int height, int, const StereoInput&) const override {
+    return 1000 + int64_t(width) * height;
+  }
+
+ private:
+  class Engine final : public StereoEngine {
+   public:
+    Engine(InstanceLog* log, int id, bool fail) : log_(log), id_(id), fail_(fail) {}
+    absl::StatusOr<std::vector<StereoOutput>> Run(
+        absl::Span<const StereoInput* const> batch) override {
+      if (fail_) return absl::InternalError("no kernel for this shape");
+      std::vector<StereoOutput> out;
+      for (const StereoInput* in : batch) {
+        log_->Add(id_, absl::StrCat(in->left_rgb.cols, "x", in->left_rgb.rows, "/i",
+                                    in->iterations, in->mono_left.size() == in->left_rgb.size()
+                                                        ? "/mono" : ""));
+        StereoOutput o;
+        o.disparity = cv::Mat::zeros(in->left_rgb.size(), CV_32F);
+        out.push_back(std::move(o));
+      }
+      return out;
+    }
+
+   private:
+    InstanceLog* log_;
+    int id_;
+    bool fail_;
+  };
+  InstanceLog* log_;
+  bool fail_;
+};
+
+class RecordingMonoFactory final : public MonoEngineFactory {
+ public:
+  explicit RecordingMonoFactory(InstanceLog* log) : log_(log) {}
+  absl::StatusOr<std::unique_ptr<MonoEngine>> CreateInstance() override {
+    return std::make_unique<Engine>(log_, log_->NewInstance());
+  }
+  EngineIdentity Identity() const override { return {"recording_mono", "test"}; }
+
+ private:
+  class Engine final : public MonoEngine {
+   public:
+    Engine(InstanceLog* log, int id) : log_(log), id_(id) {}
+    absl::StatusOr<std::vector<cv::Mat>> Run(absl::Span<const cv::Mat* const> images) override {
+      log_->Add(id_, absl::StrCat(images.size(), "@", images[0]->cols, "x", images[0]->rows));
+      std::vector<cv::Mat> out;
+      for (const cv::Mat* image : images) out.push_back(cv::Mat::zeros(image->size(), CV_32F));
+      return out;
+    }
+
+   private:
+    InstanceLog* log_;
+    int id_;
+  };
+  InstanceLog* log_;
+};
+
+TEST(DepthPipelineWarmUpTest, EveryWorkerOfBothPoolsComputesEverySizeBeforeCreateReturns) {
+  InstanceLog stereo_log, vfm_log;
+  PipelineOptions options;
+  options.stereo_pool.workers = 3;
+  options.vfm_pool.workers = 2;
+  options.warm_up.sizes = {cv::Size(64, 48), cv::Size(32, 16)};
+  PipelineEngines engines;
+  engines.stereo = std::make_unique<RecordingStereoFactory>(&stereo_log, false);
+  engines.vfm = std::make_unique<RecordingMonoFactory>(&vfm_log);
+  auto pipeline = DepthPipeline::Create(options, std::move(engines), nullptr);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.status();
+  const std::vector<std::string> stereo_runs = {"64x48/i2/mono", "32x16/i2/mono"};
+  const std::vector<std::vector<std::string>> stereo = stereo_log.Runs();
+  ASSERT_EQ(stereo.size(), 3u);
+  for (const auto& runs : stereo) EXPECT_EQ(runs, stereo_runs);
+  // The VFM warms up on pairs, as stereo jobs send them.
+  const std::vector<std::string> vfm_runs = {"2@64x48", "2@32x16"};
+  const std::vector<std::vector<std::string>> vfm = vfm_log.Runs();
+  ASSERT_EQ(vfm.size(), 2u);
+  for (const auto& runs : vfm) EXPECT_EQ(runs, vfm_runs);
+}
+
+TEST(DepthPipelineWarmUpTest, AFailingWarmUpFailsCreateNamingThePool) {
+  InstanceLog log;
+  PipelineOptions options;
+  options.warm_up.sizes = {cv::Size(16, 16)};
+  PipelineEngines engines;
+  engines.stereo = std::make_unique<RecordingStereoFactory>(&log, true);
+  auto pipeline = DepthPipeline::Create(options, std::move(engines), nullptr);
+  ASSERT_EQ(pipeline.status().code(), absl::StatusCode::kInternal);
+  EXPECT_EQ(pipeline.status().message(), "stereo warm-up failed: no kernel for this shape");
+}
+
+TEST(DepthPipelineWarmUpTest, ASizeBeyondTheBudgetWarmsUpAtTheScaleItWouldRunAt) {
+  InstanceLog log;
+  PipelineOptions options;
+  options.memory_budget_bytes = 1000 + 100 * 50;  // see EstimatePeakBytes
+  options.warm_up.sizes = {cv::Size(200, 100)};
+  PipelineEngines engines;
+  engines.stereo = std::make_unique<RecordingStereoFactory>(&log, false);
+  auto pipeline = DepthPipeline::Create(options, std::move(engines), nullptr);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.status();
+  EXPECT_EQ(log.Runs(), std::vector<std::vector<std::string>>{{"100x50/i2/mono"}});
+}
+
+TEST(DepthPipelineWarmUpTest, WorkersWarmingUpAtOnceHoldTheMemoryBudgetAsBatchesDo) {
+  InstanceLog log;
+  PipelineOptions options;
+  options.stereo_pool.workers = 3;
+  options.memory_budget_bytes = 1000 + 64 * 48;  // one warm-up at a time
+  options.warm_up.sizes = {cv::Size(64, 48)};
+  PipelineEngines engines;
+  engines.stereo = std::make_unique<RecordingStereoFactory>(&log, false);
+  auto pipeline = DepthPipeline::Create(options, std::move(engines), nullptr);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.status();
+  EXPECT_EQ(log.Runs().size(), 3u);
+  EXPECT_EQ((*pipeline)->memory().peak_in_use(), 1000 + 64 * 48);
+  EXPECT_EQ((*pipeline)->memory().in_use(), 0);
+}
+
+TEST(DepthPipelineWarmUpTest, SizesThatCannotWorkAreRefusedBeforeAnyEngineRuns) {
+  InstanceLog log;
+  for (const cv::Size size : {cv::Size(0, 16), cv::Size(200, 100)}) {
+    PipelineOptions options;
+    options.memory_budget_bytes = 999;  // not even one pixel fits
+    options.warm_up.sizes = {size};
+    PipelineEngines engines;
+    engines.stereo = std::make_unique<RecordingStereoFactory>(&log, false);
+    auto pipeline = DepthPipeline::Create(options, std::move(engines), nullptr);
+    ASSERT_EQ(pipeline.status().code(), absl::StatusCode::kInvalidArgument) << size;
+    EXPECT_NE(pipeline.status().message().find(absl::StrCat("warm-up size ", size.width, "x",
+                                                            size.height)),
+              absl::string_view::npos)
+        << pipeline.status();
+  }
+  EXPECT_TRUE(log.Runs().empty());
+}
+
+}  // namespace
 }  // namespace depth::server

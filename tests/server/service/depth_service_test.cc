@@ -361,14 +361,15 @@ TEST_F(DepthServiceTest, BatchingIsObservableAndDoesNotChangeResults) {
     EXPECT_EQ(batched[i].confidence().data(), alone[i].confidence().data()) << i;
   }
   // Mean batch size of the stereo pool over the concurrent phase (and the
-  // sequential phase's batches of 1, and warm-up's 1) must exceed 1.
+  // sequential phase's batches of 1) must exceed 1; warm-up runs on each
+  // worker's engine directly, outside the pool's batches.
   const std::string text = server_->metrics().Serialize();
   const std::optional<double> sum =
       depth::testing::MetricValue(text, "depth_batch_size_sum{pool=\"stereo\"}");
   const std::optional<double> count =
       depth::testing::MetricValue(text, "depth_batch_size_count{pool=\"stereo\"}");
   ASSERT_TRUE(sum && count) << text;
-  EXPECT_EQ(*sum, 17.0);  // warm-up + 8 + 8
+  EXPECT_EQ(*sum, 16.0);  // 8 + 8
   EXPECT_LT(*count, 16.0);
 }
 
