@@ -9,13 +9,15 @@ add_library(depth_client STATIC
   map_io.cc
   messages.cc
   point_cloud_io.cc
-  stereo_stream.cc)
+  stereo_stream.cc
+  stream_resume.cc)
 add_library(depth::client ALIAS depth_client)
 target_include_directories(depth_client PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(depth_client PUBLIC
-  depth_proto depth_wire gRPC::grpc++ absl::status absl::statusor absl::strings
+  depth_proto depth_wire gRPC::grpc++ absl::status absl::statusor absl::strings absl::time
+  absl::random_random
   opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d)
 set_target_properties(depth_client PROPERTIES EXPORT_NAME client)
 
@@ -48,6 +50,7 @@ install(TARGETS depth_client depth_wire depth_proto depth_proto_messages EXPORT 
 install(TARGETS depthctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT depth_client)
 install(FILES calibration_files.h channel.h client_options.h depth_client.h file_bytes.h
   grpc_status.h left_view_colors.h map_io.h messages.h point_cloud_io.h stereo_stream.h
+  stream_resume.h
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/client COMPONENT depth_client)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/proto/wire/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/proto/wire
   COMPONENT depth_client FILES_MATCHING PATTERN "*.h")

@@ -36,6 +36,10 @@ struct ClientOptions {
   std::string target;
   // Deadline of each unary call; 0 = none. Streams are not bounded by it.
   int64_t deadline_ms = 30000;
+  // How long a stream that lost its server keeps trying to resume on a new
+  // call (stereo_stream.h), waiting between tries as `retry`'s backoff says
+  // (with jitter), before it fails with the last status; 0 = no resuming.
+  int64_t reconnect_timeout_ms = 30000;
   // A float32 1080p map is 8 MB, over gRPC's 4 MiB default.
   int max_send_message_bytes = 64 << 20;
   int max_receive_message_bytes = 64 << 20;

@@ -27,6 +27,25 @@ struct AsyncStereoCall {
   DepthClient::StereoCallback done;
 };
 
+// A StreamStereo call of the blocking stub.
+class GrpcStreamCall final : public StreamCall {
+ public:
+  GrpcStreamCall(std::unique_ptr<grpc::ClientContext> context, v1::DepthService::Stub& stub,
+                 const std::string& target)
+      : context_(std::move(context)), stream_(stub.StreamStereo(context_.get())), target_(target) {}
+
+  bool Write(const v1::StereoRequest& request) override { return stream_->Write(request); }
+  void WritesDone() override { stream_->WritesDone(); }
+  bool Read(v1::StereoResponse* response) override { return stream_->Read(response); }
+  absl::Status Finish() override { return FromGrpcStatus(stream_->Finish(), target_); }
+  void Cancel() override { context_->TryCancel(); }
+
+ private:
+  const std::unique_ptr<grpc::ClientContext> context_;
+  const std::unique_ptr<grpc::ClientReaderWriter<v1::StereoRequest, v1::StereoResponse>> stream_;
+  const std::string& target_;
+};
+
 }  // namespace
 
 DepthClient::DepthClient(ClientOptions options, std::shared_ptr<grpc::Channel> channel)
@@ -157,11 +176,18 @@ absl::StatusOr<grpc::health::v1::HealthCheckResponse::ServingStatus> DepthClient
 
 absl::StatusOr<std::unique_ptr<StereoStream>> DepthClient::OpenStream(
     const StreamOptions& options) {
-  std::unique_ptr<grpc::ClientContext> context = NewContext(false);
-  auto stream = stub_->StreamStereo(context.get());
-  if (!stream) return absl::InternalError("could not start a StreamStereo call");
-  return std::make_unique<StereoStream>(std::move(context), std::move(stream),
-                                        options_.target, options);
+  ResumeOptions resume;
+  resume.reconnect_timeout = absl::Milliseconds(options_.reconnect_timeout_ms);
+  resume.initial_backoff = absl::Milliseconds(options_.retry.initial_backoff_ms);
+  resume.max_backoff = absl::Milliseconds(options_.retry.max_backoff_ms);
+  resume.backoff_multiplier = options_.retry.backoff_multiplier;
+  absl::StatusOr<StreamResume> resumer = StreamResume::Create(std::move(resume));
+  if (!resumer.ok()) return resumer.status();
+  return std::make_unique<StereoStream>(
+      [this]() -> std::unique_ptr<StreamCall> {
+        return std::make_unique<GrpcStreamCall>(NewContext(false), *stub_, options_.target);
+      },
+      *std::move(resumer), options);
 }
 
 }  // namespace depth::client

@@ -108,6 +108,9 @@ ABSL_FLAG(std::string, priority, "normal",
           "Scheduling class: high, normal or background (stereo, stream, bench, mono)");
 ABSL_FLAG(std::string, policy, "all", "Stream frame policy: all or latest");
 ABSL_FLAG(int, window, kStreamDefaults.stream.window, "Stream frames in flight");
+ABSL_FLAG(int64_t, reconnect_timeout_ms, kClientDefaults.reconnect_timeout_ms,
+          "Stream: how long to keep resuming on a new call after losing the server "
+          "(0 = fail at once)");
 ABSL_FLAG(bool, warm_start, false, "Stream: start each frame from the previous one");
 ABSL_FLAG(int, concurrency, kBenchDefaults.concurrency, "Bench: calls in flight");
 ABSL_FLAG(int64_t, requests, kBenchDefaults.requests, "Bench: number of calls");
@@ -176,6 +179,7 @@ ClientOptions ClientFromFlags() {
   ClientOptions o;
   o.target = absl::GetFlag(FLAGS_server);
   o.deadline_ms = absl::GetFlag(FLAGS_deadline_ms);
+  o.reconnect_timeout_ms = absl::GetFlag(FLAGS_reconnect_timeout_ms);
   o.bearer_token = TokenFromFlags();
   o.client_id = absl::GetFlag(FLAGS_client_id);
   o.tls.enabled = absl::GetFlag(FLAGS_tls);
@@ -373,7 +377,7 @@ const std::vector<Command>& Commands() {
        {"left_glob", "right_glob", "video", "left_video", "right_video", "out_dir", "max_frames",
         "policy", "window", "iters", "encoding", "focal_baseline", "latency_budget_ms",
         "warm_start", "color_min", "color_max", "calib", "outputs", "min_confidence",
-        "max_disparity", "priority"},
+        "max_disparity", "priority", "reconnect_timeout_ms"},
        Stream},
       {"bench", "Load test: send one pair repeatedly with --concurrency calls in flight",
        {"left", "right", "concurrency", "requests", "duration_s", "iters", "encoding",

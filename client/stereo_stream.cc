@@ -5,23 +5,28 @@
 
 #include <google/protobuf/util/message_differencer.h>
 
-#include "client/grpc_status.h"
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 
 namespace depth::client {
+namespace {
 
-StereoStream::StereoStream(
-    std::unique_ptr<grpc::ClientContext> context,
-    std::unique_ptr<grpc::ClientReaderWriter<v1::StereoRequest, v1::StereoResponse>> stream,
-    std::string target, const StreamOptions& options)
-    : context_(std::move(context)),
-      stream_(std::move(stream)),
-      target_(std::move(target)),
-      window_(std::max(1, options.window)) {}
+absl::Status Ended() { return absl::AbortedError("the stream has ended; Finish() tells why"); }
+
+}  // namespace
+
+StereoStream::StereoStream(StreamCallOpener open, StreamResume resume,
+                           const StreamOptions& options)
+    : open_(std::move(open)),
+      window_(std::max(1, options.window)),
+      on_resume_(options.on_resume),
+      resume_(std::move(resume)),
+      call_(open_()) {}
 
 StereoStream::~StereoStream() {
-  if (finished_) return;
-  context_->TryCancel();
-  stream_->Finish();
+  if (finished_ || call_ == nullptr) return;
+  call_->Cancel();
+  call_->Finish().IgnoreError();
 }
 
 absl::Status StereoStream::Write(const StereoFrame& frame, const StereoCallOptions& options) {
@@ -44,60 +49,183 @@ absl::Status StereoStream::Write(const StereoFrame& frame, const StereoCallOptio
     std::unique_lock<std::mutex> lock(mu_);
     if (writes_done_) return absl::FailedPreconditionError("Write after WritesDone");
     room_.wait(lock, [this] { return in_flight_ < window_ || ended_; });
-    if (ended_) return absl::AbortedError("the stream has ended; Finish() tells why");
+    if (ended_) return Ended();
     ++in_flight_;
   }
-  if (!stream_->Write(*request)) {
-    return absl::AbortedError("the stream has ended; Finish() tells why");
+  // Recording the frame and writing it are one step against a resume, which
+  // re-sends every recorded frame not answered: nothing goes twice.
+  std::lock_guard<std::mutex> write_lock(write_mu_);
+  std::optional<v1::StereoRequest> to_write;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (ended_) return Ended();
+    to_write = resume_.Sent(*std::move(request));
   }
+  // A failed write is the reader's to resume (or to report).
+  if (to_write && call_ != nullptr) call_->Write(*to_write);
   return absl::OkStatus();
 }
 
 absl::StatusOr<std::optional<StereoResult>> StereoStream::Read() {
-  v1::StereoResponse response;
-  bool got = stream_->Read(&response);
-  // The stats-only message follows the last answer: keep it and read the end.
-  if (got && response.has_stream_stats()) {
-    stats_ = response.stream_stats();
-    got = stream_->Read(&response);
+  while (true) {
+    std::shared_ptr<StreamCall> call;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!ready_.empty()) {
+        v1::StereoResponse response = std::move(ready_.front());
+        ready_.pop_front();
+        --in_flight_;
+        room_.notify_all();
+        absl::StatusOr<StereoResult> result = DecodeStereoResponse(std::move(response));
+        if (!result.ok()) return result.status();
+        return std::optional<StereoResult>(*std::move(result));
+      }
+      if (ended_) return std::nullopt;
+      call = call_;
+    }
+    v1::StereoResponse response;
+    if (call == nullptr || !call->Read(&response)) {
+      if (!ResumeAfterEnd()) return std::nullopt;
+      continue;
+    }
+    // The stats-only message follows the last answer: keep it and read the end.
+    if (response.has_stream_stats()) {
+      std::lock_guard<std::mutex> lock(mu_);
+      stats_ = resume_.StreamStats(response.stream_stats());
+      continue;
+    }
+    absl::StatusOr<v1::StereoResponse> answered;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      answered = resume_.Answered(std::move(response));
+      if (answered.ok()) {
+        --in_flight_;
+      } else {
+        EndLocked(answered.status());
+      }
+    }
+    room_.notify_all();
+    if (!answered.ok()) {
+      call->Cancel();
+      return answered.status();
+    }
+    absl::StatusOr<StereoResult> result = DecodeStereoResponse(*std::move(answered));
+    if (!result.ok()) return result.status();
+    return std::optional<StereoResult>(*std::move(result));
   }
+}
+
+void StereoStream::EndLocked(absl::Status status) {
+  if (!ended_) final_ = std::move(status);
+  ended_ = true;
+  room_.notify_all();
+}
+
+bool StereoStream::ResumeAfterEnd() {
+  const absl::Time lost_at = absl::Now();
+  absl::Status status;
+  StreamResume::Verdict verdict;
   {
+    // No writer is on the call while it is finished and dropped.
+    std::lock_guard<std::mutex> write_lock(write_mu_);
+    if (call_ != nullptr) status = call_->Finish();
     std::lock_guard<std::mutex> lock(mu_);
-    if (got) {
-      --in_flight_;
-    } else {
-      ended_ = true;
+    call_ = nullptr;
+    if (status.ok()) {
+      const size_t unanswered = resume_.unanswered();
+      EndLocked(unanswered == 0
+                    ? absl::OkStatus()
+                    : absl::DataLossError(absl::StrCat("the stream ended with ", unanswered,
+                                                       " frames unanswered")));
+      return false;
+    }
+    verdict = resume_.Lost(status, cancelled_, lost_at);
+    if (!verdict.resume) {
+      EndLocked(verdict.status);
+      return false;
     }
   }
-  room_.notify_all();
-  if (!got) return std::nullopt;
-  absl::StatusOr<StereoResult> result = DecodeStereoResponse(std::move(response));
-  if (!result.ok()) return result.status();
-  return std::optional<StereoResult>(*std::move(result));
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    if (cancelled_cv_.wait_for(lock, absl::ToChronoNanoseconds(verdict.wait),
+                               [this] { return cancelled_; })) {
+      EndLocked(absl::CancelledError("the stream was cancelled while resuming"));
+      return false;
+    }
+  }
+  std::lock_guard<std::mutex> write_lock(write_mu_);
+  std::shared_ptr<StreamCall> call = open_();
+  StreamResume::Resumption resumption;
+  bool writes_done = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (cancelled_) call->Cancel();
+    resumption = resume_.Resume();
+    for (v1::StereoResponse& dropped : resumption.dropped) ready_.push_back(std::move(dropped));
+    writes_done = writes_done_;
+    call_ = call;
+  }
+  // A failed write shows as the new call's end, resumed in turn.
+  for (const v1::StereoRequest& request : resumption.resend) {
+    if (!call->Write(request)) break;
+  }
+  if (writes_done) call->WritesDone();
+  if (on_resume_) {
+    on_resume_(ResumeEvent{status, reconnects(), resumption.resend.size(),
+                           resumption.dropped.size(), absl::Now() - lost_at});
+  }
+  return true;
 }
 
 absl::Status StereoStream::WritesDone() {
+  std::lock_guard<std::mutex> write_lock(write_mu_);
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (writes_done_) return absl::FailedPreconditionError("WritesDone called twice");
     writes_done_ = true;
   }
-  // A false return means the call already ended; Finish reports why.
-  stream_->WritesDone();
+  // Without a call, the resume half-closes its successor.
+  if (call_ != nullptr) call_->WritesDone();
   return absl::OkStatus();
 }
 
 absl::Status StereoStream::Finish() {
   if (finished_) return absl::FailedPreconditionError("Finish called twice");
   finished_ = true;
-  return FromGrpcStatus(stream_->Finish(), target_);
+  std::lock_guard<std::mutex> write_lock(write_mu_);
+  std::shared_ptr<StreamCall> call;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (ended_) return final_;
+    call = std::move(call_);
+  }
+  // The caller stops before the end: the current call's status, no resume.
+  absl::Status status = call != nullptr ? call->Finish() : absl::CancelledError("stream cancelled");
+  std::lock_guard<std::mutex> lock(mu_);
+  EndLocked(std::move(status));
+  return final_;
 }
 
-void StereoStream::Cancel() { context_->TryCancel(); }
+void StereoStream::Cancel() {
+  std::shared_ptr<StreamCall> call;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    cancelled_ = true;
+    call = call_;
+  }
+  cancelled_cv_.notify_all();
+  room_.notify_all();
+  if (call != nullptr) call->Cancel();
+}
 
 int StereoStream::InFlight() const {
   std::lock_guard<std::mutex> lock(mu_);
   return in_flight_;
+}
+
+int StereoStream::reconnects() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return resume_.reconnects();
 }
 
 }  // namespace depth::client

@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/time/time.h"
 #include "client/cli/frame_source.h"
 #include "client/cli/progress.h"
 #include "client/cli/stereo_outputs.h"
@@ -64,7 +65,15 @@ absl::Status RunStream(const StreamCommandOptions& options) {
   if (!source.ok()) return source.status();
   absl::StatusOr<std::unique_ptr<DepthClient>> client = DepthClient::Create(options.client);
   if (!client.ok()) return client.status();
-  absl::StatusOr<std::unique_ptr<StereoStream>> stream = (*client)->OpenStream(options.stream);
+  StreamOptions stream_options = options.stream;
+  stream_options.on_resume = [](const ResumeEvent& event) {
+    std::fprintf(stderr,
+                 "depthctl: stream resumed (reconnect %d, %.0f ms) after %s; re-sent %zu "
+                 "frames, %zu answered as dropped\n",
+                 event.reconnect, absl::ToDoubleMilliseconds(event.took),
+                 event.lost.ToString().c_str(), event.resent, event.dropped);
+  };
+  absl::StatusOr<std::unique_ptr<StereoStream>> stream = (*client)->OpenStream(stream_options);
   if (!stream.ok()) return stream.status();
 
   StereoCallOptions call = options.call;
@@ -151,8 +160,9 @@ absl::Status RunStream(const StreamCommandOptions& options) {
   if (!finish_status.ok()) return finish_status;
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("frames=%lld fps=%.2f dropped=%lld\n", static_cast<long long>(frames),
-              seconds > 0 ? frames / seconds : 0.0, static_cast<long long>(dropped));
+  std::printf("frames=%lld fps=%.2f dropped=%lld reconnects=%d\n",
+              static_cast<long long>(frames), seconds > 0 ? frames / seconds : 0.0,
+              static_cast<long long>(dropped), (*stream)->reconnects());
   return absl::OkStatus();
 }
 

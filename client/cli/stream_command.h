@@ -38,7 +38,8 @@ struct StreamCommandOptions {
   ColorizeOptions colors;
 };
 
-// Prints a progress bar on a terminal, then `frames=N fps=X dropped=D`.
+// Prints a progress bar on a terminal, then `frames=N fps=X dropped=D
+// reconnects=R`; each resume of the stream is logged on stderr.
 absl::Status RunStream(const StreamCommandOptions& options);
 
 }  // namespace depth::client::cli

@@ -9,6 +9,7 @@ depth_add_gtest(client_geometry_files_test SOURCES geometry_files_test.cc LIBS d
 depth_add_gtest(client_channel_test SOURCES channel_test.cc LIBS depth_client)
 depth_add_gtest(client_messages_test SOURCES messages_test.cc LIBS depth_client)
 depth_add_gtest(client_depth_client_test SOURCES depth_client_test.cc LIBS depth_client_fake)
+depth_add_gtest(client_stream_resume_test SOURCES stream_resume_test.cc LIBS depth_client)
 depth_add_gtest(client_stereo_stream_test SOURCES stereo_stream_test.cc LIBS depth_client_fake)
 depth_add_gtest(client_depthctl_test SOURCES depthctl_test.cc LIBS depth_client_fake opencv_videoio)
 add_dependencies(client_depthctl_test depthctl)
