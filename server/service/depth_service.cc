@@ -47,7 +47,25 @@ void DepthServiceImpl::SetReady(std::unique_ptr<DepthPipeline> pipeline,
   ready_.store(true, std::memory_order_release);
 }
 
-void DepthServiceImpl::StartDraining() { draining_.store(true); }
+void DepthServiceImpl::StartDraining() {
+  draining_.store(true);
+  absl::MutexLock lock(&streams_mu_);
+  streams_draining_ = true;
+  // A session's Finish never runs its reactor's OnDone inline, so none of
+  // them leaves the set while this holds the lock.
+  for (StreamSession* session : streams_) session->Drain();
+}
+
+void DepthServiceImpl::TrackStream(StreamSession* session) {
+  absl::MutexLock lock(&streams_mu_);
+  streams_.insert(session);
+  if (streams_draining_) session->Drain();
+}
+
+void DepthServiceImpl::UntrackStream(StreamSession* session) {
+  absl::MutexLock lock(&streams_mu_);
+  streams_.erase(session);
+}
 
 void DepthServiceImpl::Stop() {
   StartDraining();
@@ -217,6 +235,7 @@ class DepthServiceImpl::StreamReactor final
       : service_(service),
         session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
+    service_->TrackStream(&session_);
     session_.Start(accepting.ok() ? call.status() : accepting);
   }
 
@@ -224,6 +243,7 @@ class DepthServiceImpl::StreamReactor final
   void OnWriteDone(bool ok) override { session_.OnWriteDone(ok); }
   void OnCancel() override { session_.OnCancel(); }
   void OnDone() override {
+    service_->UntrackStream(&session_);
     service_->metrics_->StreamClosed();
     delete this;
   }

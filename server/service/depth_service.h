@@ -11,15 +11,20 @@
 // share one fair-share flow, each stream has its own.
 //
 // Until SetReady is called (models loaded and warm) and after StartDraining,
-// new calls are answered UNAVAILABLE.
+// new calls are answered UNAVAILABLE; StartDraining also drains every open
+// stream (StreamSession::Drain), ending it UNAVAILABLE once the frames it
+// has read are answered, so that its client resumes on another replica.
 #ifndef DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
 #define DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
 
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <unordered_set>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "server/base/clock.h"
@@ -33,6 +38,8 @@
 #include "server/service/tenants.h"
 
 namespace depth::server {
+
+class StreamSession;
 
 struct ServiceOptions {
   RequestLimits limits;
@@ -62,7 +69,8 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   // Starts serving with `pipeline` (owned from now on) and the identity and
   // limits GetServerInfo reports.
   void SetReady(std::unique_ptr<DepthPipeline> pipeline, depth::v1::ServerInfo info);
-  // New calls are refused from now on; accepted ones still complete.
+  // New calls are refused from now on; accepted unary calls still complete,
+  // open streams answer the frames they have read, then end UNAVAILABLE.
   void StartDraining();
   // Drains and stops the pipeline (after the gRPC server has shut down).
   void Stop();
@@ -85,6 +93,10 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
 
   // OK when calls are accepted now.
   absl::Status CheckAccepting() const;
+  // The open streams' sessions, which StartDraining drains; a session is
+  // tracked from before its Start until its reactor's OnDone.
+  void TrackStream(StreamSession* session);
+  void UntrackStream(StreamSession* session);
   // A unary call as accepted: `accepted` is OK when it may go on to the
   // executor; `finish` (call it once, also when not accepted) ends it with a
   // status, recording it in the metrics and releasing its in-flight slot.
@@ -112,6 +124,9 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   std::atomic<uint64_t> streams_started_{0};
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};
+  absl::Mutex streams_mu_;
+  std::unordered_set<StreamSession*> streams_ ABSL_GUARDED_BY(streams_mu_);
+  bool streams_draining_ ABSL_GUARDED_BY(streams_mu_) = false;
 };
 
 }  // namespace depth::server

@@ -31,6 +31,7 @@ StreamSession::~StreamSession() {
 
 void StreamSession::Start(const absl::Status& accepting) {
   absl::MutexLock lock(&mu_);
+  if (finished_) return;  // drained before it started
   if (!accepting.ok()) {
     FailLocked(accepting);
     MaybeFinishLocked();
@@ -48,7 +49,8 @@ void StreamSession::StartReadLocked() {
 }
 
 void StreamSession::MaybeReadLocked() {
-  if (!reading_ && !reads_done_ && failed_.ok() && OutstandingLocked() < env_.stream_window) {
+  if (!reading_ && !reads_done_ && !draining_ && failed_.ok() &&
+      OutstandingLocked() < env_.stream_window) {
     StartReadLocked();
   }
 }
@@ -63,7 +65,9 @@ void StreamSession::OnReadDone(bool ok) {
   reading_ = false;
   if (!ok) {
     reads_done_ = true;
-  } else if (failed_.ok()) {
+  } else if (failed_.ok() && !draining_) {
+    // (A frame arriving once the drain began is left unanswered: the client
+    // re-sends it to the replica it resumes on.)
     ReadFrame read{frames_read_, env_.call.clock->Now(), std::move(request_)};
     if (read.index == 0) {
       stream_options_ = read.request.options();
@@ -278,6 +282,12 @@ void StreamSession::OnCancel() {
   MaybeFinishLocked();
 }
 
+void StreamSession::Drain() {
+  absl::MutexLock lock(&mu_);
+  draining_ = true;
+  MaybeFinishLocked();
+}
+
 void StreamSession::WriteNextLocked() {
   if (writing_ || !failed_.ok()) return;
   auto it = pending_.find(next_write_);
@@ -298,6 +308,13 @@ void StreamSession::MaybeFinishLocked() {
   if (!failed_.ok()) {
     finished_ = true;
     sink_->Finish(failed_);
+    return;
+  }
+  if (draining_ && !reads_done_ && to_decode_.empty() && waiting_.empty() &&
+      OutstandingLocked() == 0) {
+    // Every frame read is answered; a pending read is left to the end of the call.
+    finished_ = true;
+    sink_->Finish(absl::UnavailableError("server draining"));
     return;
   }
   if (!reads_done_ || reading_ || !to_decode_.empty() || !waiting_.empty() ||

@@ -19,6 +19,12 @@
 // a status naming the frame; so does a frame beyond the caller's
 // --max_inflight_per_client (RESOURCE_EXHAUSTED).
 //
+// Drain (the server shutting down) hands the stream over to another replica:
+// no more frames are read, the frames already read are computed and
+// answered, then the stream ends with UNAVAILABLE "server draining", which
+// the client resumes elsewhere re-sending what was not answered (a stream
+// the client had half-closed ends as usual, with its stats and OK).
+//
 // Thread-safety: every method may be called from any thread. The session's
 // lock guards bookkeeping only: decoding, submitting and completing a frame
 // run outside it. The sink is called with the lock held and must not block
@@ -84,6 +90,8 @@ class StreamSession {
   void OnReadDone(bool ok);
   void OnWriteDone(bool ok);
   void OnCancel();
+  // Idempotent; before Start, the stream ends there without reading.
+  void Drain();
 
  private:
   struct Frame {
@@ -157,6 +165,7 @@ class StreamSession {
   bool writing_ ABSL_GUARDED_BY(mu_) = false;
   bool stats_written_pending_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  bool draining_ ABSL_GUARDED_BY(mu_) = false;
   absl::Status failed_ ABSL_GUARDED_BY(mu_);
 };
 

@@ -300,5 +300,73 @@ TEST_F(StreamSessionTest, ARefusedCallFinishesWithoutReading) {
   EXPECT_FALSE(sink.ReadPending());
 }
 
+// A drain answers the frames already read, reads no more, then ends the
+// stream UNAVAILABLE so that the client resumes elsewhere.
+TEST_F(StreamSessionTest, DrainAnswersTheFramesReadThenEndsUnavailable) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, CallStart{});
+  session.Start(absl::OkStatus());
+  for (int i = 0; i < 2; ++i) {
+    StereoRequest r;
+    SetPair(32, 24, i, &r);
+    r.set_tag("f" + std::to_string(i));
+    Send(session, sink, std::move(r));
+  }
+  session.Drain();
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(sink.AwaitWrite());
+    session.OnWriteDone(true);
+  }
+  const absl::Status status = sink.AwaitFinish();
+  EXPECT_EQ(status.code(), absl::StatusCode::kUnavailable);
+  EXPECT_EQ(status.message(), "server draining");
+  const std::vector<StereoResponse> written = sink.written();
+  ASSERT_EQ(written.size(), 2u);  // no stats: the stream is not complete
+  EXPECT_EQ(written[1].tag(), "f1");
+  EXPECT_GT(written[1].disparity().data().size(), 0u);
+  EXPECT_FALSE(sink.ReadPending()) << "no read after the window freed up";
+}
+
+// A frame that arrives in the read pending when the drain began is left for
+// the client to re-send; an idle stream ends at once.
+TEST_F(StreamSessionTest, DrainOfAnIdleStreamEndsItAtOnce) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, CallStart{});
+  session.Start(absl::OkStatus());
+  StereoRequest* pending = sink.AwaitRead();
+  session.Drain();
+  EXPECT_EQ(sink.AwaitFinish().code(), absl::StatusCode::kUnavailable);
+  SetPair(32, 24, 1, pending);
+  session.OnReadDone(true);
+  EXPECT_TRUE(sink.written().empty());
+}
+
+TEST_F(StreamSessionTest, DrainBeforeStartEndsWithoutReading) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, CallStart{});
+  session.Drain();
+  session.Start(absl::OkStatus());
+  EXPECT_EQ(sink.AwaitFinish().code(), absl::StatusCode::kUnavailable);
+  EXPECT_FALSE(sink.ReadPending());
+}
+
+// A stream the client has half-closed ends as usual: its stats, then OK.
+TEST_F(StreamSessionTest, DrainOfAHalfClosedStreamEndsOk) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, CallStart{});
+  session.Start(absl::OkStatus());
+  StereoRequest r;
+  SetPair(32, 24, 3, &r);
+  Send(session, sink, std::move(r));
+  sink.AwaitRead();
+  session.OnReadDone(false);
+  session.Drain();
+  while (sink.AwaitWrite()) session.OnWriteDone(true);
+  EXPECT_TRUE(sink.AwaitFinish().ok());
+  const std::vector<StereoResponse> written = sink.written();
+  ASSERT_EQ(written.size(), 2u);
+  EXPECT_EQ(written[1].stream_stats().frames(), 1u);
+}
+
 }  // namespace
 }  // namespace depth::server
