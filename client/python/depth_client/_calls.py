@@ -11,6 +11,7 @@ import grpc
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
 from depth_client._proto.depth.v1 import depth_service_pb2_grpc as pb_grpc
 from depth_client._proto.grpc.health.v1 import health_pb2, health_pb2_grpc
+from depth_client._resume import StreamResume, Verdict
 from depth_client.channel import ChannelSettings, channel_args
 from depth_client.errors import DepthError
 from depth_client.messages import (StereoResult, StreamStats, decode_mono_response,
@@ -112,12 +113,14 @@ def check_window(window: Any) -> int:
 
 class StreamState:
     """A stream's frames turned into requests and its answers into results:
-    options and calibration go in the first message only, as the server
-    applies them to the whole stream. `options`: stereo_options' keywords."""
+    options and calibration go in the first message of each call only, as the
+    server applies them to the whole call; `resume` (_resume.py) keeps what a
+    lost call had not answered. `options`: stereo_options' keywords."""
 
     def __init__(self, target: str, *, policy: str = "all", window: int = 4,
                  calibration=None, tag: str = "", color_order: str = DEFAULT_COLOR_ORDER,
-                 timeout: Optional[float] = None, **options: Any):
+                 timeout: Optional[float] = None, reconnect_timeout: float = 30.0,
+                 **options: Any):
         self.target = target
         self.window = check_window(window)
         self.tag = tag
@@ -126,6 +129,7 @@ class StreamState:
         # The whole stream's bound in seconds; None = unbounded.
         self.timeout = None if timeout is None else check_timeout(timeout)
         self.options = stereo_options(policy=policy, **options)
+        self.resume = StreamResume(reconnect_timeout)
         self.frames_sent = 0
         self.in_flight = 0
         self.stats: Optional[StreamStats] = None
@@ -133,8 +137,9 @@ class StreamState:
     def has_room(self) -> bool:
         return self.in_flight < self.window
 
-    def request(self, pair: Any) -> pb.StereoRequest:
-        """The request of the next frame, counted as in flight."""
+    def request(self, pair: Any) -> Optional[pb.StereoRequest]:
+        """The next frame, counted as in flight: its request to write on the
+        current call, or None while the stream is between calls."""
         if not isinstance(pair, (tuple, list)) or len(pair) != 2:
             raise ValueError(f"pairs[{self.frames_sent}]: expected a (left, right) pair")
         first = self.frames_sent == 0
@@ -143,16 +148,31 @@ class StreamState:
                                  color_order=self.color_order)
         self.frames_sent += 1
         self.in_flight += 1
-        return request
+        return self.resume.sent(request)
 
     def result(self, response: pb.StereoResponse) -> Optional[StereoResult]:
         """The answer to the oldest frame in flight, or None for the closing
         statistics (then in `stats`)."""
         if response.HasField("stream_stats"):
-            self.stats = stream_stats_of(response.stream_stats)
+            self.stats = stream_stats_of(self.resume.stream_stats(response.stream_stats))
             return None
+        try:
+            response = self.resume.answered(response)
+        except ValueError as e:
+            raise DepthError(grpc.StatusCode.INTERNAL, str(e), self.target) from None
         self.in_flight -= 1
         return decode_stereo_response(response)
+
+    def dropped_result(self, response: pb.StereoResponse) -> StereoResult:
+        """One of Resumption.dropped, answered to the caller."""
+        self.in_flight -= 1
+        return decode_stereo_response(response)
+
+    def lost(self, error: grpc.RpcError, cancelled_by_caller: bool, now: float) -> Verdict:
+        code = error.code() if callable(getattr(error, "code", None)) else grpc.StatusCode.UNKNOWN
+        details = error.details() if callable(getattr(error, "details", None)) else str(error)
+        return self.resume.lost(code or grpc.StatusCode.UNKNOWN, details or "",
+                                cancelled_by_caller, now)
 
     def check_answered(self) -> None:
         """Once the server closed the stream: DepthError(DATA_LOSS) unless

@@ -6,7 +6,10 @@ Same arguments, results and errors as depth_client.DepthClient; use
 """
 from __future__ import annotations
 
-from typing import Any, AsyncIterable, Iterable, Optional, Union
+import asyncio
+import time
+from collections import deque
+from typing import Any, AsyncIterable, Deque, Iterable, Optional, Union
 
 import grpc
 import grpc.aio
@@ -25,7 +28,9 @@ _END = object()
 class AsyncStereoStream:
     """Async iterator over a StreamStereo call's answers, in frame order;
     `stats` is set once iteration ended. Frames are pulled from `pairs` only
-    while fewer than `window` are unanswered. aclose() cancels the call."""
+    while fewer than `window` are unanswered. A call lost with its server is
+    resumed as the blocking client's (`reconnects` counts the resumes).
+    aclose() cancels the call."""
 
     def __init__(self, calls: Calls, state: StreamState, pairs: Union[Iterable, AsyncIterable]):
         self._calls = calls
@@ -33,12 +38,17 @@ class AsyncStereoStream:
         self._sync_pairs = None if hasattr(pairs, "__aiter__") else iter(pairs)
         self._async_pairs = pairs.__aiter__() if self._sync_pairs is None else None
         self._call = None
+        self._ready: Deque[pb.StereoResponse] = deque()
         self._exhausted = False
         self._done = False
 
     @property
     def stats(self) -> Optional[StreamStats]:
         return self._state.stats
+
+    @property
+    def reconnects(self) -> int:
+        return self._state.resume.reconnects
 
     def __aiter__(self) -> "AsyncStereoStream":
         return self
@@ -62,17 +72,45 @@ class AsyncStereoStream:
         if self._call is None:
             self._call = self._calls.open_stream(timeout=self._state.timeout)
 
+    async def _write(self, request: Optional[pb.StereoRequest]) -> None:
+        """Writes `request` (None: half-closes); a call that has ended
+        reports why at the next read, which resumes it."""
+        try:
+            if request is None:
+                await self._call.done_writing()
+            else:
+                await self._call.write(request)
+        except (grpc.RpcError, asyncio.InvalidStateError):
+            pass
+
     async def _fill(self) -> None:
         while not self._exhausted and self._state.has_room():
             pair = await self._next_pair()
             if pair is _END:
                 self._exhausted = True
                 self._open()  # No frames at all: the server still closes with stats.
-                await self._call.done_writing()
+                await self._write(None)
                 break
             request = self._state.request(pair)
             self._open()
-            await self._call.write(request)
+            if request is not None:
+                await self._write(request)
+
+    async def _resume(self, error: grpc.RpcError) -> None:
+        verdict = self._state.lost(error, False, time.monotonic())
+        if not verdict.resume:
+            code = error.code() if callable(getattr(error, "code", None)) else None
+            raise DepthError(code or grpc.StatusCode.UNKNOWN, verdict.details,
+                             self._calls.target)
+        await asyncio.sleep(verdict.wait)
+        self._call = None
+        self._open()
+        resumption = self._state.resume.resume()
+        self._ready.extend(resumption.dropped)
+        for request in resumption.resend:
+            await self._write(request)
+        if self._exhausted:
+            await self._write(None)
 
     async def __anext__(self) -> StereoResult:
         if self._done:
@@ -80,7 +118,13 @@ class AsyncStereoStream:
         try:
             await self._fill()
             while True:
-                response = await self._call.read()
+                if self._ready:  # a resume's drops come before the new call's answers
+                    return self._state.dropped_result(self._ready.popleft())
+                try:
+                    response = await self._call.read()
+                except grpc.RpcError as e:
+                    await self._resume(e)
+                    continue
                 if response is grpc.aio.EOF:
                     self._done = True
                     self._state.check_answered()
@@ -88,10 +132,7 @@ class AsyncStereoStream:
                 result = self._state.result(response)
                 if result is not None:
                     return result
-        except grpc.RpcError as e:
-            await self.aclose()
-            raise from_rpc_error(e, self._calls.target) from None
-        except (StopAsyncIteration, DepthError):
+        except StopAsyncIteration:
             raise
         except BaseException:
             await self.aclose()
@@ -140,6 +181,7 @@ class DepthClient:
 
     def stream_stereo(self, pairs: Union[Iterable, AsyncIterable],
                       **options: Any) -> AsyncStereoStream:
+        options.setdefault("reconnect_timeout", self._calls.settings.reconnect_timeout_s)
         return AsyncStereoStream(self._calls, StreamState(self.target, **options), pairs)
 
     async def health(self, service: str = "", *, timeout: Optional[float] = None) -> bool:

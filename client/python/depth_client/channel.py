@@ -38,6 +38,9 @@ class ChannelSettings:
     client_id: Optional[str] = None
     # Deadline of each unary call; None or 0 = none. Streams are not bounded.
     deadline_s: Optional[float] = 30.0
+    # How long a stream that lost its server keeps resuming on new calls
+    # (backoff as the retries', with jitter) before it fails; 0 = never.
+    reconnect_timeout_s: float = 30.0
     # Attempts per call on UNAVAILABLE, including the first; 1 = no retries.
     retries: int = 3
     max_message_mb: int = 64
@@ -68,6 +71,11 @@ class ChannelSettings:
                              f"got {self.client_id!r}")
         if self.deadline_s is not None and not self.deadline_s >= 0:
             raise ValueError(f"deadline_s: must be >= 0 or None, got {self.deadline_s!r}")
+        if isinstance(self.reconnect_timeout_s, bool) \
+                or not isinstance(self.reconnect_timeout_s, (int, float)) \
+                or not 0 <= self.reconnect_timeout_s < float("inf"):
+            raise ValueError("reconnect_timeout_s: must be a finite number of seconds >= 0, "
+                             f"got {self.reconnect_timeout_s!r}")
         if not isinstance(self.retries, int) or self.retries < 1:
             raise ValueError(f"retries: must be an integer >= 1, got {self.retries!r}")
         if not isinstance(self.max_message_mb, int) or not 1 <= self.max_message_mb < 2048:

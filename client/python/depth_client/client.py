@@ -11,14 +11,16 @@ server's INVALID_ARGUMENT...); bad arguments raise ValueError before any call.
 from __future__ import annotations
 
 import queue
-from typing import Any, Iterable, Iterator, Optional, Tuple
+import time
+from collections import deque
+from typing import Any, Deque, Iterable, Iterator, Optional, Tuple
 
 import grpc
 
 from depth_client._calls import Calls, StreamState, UnaryCall
 from depth_client._proto.depth.v1 import depth_service_pb2 as pb
 from depth_client.channel import ChannelSettings
-from depth_client.errors import from_rpc_error
+from depth_client.errors import DepthError, from_rpc_error
 from depth_client.messages import MonoResult, StereoResult, StreamStats
 from depth_client.wire import ImageInput
 
@@ -32,14 +34,20 @@ class StereoStreamIterator:
 
     Frames are pulled from `pairs` on the caller's thread, only while fewer
     than `window` are unanswered: the client never reads ahead of its window.
-    close() (or leaving a `with` block) cancels the call.
+    When the call ends because its server or the connection went away, the
+    stream resumes on a new call (another replica under round robin),
+    re-sending the frames not answered yet, within `reconnect_timeout`
+    seconds; `reconnects` counts the resumes. close() (or leaving a `with`
+    block) cancels the call.
     """
 
     def __init__(self, calls: Calls, state: StreamState,
                  pairs: Iterable[Tuple[ImageInput, ImageInput]]):
         self._calls = calls
         self._state = state
+        # Each call reads its own queue, which _HALF_CLOSE ends.
         self._requests: "queue.Queue[Any]" = queue.Queue()
+        self._ready: Deque[pb.StereoResponse] = deque()
         self._call = None
         self._exhausted = False
         self._done = False
@@ -49,6 +57,10 @@ class StereoStreamIterator:
     @property
     def stats(self) -> Optional[StreamStats]:
         return self._state.stats
+
+    @property
+    def reconnects(self) -> int:
+        return self._state.resume.reconnects
 
     def __iter__(self) -> "StereoStreamIterator":
         return self
@@ -62,12 +74,17 @@ class StereoStreamIterator:
     def __del__(self) -> None:
         self.close()
 
-    def _outgoing(self) -> Iterator[pb.StereoRequest]:
+    @staticmethod
+    def _outgoing(requests: "queue.Queue[Any]") -> Iterator[pb.StereoRequest]:
         while True:
-            request = self._requests.get()
+            request = requests.get()
             if request is _HALF_CLOSE:
                 return
             yield request
+
+    def _open(self) -> None:
+        self._call = self._calls.open_stream(self._outgoing(self._requests),
+                                             timeout=self._state.timeout)
 
     def _fill(self) -> None:
         while not self._exhausted and self._state.has_room():
@@ -79,19 +96,31 @@ class StereoStreamIterator:
                 break
             request = self._state.request(pair)
             if self._call is None:
-                self._call = self._calls.open_stream(self._outgoing(), timeout=self._state.timeout)
-            self._requests.put(request)
+                self._open()
+            if request is not None:
+                self._requests.put(request)
         if self._call is None:  # No frames at all: the server still closes with stats.
-            self._call = self._calls.open_stream(self._outgoing(), timeout=self._state.timeout)
+            self._open()
 
-    def _read(self) -> Optional[pb.StereoResponse]:
-        try:
-            return next(self._call)
-        except StopIteration:
-            return None
-        except grpc.RpcError as e:
+    def _resume(self, error: grpc.RpcError) -> None:
+        """After the call failed: a new call with the unanswered frames, or
+        the stream's DepthError."""
+        self._requests.put(_HALF_CLOSE)  # ends the lost call's request thread
+        verdict = self._state.lost(error, False, time.monotonic())
+        if not verdict.resume:
             self.close()
-            raise from_rpc_error(e, self._calls.target) from None
+            code = error.code() if callable(getattr(error, "code", None)) else None
+            raise DepthError(code or grpc.StatusCode.UNKNOWN, verdict.details,
+                             self._calls.target) from None
+        time.sleep(verdict.wait)
+        self._requests = queue.Queue()
+        resumption = self._state.resume.resume()
+        self._ready.extend(resumption.dropped)
+        for request in resumption.resend:
+            self._requests.put(request)
+        if self._exhausted:
+            self._requests.put(_HALF_CLOSE)
+        self._open()
 
     def __next__(self) -> StereoResult:
         if self._done:
@@ -102,12 +131,23 @@ class StereoStreamIterator:
             self.close()
             raise
         while True:
-            response = self._read()
-            if response is None:
+            # A resume's drops come before the new call's answers.
+            if self._ready:
+                return self._state.dropped_result(self._ready.popleft())
+            try:
+                response = next(self._call)
+            except StopIteration:
                 self._done = True
                 self._state.check_answered()
-                raise StopIteration
-            result = self._state.result(response)
+                raise
+            except grpc.RpcError as e:
+                self._resume(e)
+                continue
+            try:
+                result = self._state.result(response)
+            except DepthError:
+                self.close()
+                raise
             if result is not None:
                 return result
 
@@ -122,8 +162,8 @@ class StereoStreamIterator:
 class DepthClient:
     """Blocking client of one DepthService target; use as a context manager
     or call close(). `settings`: the other ChannelSettings fields (tls, ca,
-    cert, key, server_name, token, deadline_s, retries, max_message_mb,
-    keepalive_ms), keyword only."""
+    cert, key, server_name, token, deadline_s, reconnect_timeout_s, retries,
+    max_message_mb, keepalive_ms), keyword only."""
 
     def __init__(self, target: str, **settings: Any):
         self._calls = Calls(ChannelSettings(target=target, **settings), grpc.secure_channel,
@@ -168,8 +208,11 @@ class DepthClient:
         """Streams (left, right) pairs. `options`: policy ('all' or 'latest'),
         warm_start, warm_start_iterations, window (frames in flight) and
         estimate_stereo's but the mono maps (tag, color_order and calibration
-        apply to every frame). Not bounded by deadline_s; `timeout` bounds the
-        whole stream."""
+        apply to every frame), reconnect_timeout (seconds a stream that lost
+        its server keeps resuming; default the client's reconnect_timeout_s, 0
+        = never). Not bounded by deadline_s; `timeout` bounds the whole
+        stream."""
+        options.setdefault("reconnect_timeout", self._calls.settings.reconnect_timeout_s)
         return StereoStreamIterator(self._calls, StreamState(self.target, **options), pairs)
 
     def health(self, service: str = "", *, timeout: Optional[float] = None) -> bool:
