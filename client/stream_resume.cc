@@ -109,7 +109,7 @@ StreamResume::Verdict StreamResume::Lost(const absl::Status& status, bool cancel
     return Verdict{false, absl::ZeroDuration(),
                    absl::Status(status.code(),
                                 absl::StrCat("gave up resuming the stream after ",
-                                             absl::FormatDuration(now - *outage_start_), " (",
+                                             absl::FormatDuration(absl::Trunc(now - *outage_start_, absl::Milliseconds(1))), " (",
                                              reconnects_, " resumes): ", status.message()))};
   }
   const double factor = 1 + options_.jitter * (2 * RandomUnit() - 1);
