@@ -24,9 +24,9 @@ StereoStream::StereoStream(StreamCallOpener open, StreamResume resume,
       call_(open_()) {}
 
 StereoStream::~StereoStream() {
-  if (finished_ || call_ == nullptr) return;
-  call_->Cancel();
-  call_->Finish().IgnoreError();
+  if (call_ != nullptr) call_->Cancel();
+  if (resender_.joinable()) resender_.join();
+  if (!finished_ && call_ != nullptr) call_->Finish().IgnoreError();
 }
 
 absl::Status StereoStream::Write(const StereoFrame& frame, const StereoCallOptions& options) {
@@ -153,6 +153,24 @@ bool StereoStream::ResumeAfterEnd() {
       return false;
     }
   }
+  // The re-sends go from a thread of their own: the server may stop reading
+  // them until this thread reads its answers (a window larger than the
+  // server's), and writing them here would then never end.
+  if (resender_.joinable()) resender_.join();  // its call has ended: it is done
+  uint64_t generation = 0;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    generation = call_generation_;
+  }
+  resender_ = std::thread([this, status, lost_at] { OpenAndResend(status, lost_at); });
+  std::unique_lock<std::mutex> lock(mu_);
+  installed_.wait(lock, [&] { return call_generation_ != generation; });
+  return true;
+}
+
+void StereoStream::OpenAndResend(const absl::Status& lost, absl::Time lost_at) {
+  // Holding write_mu_ from the new call's start to the last re-send keeps
+  // the caller's next frames behind the re-sent ones.
   std::lock_guard<std::mutex> write_lock(write_mu_);
   std::shared_ptr<StreamCall> call = open_();
   StreamResume::Resumption resumption;
@@ -164,17 +182,18 @@ bool StereoStream::ResumeAfterEnd() {
     for (v1::StereoResponse& dropped : resumption.dropped) ready_.push_back(std::move(dropped));
     writes_done = writes_done_;
     call_ = call;
+    ++call_generation_;
   }
+  installed_.notify_all();
   // A failed write shows as the new call's end, resumed in turn.
   for (const v1::StereoRequest& request : resumption.resend) {
     if (!call->Write(request)) break;
   }
   if (writes_done) call->WritesDone();
   if (on_resume_) {
-    on_resume_(ResumeEvent{status, reconnects(), resumption.resend.size(),
+    on_resume_(ResumeEvent{lost, reconnects(), resumption.resend.size(),
                            resumption.dropped.size(), absl::Now() - lost_at});
   }
-  return true;
 }
 
 absl::Status StereoStream::WritesDone() {

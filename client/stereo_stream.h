@@ -6,12 +6,14 @@
 
 #include <condition_variable>
 #include <cstddef>
+#include <cstdint>
 #include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -22,7 +24,7 @@
 
 namespace depth::client {
 
-// What a stream tells of each resume, on the reading thread.
+// What a stream tells of each resume.
 struct ResumeEvent {
   // The status that ended the lost call.
   absl::Status lost;
@@ -39,7 +41,8 @@ struct ResumeEvent {
 struct StreamOptions {
   // Frames written but not yet Read; Write blocks while this many are out.
   int window = 4;
-  // Called after each resume; it must not call back into the stream.
+  // Called after each resume, on a thread of the stream's; it must not call
+  // back into the stream.
   std::function<void(const ResumeEvent&)> on_resume;
 };
 
@@ -117,6 +120,8 @@ class StereoStream {
   // Read's part once the current call's responses ended: OK to read on (a
   // new call), or the stream's end (ended_ is then set).
   bool ResumeAfterEnd();
+  // On resender_: opens the new call, then re-sends the unanswered frames.
+  void OpenAndResend(const absl::Status& lost, absl::Time lost_at);
   void EndLocked(absl::Status status);
 
   const StreamCallOpener open_;
@@ -128,10 +133,13 @@ class StereoStream {
   mutable std::mutex mu_;
   std::condition_variable room_;       // in_flight_ dropped, or ended_/cancelled_
   std::condition_variable cancelled_cv_;
+  std::condition_variable installed_;  // call_generation_ moved on
   StreamResume resume_;                // Guarded by mu_.
   // The current call; null between a lost call and its successor. Replaced
   // under both locks.
   std::shared_ptr<StreamCall> call_;
+  uint64_t call_generation_ = 0;  // Calls opened by resumes; guarded by mu_.
+  std::thread resender_;          // The last resume's; only the reader starts it.
   // Answers the caller gets before reading on (LATEST drops at a resume).
   std::deque<v1::StereoResponse> ready_;  // Guarded by mu_.
   int in_flight_ = 0;        // Guarded by mu_.

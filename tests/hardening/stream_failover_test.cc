@@ -183,8 +183,9 @@ class StreamFailoverTest : public ::testing::Test {
   }
 
   // The C++ library over both replicas: the serving one gets `signal_number`
-  // after 8 answers; all 40 come, in order, equal to a run on one replica.
-  void LibrarySurvives(int signal_number) {
+  // after 8 answers; all 40 come, in order, equal to a run on one replica. A
+  // `window` above the server's (4) has the re-sent frames wait for answers.
+  void LibrarySurvives(int signal_number, int window) {
     std::vector<client::StereoFrame> frames;
     for (int i = 0; i < kFrames; ++i) {
       const std::string name = absl::StrFormat("%03d.png", i);
@@ -194,9 +195,9 @@ class StreamFailoverTest : public ::testing::Test {
       frame->tag = name;
       frames.push_back(*std::move(frame));
     }
-    const std::vector<cv::Mat> reference = Stream(replicas_[0].address(), frames, -1);
+    const std::vector<cv::Mat> reference = Stream(replicas_[0].address(), frames, -1, window);
     ASSERT_EQ(reference.size(), size_t(kFrames));
-    const std::vector<cv::Mat> resumed = Stream(target_, frames, signal_number);
+    const std::vector<cv::Mat> resumed = Stream(target_, frames, signal_number, window);
     ASSERT_EQ(resumed.size(), size_t(kFrames));
     for (int i = 0; i < kFrames; ++i) {
       EXPECT_EQ(cv::norm(resumed[i], reference[i], cv::NORM_INF), 0) << "frame " << i;
@@ -206,11 +207,14 @@ class StreamFailoverTest : public ::testing::Test {
   // The disparities a stream of `frames` answers, checking order; with a
   // signal, the serving replica gets it after kAnsweredBeforeFailure answers.
   std::vector<cv::Mat> Stream(const std::string& target,
-                              const std::vector<client::StereoFrame>& frames, int signal_number) {
+                              const std::vector<client::StereoFrame>& frames, int signal_number,
+                              int window) {
     client::ClientOptions options;
     options.target = target;
     std::unique_ptr<client::DepthClient> depth = *client::DepthClient::Create(options);
-    std::unique_ptr<client::StereoStream> stream = *depth->OpenStream();
+    client::StreamOptions stream_options;
+    stream_options.window = window;
+    std::unique_ptr<client::StereoStream> stream = *depth->OpenStream(stream_options);
     std::thread writer([&] {
       for (const client::StereoFrame& frame : frames) {
         if (!stream->Write(frame).ok()) break;
@@ -254,11 +258,15 @@ TEST_F(StreamFailoverTest, DepthctlStreamSurvivesTheServingReplicaDrained) {
 }
 
 TEST_F(StreamFailoverTest, LibraryStreamSurvivesTheServingReplicaKilled) {
-  LibrarySurvives(SIGKILL);
+  LibrarySurvives(SIGKILL, 4);
+}
+
+TEST_F(StreamFailoverTest, LibraryStreamWiderThanTheServersWindowSurvivesAKill) {
+  LibrarySurvives(SIGKILL, 12);
 }
 
 TEST_F(StreamFailoverTest, LibraryStreamSurvivesTheServingReplicaDrained) {
-  LibrarySurvives(SIGTERM);
+  LibrarySurvives(SIGTERM, 4);
 }
 
 // The only replica is killed and stays gone: depthctl gives up after the
