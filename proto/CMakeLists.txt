@@ -3,7 +3,7 @@ set(DEPTH_PROTO_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${DEPTH_PROTO_GEN_DIR})
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
-set(protos depth/v1/depth_service grpc/health/v1/health)
+set(protos depth/v1/depth_service depth/v1/model_config grpc/health/v1/health)
 set(generated_messages)
 set(generated_services)
 foreach(p IN LISTS protos)

@@ -2,6 +2,7 @@
 # bottom):
 #   app          composition root: DepthServer, main.cc, building the engines
 #   service      the gRPC edge: calls, streams, metrics, credentials
+#   models       the model repository: versions by name, reloads, leases
 #   codec        requests in, jobs out, responses back (proto messages)
 #   scheduling   batching pools, the two-stage pipeline, admission, executor
 #   engines      the engines: SGBM, Stereo Anywhere, Depth Anything v2, and
@@ -15,5 +16,6 @@ add_subdirectory(engine_api)
 add_subdirectory(engines)
 add_subdirectory(scheduling)
 add_subdirectory(codec)
+add_subdirectory(models)
 add_subdirectory(service)
 add_subdirectory(app)

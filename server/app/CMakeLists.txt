@@ -3,7 +3,7 @@
 # builds the configured engines (LibTorch); main.cc joins the two.
 add_library(depth_server_app STATIC depth_server.cc engine_config.cc)
 target_link_libraries(depth_server_app PUBLIC
-  depth_service depth_codec depth_scheduling depth_engine_api
+  depth_service depth_models depth_codec depth_scheduling depth_engine_api
   gRPC::grpc++ gRPC::grpc++_reflection absl::status absl::statusor absl::strings absl::time)
 target_compile_definitions(depth_server_app PRIVATE DEPTH_SERVICE_VERSION="${PROJECT_VERSION}")
 

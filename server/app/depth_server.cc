@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <climits>
+#include <cstdio>
+#include <map>
 #include <future>
 #include <thread>
 #include <utility>
@@ -16,12 +18,15 @@
 #include "absl/time/clock.h"
 #include "server/codec/image_decoding.h"
 #include "server/codec/rectifier.h"
+#include "server/models/model_config.h"
 #include "server/scheduling/process_limits.h"
 
 namespace depth::server {
 namespace {
 
 constexpr char kServiceName[] = "depth.v1.DepthService";
+// The one model of a server started without --model_repository.
+constexpr char kFlagsModelName[] = "default";
 // The automatic memory budget's share of the process's limit.
 constexpr double kAutoMemoryShare = 0.8;
 
@@ -140,24 +145,23 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
 }
 
 // The automatic settings, resolved here and nowhere else: the memory budget
-// from the process's limit, batch sizes from the stereo engine's device,
-// intra-op threads from the cores.
-absl::Status ResolveAutomaticSettings(const ComputeDevice& stereo_device,
-                                      DepthServerOptions& options) {
-  if (options.max_memory_mb == kAutoMemoryBudget) {
-    absl::StatusOr<int64_t> limit = ProcessMemoryLimitBytes();
-    if (!limit.ok()) {
-      return absl::Status(limit.status().code(),
-                          absl::StrCat("--max_memory_mb: cannot find this process's memory limit (",
-                                       limit.status().message(), "); set it"));
-    }
-    options.pipeline.memory_budget_bytes = int64_t(double(*limit) * kAutoMemoryShare);
-  } else {
-    options.pipeline.memory_budget_bytes = options.max_memory_mb << 20;
+// from the process's limit (once per server), batch sizes from each model's
+// stereo engine's device, intra-op threads from the cores.
+absl::StatusOr<int64_t> ResolveMemoryBudget(const DepthServerOptions& options) {
+  if (options.max_memory_mb != kAutoMemoryBudget) return options.max_memory_mb << 20;
+  absl::StatusOr<int64_t> limit = ProcessMemoryLimitBytes();
+  if (!limit.ok()) {
+    return absl::Status(limit.status().code(),
+                        absl::StrCat("--max_memory_mb: cannot find this process's memory limit (",
+                                     limit.status().message(), "); set it"));
   }
+  return int64_t(double(*limit) * kAutoMemoryShare);
+}
+
+void ResolvePools(const ComputeDevice& stereo_device, PipelineOptions& pipeline) {
   const int cores =
       ProcessCpuLimit(int(std::max(1u, std::thread::hardware_concurrency())));
-  for (WorkerPoolOptions* pool : {&options.pipeline.stereo_pool, &options.pipeline.vfm_pool}) {
+  for (WorkerPoolOptions* pool : {&pipeline.stereo_pool, &pipeline.vfm_pool}) {
     if (pool->batching.max_batch_size == kAutoBatchSize) {
       pool->batching.max_batch_size = stereo_device.is_cuda() ? 4 : 1;
     }
@@ -165,7 +169,70 @@ absl::Status ResolveAutomaticSettings(const ComputeDevice& stereo_device,
       pool->threads_per_worker = std::max(1, cores / std::max(1, pool->workers));
     }
   }
+}
+
+// A repository model's model.pbtxt over the server's options.
+absl::Status ApplyModelConfig(const depth::v1::ModelConfig& config, DepthServerOptions& options) {
+  absl::StatusOr<StereoEngineKind> engine = ParseStereoEngineKind(config.engine());
+  if (!engine.ok()) return engine.status();
+  options.stereo_engine = *engine;
+  options.stereo_weights = config.stereo_weights();
+  options.sgbm_max_disparity = int(config.max_disparity());
+  options.vfm.depth_anything_v2_weights.clear();
+  options.vfm.torchscript_path.clear();
+  if (!config.vfm_weights().empty()) {
+    (IsTorchScriptVfm(config.vfm_weights()) ? options.vfm.torchscript_path
+                                            : options.vfm.depth_anything_v2_weights) =
+        config.vfm_weights();
+  }
+  if (!config.precision().empty()) {
+    // ParseModelConfig checked the name.
+    options.compute.precision = *model::PrecisionNamed(config.precision());
+  }
+  RequestLimits& limits = options.service.limits;
+  if (config.default_iterations() != 0) {
+    if (config.default_iterations() > limits.max_iterations) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "default_iterations: ", config.default_iterations(), " exceeds --max_iters (",
+          limits.max_iterations, ")"));
+    }
+    limits.default_iterations = config.default_iterations();
+  }
+  if (config.has_vol_downsample()) {
+    if (config.vol_downsample() > limits.max_vol_downsample) {
+      return absl::InvalidArgumentError(absl::StrCat("vol_downsample: at most ",
+                                                     limits.max_vol_downsample));
+    }
+    limits.default_vol_downsample = config.vol_downsample();
+  }
   return absl::OkStatus();
+}
+
+// The flags' model as a repository scan sees it: its version covers the
+// engine settings and the weight files they name.
+absl::StatusOr<std::map<std::string, ModelSource>> ScanFlagsModel(
+    const DepthServerOptions& options, Fingerprinter& fingerprints) {
+  ModelSource source;
+  source.name = kFlagsModelName;
+  source.from_flags = true;
+  std::vector<std::string> files;
+  for (const std::string* path : {&options.stereo_weights, &options.vfm.depth_anything_v2_weights,
+                                  &options.vfm.torchscript_path}) {
+    if (!path->empty()) files.push_back(*path);
+  }
+  const std::string settings =
+      absl::StrCat("engine=", StereoEngineKindName(options.stereo_engine),
+                   " precision=", model::PrecisionName(options.compute.precision),
+                   " vfm_input_size=", options.vfm.input_size);
+  absl::StatusOr<std::string> version = fingerprints.Version(settings, files, &source.files_bytes);
+  if (version.ok()) {
+    source.version = *std::move(version);
+  } else {
+    source.error = version.status();
+  }
+  std::map<std::string, ModelSource> models;
+  models.emplace(source.name, std::move(source));
+  return models;
 }
 
 void ApplyTransportLimits(const TransportLimits& limits, grpc::ServerBuilder& builder) {
@@ -198,13 +265,17 @@ void ApplyTransportLimits(const TransportLimits& limits, grpc::ServerBuilder& bu
 
 // What GetServerInfo reports: identities, limits, pools and admission.
 depth::v1::ServerInfo BuildServerInfo(const DepthServerOptions& options,
-                                      const DepthPipeline& pipeline) {
+                                      const DepthPipeline& pipeline, const ModelSource& model) {
   depth::v1::ServerInfo info;
   info.set_version(DEPTH_SERVICE_VERSION);
   FillIdentity(pipeline.stereo_engine().Identity(), info.mutable_stereo_model());
+  info.mutable_stereo_model()->set_name(model.name);
+  info.mutable_stereo_model()->set_version(model.version);
   if (const MonoEngineFactory* vfm = pipeline.vfm_engine()) {
     const EngineIdentity vfm_id = vfm->Identity();
     FillIdentity(vfm_id, info.mutable_vfm_model());
+    info.mutable_vfm_model()->set_name(model.name);
+    info.mutable_vfm_model()->set_version(model.version);
     info.set_vfm_encoder(vfm_id.encoder);
     // A TorchScript VFM has one convention, its own, for both uses.
     const EngineIdentity mono_id = pipeline.estimate_mono_engine()->Identity();
@@ -251,35 +322,99 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   }
   // Listen first, NOT_SERVING, so that probes see the server while it loads.
   if (absl::Status s = server->StartGrpc(options); !s.ok()) return s;
+  absl::StatusOr<int64_t> budget = ResolveMemoryBudget(options);
+  if (!budget.ok()) return budget.status();
+  server->memory_ = std::make_unique<MemoryBudget>(*budget);
+  if (absl::Status s = server->StartModels(options); !s.ok()) return s;
 
-  absl::StatusOr<PipelineEngines> engines =
-      options.build_engines(options, EngineContext{server->metrics_.get(), &clock});
-  if (!engines.ok()) return engines.status();
-  if (engines->stereo == nullptr) {
-    return absl::InvalidArgumentError("DepthServerOptions.build_engines: made no stereo engine");
-  }
-  if (absl::Status s = ResolveAutomaticSettings(engines->stereo->Device(), options); !s.ok()) {
-    return s;
-  }
-  options.pipeline.clock = &clock;
-  auto pipeline =
-      DepthPipeline::Create(options.pipeline, *std::move(engines), server->metrics_.get());
-  if (!pipeline.ok()) return pipeline.status();
-  if (absl::Status s = WarmUp(**pipeline, options.service); !s.ok()) {
-    return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
-  }
-
-  server->info_ = BuildServerInfo(options, **pipeline);
-  server->metrics_->SetModelInfo("stereo", (*pipeline)->stereo_engine().Identity());
-  if (const MonoEngineFactory* vfm = (*pipeline)->vfm_engine()) {
+  absl::StatusOr<ModelLease> default_model = server->models_->Acquire("");
+  if (!default_model.ok()) return default_model.status();
+  server->info_ = (*default_model)->loaded.info;
+  const DepthPipeline& pipeline = *(*default_model)->loaded.pipeline;
+  server->metrics_->SetModelInfo("stereo", pipeline.stereo_engine().Identity());
+  if (const MonoEngineFactory* vfm = pipeline.vfm_engine()) {
     server->metrics_->SetModelInfo("vfm", vfm->Identity());
   }
-  server->metrics_->WatchMemory(&(*pipeline)->memory());
-  server->service_->SetReady(*std::move(pipeline), server->info_);
+  default_model->reset();
+  server->metrics_->WatchMemory(server->memory_.get());
+  server->service_->SetReady(server->models_.get());
   grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(kServiceName, true);
   return server;
+}
+
+absl::StatusOr<LoadedModel> DepthServer::LoadModel(const DepthServerOptions& base,
+                                                   const ModelSource& source) {
+  DepthServerOptions options = base;
+  if (!source.from_flags) {
+    if (absl::Status s = ApplyModelConfig(source.config, options); !s.ok()) return s;
+  }
+  absl::StatusOr<PipelineEngines> engines =
+      options.build_engines(options, EngineContext{metrics_.get(), clock_});
+  if (!engines.ok()) return engines.status();
+  if (engines->stereo == nullptr) {
+    return absl::InvalidArgumentError("DepthServerOptions.build_engines: made no stereo engine");
+  }
+  const std::string& encoder = source.config.vfm_encoder();
+  if (!encoder.empty() && (engines->vfm == nullptr || engines->vfm->Identity().encoder != encoder)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "vfm_encoder: ", encoder, " given, the weights hold ",
+        engines->vfm ? engines->vfm->Identity().encoder : std::string("no VFM")));
+  }
+  ResolvePools(engines->stereo->Device(), options.pipeline);
+  options.pipeline.clock = clock_;
+  options.pipeline.memory_budget_bytes = memory_->capacity();
+  options.pipeline.shared_memory = memory_->limited() ? memory_.get() : nullptr;
+  auto pipeline = DepthPipeline::Create(options.pipeline, *std::move(engines), metrics_.get());
+  if (!pipeline.ok()) return pipeline.status();
+  if (absl::Status s = WarmUp(**pipeline, options.service); !s.ok()) {
+    return absl::Status(s.code(), absl::StrCat("warm-up failed: ", s.message()));
+  }
+  LoadedModel loaded;
+  loaded.info = BuildServerInfo(options, **pipeline, source);
+  loaded.pipeline = *std::move(pipeline);
+  loaded.limits = options.service.limits;
+  return loaded;
+}
+
+absl::Status DepthServer::StartModels(const DepthServerOptions& options) {
+  auto fingerprints = std::make_shared<Fingerprinter>();
+  ModelRepository::Options models;
+  if (options.model_repository.empty()) {
+    models.scan = [options, fingerprints] { return ScanFlagsModel(options, *fingerprints); };
+  } else {
+    models.scan = [root = options.model_repository, fingerprints] {
+      return ScanModelDirectory(root, *fingerprints);
+    };
+  }
+  models.load = [this, options](const ModelSource& source) { return LoadModel(options, source); };
+  models.default_model = options.default_model;
+  if (options.model_poll_s < 0) return absl::InvalidArgumentError("--model_poll_s must be >= 0");
+  models.poll_interval = absl::Seconds(options.model_poll_s);
+  models.memory_budget_bytes = memory_->capacity();
+  models.clock = clock_;
+  models.on_load = [metrics = metrics_.get()](const ModelLoadEvent& event) {
+    metrics->RecordModelLoad(event.name, event.status.ok());
+    if (event.status.ok()) {
+      std::fprintf(stderr, "depth_server: model %s version %s loaded in %.1f s\n",
+                   event.name.c_str(), event.version.c_str(),
+                   absl::ToDoubleSeconds(event.load_time));
+    } else {
+      std::fprintf(stderr, "depth_server: model %s version %s failed to load: %s\n",
+                   event.name.c_str(), event.version.empty() ? "?" : event.version.c_str(),
+                   event.status.ToString().c_str());
+    }
+  };
+  models.on_scan_error = [](const absl::Status& error) {
+    std::fprintf(stderr, "depth_server: model scan failed, nothing changed: %s\n",
+                 error.ToString().c_str());
+  };
+  absl::StatusOr<std::unique_ptr<ModelRepository>> repository =
+      ModelRepository::Create(std::move(models));
+  if (!repository.ok()) return repository.status();
+  models_ = *std::move(repository);
+  return absl::OkStatus();
 }
 
 absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
@@ -327,8 +462,9 @@ void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duc
   service_->StartDraining();
   absl::SleepFor(std::min(lame_duck, drain_timeout));
   server_->Shutdown(absl::ToChronoTime(deadline));
-  metrics_->WatchMemory(nullptr);  // the service's pipeline owns the budget
-  service_->Stop();
+  metrics_->WatchMemory(nullptr);
+  // Waits for the versions' last calls, then stops their pipelines.
+  models_.reset();
 }
 
 DepthServer::~DepthServer() {

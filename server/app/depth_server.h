@@ -1,13 +1,14 @@
 // A running depth server, the composition root: gRPC (DepthService, health,
-// reflection) plus the metrics endpoint, the executor, and the pipeline with
-// the engines its EngineBuilder made. main.cc wraps it with flags and signals
-// and builds the real engines (engine_builder.h); tests start it in-process
-// with fakes. LibTorch-free.
+// reflection) plus the metrics endpoint, the executor, and the model
+// repository whose versions each own a pipeline with the engines its
+// EngineBuilder made. main.cc wraps it with flags and signals and builds the
+// real engines (engine_builder.h); tests start it in-process with fakes.
+// LibTorch-free.
 //
 // Start blocks while models load and warm up; health reports NOT_SERVING
 // until then and after Shutdown begins. Its errors: INVALID_ARGUMENT naming
-// the flag of a bad option, UNAVAILABLE when it cannot listen, the engine
-// builder's, and warm-up's.
+// the flag of a bad option, UNAVAILABLE when it cannot listen, and the
+// default model's load error (the engine builder's, warm-up's).
 #ifndef DEPTH_SERVER_APP_DEPTH_SERVER_H_
 #define DEPTH_SERVER_APP_DEPTH_SERVER_H_
 
@@ -22,6 +23,7 @@
 #include "server/base/clock.h"
 #include "server/engine_api/compute_options.h"
 #include "server/engines/torch_mono_engine.h"
+#include "server/models/model_repository.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
 #include "server/service/depth_service.h"
@@ -93,6 +95,9 @@ struct DepthServerOptions {
   StereoEngineKind stereo_engine = StereoEngineKind::kAuto;
   // Official Stereo Anywhere checkpoint; sets the engine under kAuto.
   std::string stereo_weights;
+  // SGBM's search range in pixels for requests giving none; 0: a quarter of
+  // the width (SgbmOptions).
+  int sgbm_max_disparity = 0;
   // The monocular model: Depth Anything v2 weights or any TorchScript VFM
   // (files, input size); none loaded when both paths are empty.
   TorchMonoOptions vfm;
@@ -115,9 +120,19 @@ struct DepthServerOptions {
   // Memory admission's budget in MiB for the batches computing at once;
   // 0 disables admission. Resolved into pipeline.memory_budget_bytes.
   int64_t max_memory_mb = kAutoMemoryBudget;
-  // Required: makes the engines (stereo_engine, stereo_weights, vfm,
-  // compute above are its to read).
+  // Required: makes the engines (stereo_engine, stereo_weights,
+  // sgbm_max_disparity, vfm, compute above are its to read), once per model
+  // version, with each repository model's model.pbtxt applied.
   EngineBuilder build_engines;
+  // The model repository: one folder per model holding a model.pbtxt
+  // (README "Model repository"); empty: one model named "default" made of
+  // the options above.
+  std::string model_repository;
+  // The model of requests naming none; empty: the repository's only model.
+  std::string default_model;
+  // Rescans the repository (or the default model's files) this often for
+  // changed versions; 0 = only on ReloadModels (SIGHUP).
+  int model_poll_s = 10;
   // Every time of the server is read on it; null = RealClock::Get(). Must
   // outlive the server.
   const Clock* clock = nullptr;
@@ -131,7 +146,13 @@ class DepthServer {
   int port() const { return port_; }
   int metrics_port() const { return metrics_port_; }
   ServerMetrics& metrics() { return *metrics_; }
+  // The default model's, as it started.
   const depth::v1::ServerInfo& info() const { return info_; }
+  ModelRepository& models() { return *models_; }
+
+  // Rescans the models and loads what changed (retrying failed versions) on
+  // the repository's thread; returns at once.
+  void ReloadModels() { models_->RequestReload(); }
 
   // Health turns NOT_SERVING and new calls are refused with UNAVAILABLE; for
   // `lame_duck` the transport stays open so that calls in flight to this
@@ -145,13 +166,23 @@ class DepthServer {
   // The executor, the service and the gRPC server, listening NOT_SERVING;
   // completes options.service.limits (response bound, rectifier).
   absl::Status StartGrpc(DepthServerOptions& options);
+  // The model repository (or the flags' one model), every model loaded.
+  absl::Status StartModels(const DepthServerOptions& options);
+  // One version of `source`: engines, pipeline, warm-up, what it reports.
+  absl::StatusOr<LoadedModel> LoadModel(const DepthServerOptions& options,
+                                        const ModelSource& source);
 
   const Clock* clock_ = nullptr;
   std::unique_ptr<ServerMetrics> metrics_;
   // Outlives the service, whose calls run their decoding and completion on
-  // it; the service owns the pipeline, which owns the engines.
+  // it, and the repository, whose versions' calls complete on it.
   std::unique_ptr<ThreadPoolExecutor> executor_;
+  // Every version's pipeline reserves in it; outlives the repository.
+  std::unique_ptr<MemoryBudget> memory_;
   std::unique_ptr<DepthServiceImpl> service_;
+  // The versions own the pipelines, which own the engines. Destroyed after
+  // the gRPC server has shut down, before the service.
+  std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<grpc::Server> server_;
   depth::v1::ServerInfo info_;
   int port_ = 0;

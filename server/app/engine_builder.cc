@@ -19,6 +19,7 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> BuildStereoEngine(
   }
   if (engine == StereoEngineKind::kSgbm) {
     SgbmOptions sgbm;
+    sgbm.max_disparity = options.sgbm_max_disparity;
     ServerMetrics* metrics = context.metrics;
     sgbm.on_cache_event = [metrics](CacheEvent e) { metrics->RecordCacheEvent("sgbm", e); };
     auto factory = SgbmEngineFactory::Create(sgbm);

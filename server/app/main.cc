@@ -1,4 +1,5 @@
-// depth_server: serves DepthService until SIGTERM/SIGINT, then drains.
+// depth_server: serves DepthService until SIGTERM/SIGINT, then drains;
+// SIGHUP reloads the models.
 #include <pthread.h>
 #include <signal.h>
 
@@ -104,6 +105,14 @@ ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certifi
 ABSL_FLAG(std::string, auth_token_file, "",
           "Accepted bearer tokens, one per line: TOKEN [TENANT [WEIGHT [MAX_PRIORITY]]] "
           "(needs TLS)");
+ABSL_FLAG(std::string, model_repository, Defaults().model_repository,
+          "Model repository: one folder per model, each with a model.pbtxt (README \"Model "
+          "repository\"); empty: one model named \"default\" from the engine flags");
+ABSL_FLAG(std::string, default_model, Defaults().default_model,
+          "The model of requests naming none; may be left out when the repository holds one");
+ABSL_FLAG(int, model_poll_s, Defaults().model_poll_s,
+          "Rescan the models (their model.pbtxt and weight files) this often and load changed "
+          "versions beside the serving ones; 0 = only on SIGHUP");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
 ABSL_FLAG(int, lame_duck_ms, 1000,
           "On SIGTERM, how long new calls are refused with UNAVAILABLE (retryable on another "
@@ -133,6 +142,7 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   depth::server::DepthServerOptions options;
@@ -173,6 +183,9 @@ int main(int argc, char** argv) {
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
   options.build_engines = depth::server::BuildEngines;
+  options.model_repository = absl::GetFlag(FLAGS_model_repository);
+  options.default_model = absl::GetFlag(FLAGS_default_model);
+  options.model_poll_s = absl::GetFlag(FLAGS_model_poll_s);
 
   auto server = depth::server::DepthServer::Start(std::move(options));
   if (!server.ok()) {
@@ -180,14 +193,19 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::printf("depth_server listening on port %d (metrics port %d), engine %s, "
-              "memory budget %lld MiB\n",
+              "default model %s, memory budget %lld MiB\n",
               (*server)->port(), (*server)->metrics_port(),
               (*server)->info().stereo_model().engine().c_str(),
+              (*server)->models().default_model().c_str(),
               static_cast<long long>((*server)->info().memory_budget_bytes() >> 20));
   std::fflush(stdout);
 
   int signal_number = 0;
-  sigwait(&signals, &signal_number);
+  while (sigwait(&signals, &signal_number) == 0 && signal_number == SIGHUP) {
+    std::printf("depth_server: SIGHUP, reloading the models\n");
+    std::fflush(stdout);
+    (*server)->ReloadModels();
+  }
   std::printf("depth_server: signal %d, draining\n", signal_number);
   std::fflush(stdout);
   (*server)->Shutdown(absl::Seconds(absl::GetFlag(FLAGS_drain_timeout_s)),

@@ -27,8 +27,11 @@ struct SgbmMatchers {
   cv::Mat padded_reference, padded_other, padded_disparity;
 };
 
-int NumDisparities(int width, double fraction, int requested) {
-  const int wanted = requested > 0 ? requested : std::max(16, int(std::ceil(width * fraction)));
+int NumDisparities(int width, const SgbmOptions& options, int requested) {
+  if (requested <= 0) requested = options.max_disparity;
+  const int wanted = requested > 0
+                         ? requested
+                         : std::max(16, int(std::ceil(width * options.max_disparity_fraction)));
   return (wanted + 15) / 16 * 16;
 }
 
@@ -97,7 +100,7 @@ class SgbmEngine final : public StereoEngine {
   StereoOutput RunOne(const StereoInput& input) {
     const int width = input.left_rgb.cols, height = input.left_rgb.rows;
     const int num_disparities =
-        NumDisparities(width, options_.max_disparity_fraction, input.max_disparity);
+        NumDisparities(width, options_, input.max_disparity);
     // Matchers are cached per size and search range; pairs run one at a time.
     SgbmMatchers& matchers = cache_.GetOrCreate({width, height, 1, num_disparities}, [&] {
       SgbmMatchers m;
@@ -189,15 +192,18 @@ absl::StatusOr<std::unique_ptr<StereoEngine>> SgbmEngineFactory::CreateInstance(
 std::optional<int64_t> SgbmEngineFactory::EstimatePeakBytes(int width, int height, int batch,
                                                             const StereoInput& options) const {
   const int range =
-      NumDisparities(width, options_.max_disparity_fraction, options.max_disparity);
+      NumDisparities(width, options_, options.max_disparity);
   return int64_t(batch) * SgbmPeakBytes(width, height, range, cv::getNumThreads());
 }
 
 EngineIdentity SgbmEngineFactory::Identity() const {
   EngineIdentity id;
   id.engine = "sgbm";
-  id.model = absl::StrCat("opencv-sgbm-3way block=", options_.block_size,
-                          " range=", options_.max_disparity_fraction, "w");
+  id.model = options_.max_disparity > 0
+                 ? absl::StrCat("opencv-sgbm-3way block=", options_.block_size,
+                                " range=", options_.max_disparity, "px")
+                 : absl::StrCat("opencv-sgbm-3way block=", options_.block_size,
+                                " range=", options_.max_disparity_fraction, "w");
   return id;
 }
 

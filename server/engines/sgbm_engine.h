@@ -23,6 +23,9 @@ struct SgbmOptions {
   // multiple of 16 (Middlebury-like scenes reach about a quarter of the width),
   // for inputs whose max_disparity is 0; theirs is rounded up likewise.
   double max_disparity_fraction = 0.25;
+  // A search range in pixels for those inputs instead (a model repository's
+  // max_disparity); 0: the fraction above.
+  int max_disparity = 0;
   // Matching window side in pixels (odd).
   int block_size = 5;
   // Left-right disagreement in pixels at which confidence reaches 0; a pixel

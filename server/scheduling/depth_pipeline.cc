@@ -149,8 +149,9 @@ absl::StatusOr<std::unique_ptr<DepthPipeline>> DepthPipeline::Create(
     return absl::InvalidArgumentError("estimate_mono runs on the VFM workers: give a vfm too");
   }
   const Clock& clock = options.clock ? *options.clock : RealClock::Get();
-  std::unique_ptr<DepthPipeline> pipeline(
-      new DepthPipeline(clock, std::move(engines), options.memory_budget_bytes));
+  std::unique_ptr<DepthPipeline> pipeline(new DepthPipeline(
+      clock, std::move(engines), options.shared_memory,
+      options.shared_memory ? 0 : options.memory_budget_bytes));
   WorkerPoolOptions stereo_pool_options = options.stereo_pool;
   WorkerPoolOptions vfm_pool_options = options.vfm_pool;
   stereo_pool_options.clock = vfm_pool_options.clock = &clock;

@@ -122,6 +122,10 @@ struct PipelineOptions {
   // Bytes the batches computing at once may take together (memory
   // admission, see above); <= 0: no memory admission.
   int64_t memory_budget_bytes = 0;
+  // A budget shared with other pipelines (the versions of a model
+  // repository), used instead of memory_budget_bytes; must outlive the
+  // pipeline. Null: a budget of the pipeline's own.
+  MemoryBudget* shared_memory = nullptr;
 };
 
 class DepthPipeline {
@@ -174,8 +178,12 @@ class DepthPipeline {
   class StereoRunner;
   class VfmRunner;
 
-  DepthPipeline(const Clock& clock, PipelineEngines engines, int64_t memory_budget_bytes)
-      : clock_(clock), engines_(std::move(engines)), memory_(memory_budget_bytes) {}
+  DepthPipeline(const Clock& clock, PipelineEngines engines, MemoryBudget* shared_memory,
+                int64_t own_memory_bytes)
+      : clock_(clock),
+        engines_(std::move(engines)),
+        own_memory_(own_memory_bytes),
+        memory_(shared_memory ? *shared_memory : own_memory_) {}
 
   // Estimated bytes of each stage of a pair run at width x height.
   int64_t StereoBytes(int width, int height, const StereoInput& options) const;
@@ -193,7 +201,8 @@ class DepthPipeline {
   // The engines and the budget are declared before the pools, whose workers
   // use them, so that they outlive the workers.
   const PipelineEngines engines_;
-  MemoryBudget memory_;
+  MemoryBudget own_memory_;
+  MemoryBudget& memory_;
   std::unique_ptr<StereoPool> stereo_pool_;
   // Declared last so it is drained first: its callbacks feed the stereo pool.
   std::unique_ptr<VfmPool> vfm_pool_;

@@ -12,7 +12,7 @@ add_library(depth_service STATIC
   tenants.cc
   warm_start.cc)
 target_link_libraries(depth_service PUBLIC
-  depth_codec depth_scheduling depth_engine_api depth_proto
+  depth_models depth_codec depth_scheduling depth_engine_api depth_proto
   gRPC::grpc++ prometheus-cpp::core OpenSSL::Crypto
   absl::status absl::statusor absl::strings absl::synchronization absl::time
   absl::flat_hash_map Threads::Threads)

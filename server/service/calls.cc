@@ -4,6 +4,7 @@
 #include <memory>
 #include <utility>
 
+#include "absl/strings/str_cat.h"
 #include "server/codec/mono_request.h"
 
 namespace depth::server {
@@ -31,6 +32,26 @@ std::function<void(absl::StatusOr<Result>)> OnExecutor(
 }
 
 }  // namespace
+
+absl::StatusOr<CallEnvironment> ForModel(const CallEnvironment& env, absl::string_view model) {
+  if (env.models == nullptr) {
+    if (model.empty()) return env;
+    return absl::NotFoundError(
+        absl::StrCat("model: no model '", model, "' (this server has no model repository)"));
+  }
+  absl::StatusOr<ModelLease> lease = env.models->Acquire(model);
+  if (!lease.ok()) return lease.status();
+  CallEnvironment answering = env;
+  answering.pipeline = (*lease)->loaded.pipeline.get();
+  answering.info = &(*lease)->loaded.info;
+  answering.limits = &(*lease)->loaded.limits;
+  answering.model = *std::move(lease);
+  return answering;
+}
+
+std::string ModelLabel(const CallEnvironment& env) {
+  return env.model != nullptr ? env.model->name : std::string();
+}
 
 Flow ExecutorFlow(const CallStart& call, int requested_priority) {
   return Flow{call.flow_id,

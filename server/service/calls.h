@@ -28,6 +28,7 @@
 #include "server/base/clock.h"
 #include "server/codec/responses.h"
 #include "server/codec/stereo_request.h"
+#include "server/models/model_repository.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
 #include "server/service/callers.h"
@@ -35,7 +36,8 @@
 
 namespace depth::server {
 
-// The parts of the server every call uses.
+// The parts of the server every call uses. `pipeline`, `info` and `limits`
+// are the answering model version's (ForModel) once a request named it.
 struct CallEnvironment {
   DepthPipeline* pipeline = nullptr;
   Executor* executor = nullptr;
@@ -43,7 +45,23 @@ struct CallEnvironment {
   const depth::v1::ServerInfo* info = nullptr;
   const RequestLimits* limits = nullptr;
   const Clock* clock = nullptr;
+  // The models requests name; null: `pipeline` answers every request that
+  // names none (tests).
+  const ModelRepository* models = nullptr;
+  // The version the three above belong to, pinned while this lives (and so
+  // for the whole call: completion holds a copy); null without `models`.
+  ModelLease model;
 };
+
+// `env` for a request naming `model` (empty: the default model): the
+// serving version, pinned. The repository's NOT_FOUND (naming the available
+// models), UNAVAILABLE or FAILED_PRECONDITION; without a repository, NOT_FOUND
+// for any name.
+absl::StatusOr<CallEnvironment> ForModel(const CallEnvironment& env, absl::string_view model);
+
+// The model label of a request's metrics: the answering model's name, ""
+// before one is known.
+std::string ModelLabel(const CallEnvironment& env);
 
 // A call as it arrived.
 struct CallStart {

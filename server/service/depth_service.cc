@@ -37,22 +37,15 @@ DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics*
       clock_(clock ? *clock : RealClock::Get()),
       limiter_(options.max_inflight_per_client) {}
 
-DepthServiceImpl::~DepthServiceImpl() { Stop(); }
+DepthServiceImpl::~DepthServiceImpl() { StartDraining(); }
 
-void DepthServiceImpl::SetReady(std::unique_ptr<DepthPipeline> pipeline,
-                                depth::v1::ServerInfo info) {
-  pipeline_ = std::move(pipeline);
-  info_ = std::move(info);
-  env_ = CallEnvironment{pipeline_.get(), executor_, metrics_, &info_, &options_.limits, &clock_};
+void DepthServiceImpl::SetReady(const ModelRepository* models) {
+  env_ = CallEnvironment{nullptr, executor_, metrics_, nullptr, &options_.limits, &clock_};
+  env_.models = models;
   ready_.store(true, std::memory_order_release);
 }
 
 void DepthServiceImpl::StartDraining() { draining_.store(true); }
-
-void DepthServiceImpl::Stop() {
-  StartDraining();
-  if (pipeline_) pipeline_->Shutdown();
-}
 
 // A unary call's reactor: it learns of the client's cancellation (the
 // pipeline then never computes the call) and tells the observer.
@@ -75,7 +68,8 @@ class DepthServiceImpl::UnaryReactor final : public grpc::ServerUnaryReactor {
 
 DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
                                                            grpc::CallbackServerContext* context,
-                                                           int requested_priority) {
+                                                           int requested_priority,
+                                                           const std::string& model) {
   UnaryCall unary;
   auto* reactor = new UnaryReactor(rpc, options_.observer);
   unary.reactor = reactor;
@@ -93,6 +87,15 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   }
   RequestLabels labels{std::string(PriorityLabel(requested_priority))};
   auto slot = std::make_shared<InflightLimiter::Slot>();
+  if (unary.accepted.ok()) {
+    absl::StatusOr<CallEnvironment> env = ForModel(env_, model);
+    if (env.ok()) {
+      unary.env = *std::move(env);
+      labels.model = ModelLabel(unary.env);
+    } else {
+      unary.accepted = env.status();
+    }
+  }
   if (unary.accepted.ok()) {
     labels.tenant = unary.call.caller.metrics_tenant;
     absl::StatusOr<InflightLimiter::Slot> acquired = limiter_.Acquire(unary.call.caller.id);
@@ -147,20 +150,21 @@ absl::Status DepthServiceImpl::CheckAccepting() const {
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerContext* context,
                                                            const StereoRequest* request,
                                                            StereoResponse* response) {
-  UnaryCall unary = AcceptUnary("EstimateStereo", context, request->options().priority());
+  UnaryCall unary =
+      AcceptUnary("EstimateStereo", context, request->options().priority(), request->model());
   if (unary.accepted.ok()) {
     const Flow flow = ExecutorFlow(unary.call, request->options().priority());
-    unary.accepted = executor_->TrySchedule([this, call = unary.call, request, response,
+    unary.accepted = executor_->TrySchedule([env = unary.env, call = unary.call, request, response,
                                              finish = unary.finish] {
       absl::StatusOr<DecodedStereo> decoded =
-          DecodeStereo(env_, *request, request->options(), call);
+          DecodeStereo(env, *request, request->options(), call);
       if (!decoded.ok()) {
         finish(decoded.status());
         return;
       }
       response->set_tag(request->tag());
       absl::Status submitted = SubmitStereo(
-          env_, *std::move(decoded), response,
+          env, *std::move(decoded), response,
           [finish](absl::Status status, ComputedState) { finish(status); });
       if (!submitted.ok()) finish(submitted);
     }, flow);
@@ -172,18 +176,18 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerC
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerContext* context,
                                                          const depth::v1::MonoRequest* request,
                                                          depth::v1::MonoResponse* response) {
-  UnaryCall unary = AcceptUnary("EstimateMono", context, request->priority());
+  UnaryCall unary = AcceptUnary("EstimateMono", context, request->priority(), request->model());
   if (unary.accepted.ok()) {
     const Flow flow = ExecutorFlow(unary.call, request->priority());
-    unary.accepted = executor_->TrySchedule([this, call = unary.call, request, response,
+    unary.accepted = executor_->TrySchedule([env = unary.env, call = unary.call, request, response,
                                              finish = unary.finish] {
-      absl::StatusOr<DecodedMono> decoded = DecodeMono(env_, *request, call);
+      absl::StatusOr<DecodedMono> decoded = DecodeMono(env, *request, call);
       if (!decoded.ok()) {
         finish(decoded.status());
         return;
       }
       response->set_tag(request->tag());
-      absl::Status submitted = SubmitMono(env_, *std::move(decoded), *request, response, finish);
+      absl::Status submitted = SubmitMono(env, *std::move(decoded), *request, response, finish);
       if (!submitted.ok()) finish(submitted);
     }, flow);
   }
@@ -196,7 +200,17 @@ grpc::ServerUnaryReactor* DepthServiceImpl::GetServerInfo(grpc::CallbackServerCo
                                                           depth::v1::ServerInfo* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   absl::Status status = CheckAccepting();
-  if (status.ok()) *response = info_;
+  absl::StatusOr<CallEnvironment> default_model;
+  if (status.ok()) {
+    default_model = ForModel(env_, "");
+    // The default model may be unloading (removed from the repository):
+    // the list still answers.
+    if (default_model.ok()) *response = *default_model->info;
+    for (depth::v1::ModelStatus& model : env_.models->Statuses()) {
+      *response->add_models() = std::move(model);
+    }
+    response->set_default_model(env_.models->default_model());
+  }
   metrics_->RecordRequest("GetServerInfo", status.code(), 0);
   reactor->Finish(ToGrpcStatus(status));
   return reactor;

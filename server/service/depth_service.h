@@ -10,6 +10,10 @@
 // depth-client-id metadata, else its peer's address: the caller's unary calls
 // share one fair-share flow, each stream has its own.
 //
+// Each request is answered by the model it names (ForModel in calls.h):
+// unary calls pin the version serving at their start until they finish; a
+// stream resolves its model at every frame.
+//
 // Until SetReady is called (models loaded and warm) and after StartDraining,
 // new calls are answered UNAVAILABLE.
 #ifndef DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
@@ -59,13 +63,11 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
                    const Clock* clock);
   ~DepthServiceImpl() override;
 
-  // Starts serving with `pipeline` (owned from now on) and the identity and
-  // limits GetServerInfo reports.
-  void SetReady(std::unique_ptr<DepthPipeline> pipeline, depth::v1::ServerInfo info);
+  // Starts serving the models of `models`, which must outlive every call
+  // (the server destroys it once the gRPC server has shut down).
+  void SetReady(const ModelRepository* models);
   // New calls are refused from now on; accepted ones still complete.
   void StartDraining();
-  // Drains and stops the pipeline (after the gRPC server has shut down).
-  void Stop();
 
   grpc::ServerUnaryReactor* EstimateStereo(grpc::CallbackServerContext* context,
                                            const depth::v1::StereoRequest* request,
@@ -91,11 +93,13 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   struct UnaryCall {
     grpc::ServerUnaryReactor* reactor = nullptr;  // deletes itself when done
     CallStart call;
+    // With the model the request named, pinned.
+    CallEnvironment env;
     std::function<void(const absl::Status&)> finish;
     absl::Status accepted;
   };
   UnaryCall AcceptUnary(const char* rpc, grpc::CallbackServerContext* context,
-                        int requested_priority);
+                        int requested_priority, const std::string& model);
   // What a call of `context` arriving now knows of itself (its flow is the
   // caller's), or the error identifying its caller.
   absl::StatusOr<CallStart> StartOf(grpc::CallbackServerContext* context) const;
@@ -104,8 +108,6 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   ServerMetrics* const metrics_;
   Executor* const executor_;
   const Clock& clock_;
-  std::unique_ptr<DepthPipeline> pipeline_;
-  depth::v1::ServerInfo info_;
   // Set by SetReady, read-only after it.
   CallEnvironment env_;
   InflightLimiter limiter_;

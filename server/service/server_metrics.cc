@@ -38,8 +38,9 @@ const char* CacheEventName(CacheEvent event) {
 ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry>()) {
   requests_ = &prometheus::BuildCounter()
                    .Name("depth_requests_total")
-                   .Help("Finished RPCs (streams count each frame) by method, status code and "
-                         "the priority asked for")
+                   .Help("Finished RPCs (streams count each frame) by method, status code, "
+                         "the priority asked for and the model that answered (\"\" when the "
+                         "request failed before one was known)")
                    .Register(*registry_);
   tenant_requests_ = &prometheus::BuildCounter()
                           .Name("depth_tenant_requests_total")
@@ -52,8 +53,13 @@ ServerMetrics::ServerMetrics() : registry_(std::make_shared<prometheus::Registry
                      .Register(*registry_);
   request_latency_ = &prometheus::BuildHistogram()
                           .Name("depth_request_latency_seconds")
-                          .Help("End-to-end latency of an RPC (per frame for streams)")
+                          .Help("End-to-end latency of an RPC (per frame for streams), by method "
+                                "and model")
                           .Register(*registry_);
+  model_loads_ = &prometheus::BuildCounter()
+                      .Name("depth_model_loads_total")
+                      .Help("Model repository loads by model and result (ok, failed)")
+                      .Register(*registry_);
   stage_latency_ = &prometheus::BuildHistogram()
                         .Name("depth_stage_latency_seconds")
                         .Help("Time spent per request in each stage (decode, queue, vfm, stereo, encode)")
@@ -137,12 +143,17 @@ absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& host, int por
 
 void ServerMetrics::RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds,
                                   const RequestLabels& labels) {
-  requests_->Add({{"rpc", rpc}, {"code", CodeName(code)}, {"priority", labels.priority}})
+  requests_
+      ->Add({{"rpc", rpc},
+             {"code", CodeName(code)},
+             {"priority", labels.priority},
+             {"model", labels.model}})
       .Increment();
   if (!labels.tenant.empty()) {
     tenant_requests_->Add({{"tenant", labels.tenant}, {"code", CodeName(code)}}).Increment();
   }
-  request_latency_->Add({{"rpc", rpc}}, LatencyBuckets()).Observe(seconds);
+  request_latency_->Add({{"rpc", rpc}, {"model", labels.model}}, LatencyBuckets())
+      .Observe(seconds);
 }
 
 void ServerMetrics::RecordStage(const std::string& stage, double seconds) {
@@ -173,6 +184,10 @@ void ServerMetrics::UnaryStarted(const std::string& rpc) {
 }
 void ServerMetrics::UnaryFinished(const std::string& rpc) {
   inflight_requests_->Add({{"rpc", rpc}}).Decrement();
+}
+
+void ServerMetrics::RecordModelLoad(const std::string& model, bool ok) {
+  model_loads_->Add({{"model", model}, {"result", ok ? "ok" : "failed"}}).Increment();
 }
 
 void ServerMetrics::SetModelInfo(const std::string& role, const EngineIdentity& identity) {

@@ -36,6 +36,9 @@ struct RequestLabels {
   std::string priority = "normal";
   // Caller::metrics_tenant; empty: not counted per tenant.
   std::string tenant;
+  // The repository model that answered (bounded by the repository); empty
+  // when the request failed before one was known.
+  std::string model;
 };
 
 class ServerMetrics final : public PoolObserver {
@@ -62,6 +65,8 @@ class ServerMetrics final : public PoolObserver {
   // A unary call accepted by the service / answered.
   void UnaryStarted(const std::string& rpc);
   void UnaryFinished(const std::string& rpc);
+  // One finished load of a repository model.
+  void RecordModelLoad(const std::string& model, bool ok);
   // A gauge set to 1 labelled with a loaded model's identity.
   void SetModelInfo(const std::string& role, const EngineIdentity& identity);
 
@@ -93,6 +98,7 @@ class ServerMetrics final : public PoolObserver {
   prometheus::Family<prometheus::Counter>* cache_events_;
   prometheus::Family<prometheus::Counter>* rectification_cache_events_;
   prometheus::Family<prometheus::Gauge>* model_info_;
+  prometheus::Family<prometheus::Counter>* model_loads_;
   prometheus::Histogram* iterations_run_;
   prometheus::Counter* budget_cut_;
   prometheus::Gauge* inflight_streams_;

@@ -66,6 +66,7 @@ void StreamSession::OnReadDone(bool ok) {
   } else if (failed_.ok()) {
     ReadFrame read{frames_read_, env_.call.clock->Now(), std::move(request_)};
     if (read.index == 0) {
+      stream_model_ = read.request.model();
       stream_options_ = read.request.options();
       policy_ = stream_options_.frame_policy();
       has_calibration_ = read.request.has_calibration();
@@ -115,21 +116,27 @@ void StreamSession::MaybeDecodeLocked() {
 void StreamSession::Decode(ReadFrame read) {
   depth::v1::StereoOptions options;
   bool warm_start = false;
+  std::string model;
   {
     absl::MutexLock lock(&mu_);
     options = read.request.has_options() ? read.request.options() : stream_options_;
     warm_start = stream_options_.warm_start();
+    model = read.request.model().empty() ? stream_model_ : read.request.model();
   }
+  // The version serving now answers this frame: a stream never pins one.
+  absl::StatusOr<CallEnvironment> env = ForModel(env_.call, model);
   // The expensive part, outside the lock.
   const CallStart call{read.start, call_.deadline, [this] { return Failed(); }, call_.caller,
                        call_.flow_id};
-  absl::StatusOr<DecodedStereo> decoded = DecodeStereo(env_.call, read.request, options, call);
+  absl::StatusOr<DecodedStereo> decoded =
+      env.ok() ? DecodeStereo(*env, read.request, options, call)
+               : absl::StatusOr<DecodedStereo>(env.status());
   Frame frame;
   if (decoded.ok() && warm_start) {
     const StereoJob& job = decoded->prepared.job;
     frame.thumbnail = WarmStart::Thumbnail(job.input.left_rgb);
     // A failure here is SubmitStereo's to report.
-    frame.inference_scale = float(env_.call.pipeline->InferenceScale(job).value_or(0));
+    frame.inference_scale = float(env->pipeline->InferenceScale(job).value_or(0));
   }
 
   ToSubmit to_submit;
@@ -151,6 +158,7 @@ void StreamSession::Decode(ReadFrame read) {
         frame.tag = read.request.tag();
         frame.priority = options.priority();
         frame.decoded = *std::move(decoded);
+        frame.env = *std::move(env);
         frame.reset_temporal_state = read.request.reset_temporal_state();
         AcceptFrameLocked(std::move(frame), to_submit);
       }
@@ -180,8 +188,13 @@ void StreamSession::AcceptFrameLocked(Frame frame, ToSubmit& to_submit) {
 
 std::shared_ptr<StreamSession::Frame> StreamSession::StartFrameLocked(Frame frame) {
   if (stream_options_.warm_start()) {
+    // Another model or version: its predecessor's state means nothing here.
+    const std::string answering =
+        frame.env.model ? absl::StrCat(frame.env.model->name, "@", frame.env.model->version) : "";
+    const bool model_changed = answering != warm_model_;
+    warm_model_ = answering;
     cv::Mat state = warm_start_.StateFor(frame.thumbnail, frame.inference_scale,
-                                         frame.reset_temporal_state);
+                                         frame.reset_temporal_state || model_changed);
     if (!state.empty()) {
       StereoInput& input = frame.decoded.prepared.job.input;
       input.initial_disparity_low = std::move(state);
@@ -201,7 +214,7 @@ void StreamSession::Submit(ToSubmit frames) {
   for (std::shared_ptr<Frame>& frame : frames) {
     const uint64_t index = frame->index;
     absl::Status submitted =
-        SubmitStereo(env_.call, std::move(frame->decoded), &frame->response,
+        SubmitStereo(frame->env, std::move(frame->decoded), &frame->response,
                      [this, frame](absl::Status status, ComputedState state) {
                        OnFrameComputed(frame, std::move(status), std::move(state));
                      });
@@ -218,7 +231,8 @@ void StreamSession::OnFrameComputed(const std::shared_ptr<Frame>& frame, absl::S
                                     ComputedState state) {
   env_.call.metrics->RecordRequest(
       "StreamStereo", status.code(), MillisSince(*env_.call.clock, frame->decoded.times.start) / 1e3,
-      RequestLabels{std::string(PriorityLabel(frame->priority)), call_.caller.metrics_tenant});
+      RequestLabels{std::string(PriorityLabel(frame->priority)), call_.caller.metrics_tenant,
+                    ModelLabel(frame->env)});
   ToSubmit to_submit;
   {
     absl::MutexLock lock(&mu_);

@@ -91,6 +91,8 @@ class StreamSession {
     std::string tag;
     int priority = 0;  // as requested (metric label)
     DecodedStereo decoded;
+    // The model version answering it (resolved when it was decoded).
+    CallEnvironment env;
     // Warm start only: the left view's thumbnail and the scale it runs at.
     cv::Mat thumbnail;
     float inference_scale = 1;
@@ -130,7 +132,9 @@ class StreamSession {
   const CallStart call_;
   absl::Mutex mu_;
   depth::v1::StereoRequest request_ ABSL_GUARDED_BY(mu_);
-  // The first message's settings, which hold for the whole stream.
+  // The first message's settings, which hold for the whole stream (a frame
+  // naming a model overrides stream_model_ for itself).
+  std::string stream_model_ ABSL_GUARDED_BY(mu_);
   depth::v1::StereoOptions stream_options_ ABSL_GUARDED_BY(mu_);
   depth::v1::StereoCalibration stream_calibration_ ABSL_GUARDED_BY(mu_);
   bool has_calibration_ ABSL_GUARDED_BY(mu_) = false;
@@ -147,6 +151,8 @@ class StreamSession {
   // Decoded frames not yet submitted (LATEST keeps at most one).
   std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
   WarmStart warm_start_ ABSL_GUARDED_BY(mu_);
+  // "name@version" of the model that computed the warm-start state.
+  std::string warm_model_ ABSL_GUARDED_BY(mu_);
   std::map<uint64_t, depth::v1::StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
   // The limiter's hold on each frame read and not yet answered.
   std::map<uint64_t, InflightLimiter::Slot> in_flight_ ABSL_GUARDED_BY(mu_);
