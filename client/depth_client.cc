@@ -121,6 +121,7 @@ absl::StatusOr<MonoResult> DepthClient::EstimateMono(const v1::Image& image,
   request.set_encoding(options.encoding);
   request.set_png16_scale(options.png16_scale);
   request.set_priority(options.priority);
+  request.set_model(options.model);
   std::unique_ptr<grpc::ClientContext> context = NewContext(true);
   v1::MonoResponse response;
   const grpc::Status status = stub_->EstimateMono(context.get(), request, &response);

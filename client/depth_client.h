@@ -29,6 +29,8 @@ struct MonoCallOptions {
   // Scheduling class (server README: flows, classes and limits).
   v1::Priority priority = v1::PRIORITY_UNSPECIFIED;
   std::string tag;
+  // The server's model repository model to answer with; "" = its default.
+  std::string model;
 };
 
 // Thread-safe; calls may run concurrently from any thread. Every call blocks

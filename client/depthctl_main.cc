@@ -106,6 +106,9 @@ ABSL_FLAG(double, focal_baseline, 0, "Focal length (px) x baseline (m); > 0 also
 ABSL_FLAG(int, latency_budget_ms, 0, "Latency budget per call in ms (0 = none)");
 ABSL_FLAG(std::string, priority, "normal",
           "Scheduling class: high, normal or background (stereo, stream, bench, mono)");
+ABSL_FLAG(std::string, model, "",
+          "The server's model repository model to answer with (depthctl info lists them); "
+          "empty = its default (stereo, stream, bench, mono)");
 ABSL_FLAG(std::string, policy, "all", "Stream frame policy: all or latest");
 ABSL_FLAG(int, window, kStreamDefaults.stream.window, "Stream frames in flight");
 ABSL_FLAG(bool, warm_start, false, "Stream: start each frame from the previous one");
@@ -212,6 +215,7 @@ depth::client::StereoCallOptions CallFromFlags() {
   v1::StereoOptions& stereo = call.stereo;
   stereo.set_priority(PriorityFromFlag());
   stereo.set_iterations(absl::GetFlag(FLAGS_iters));
+  call.model = absl::GetFlag(FLAGS_model);
   stereo.set_encoding(EncodingFromFlag());
   stereo.set_focal_baseline(absl::GetFlag(FLAGS_focal_baseline));
   stereo.set_latency_budget_ms(absl::GetFlag(FLAGS_latency_budget_ms));
@@ -271,6 +275,7 @@ absl::Status Mono() {
   o.out_dir = Required(FLAGS_out_dir, "out_dir");
   o.call.encoding = EncodingFromFlag();
   o.call.priority = PriorityFromFlag();
+  o.call.model = absl::GetFlag(FLAGS_model);
   return cli::RunMono(o);
 }
 

@@ -100,6 +100,7 @@ absl::StatusOr<v1::StereoRequest> MakeStereoRequest(const StereoFrame& frame,
   }
   *request.mutable_options() = options.stereo;
   if (options.calibration) *request.mutable_calibration() = *options.calibration;
+  request.set_model(options.model);
   return request;
 }
 

@@ -40,6 +40,9 @@ struct StereoCallOptions {
   // rectifies raw pairs (unless `rectified`) and answers depth and points in
   // the unit of the translation. Streams: the first frame's holds throughout.
   std::optional<v1::StereoCalibration> calibration;
+  // The server's model repository model to answer with; "" = its default.
+  // Streams: every frame carries it.
+  std::string model;
 };
 
 // Every map decoded to CV_32FC1 (point_cloud CV_32FC3: X, Y, Z); a map the

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
 #include "absl/strings/str_format.h"
 #include "client/depth_client.h"
 
@@ -51,6 +52,19 @@ std::string FormatServerInfo(const v1::ServerInfo& info) {
                           "max_queue_delay_us %u, max_queue %u\n",
                           pool.name(), pool.workers(), pool.threads_per_worker(),
                           pool.max_batch_size(), pool.max_queue_delay_us(), pool.max_queue());
+  }
+  for (const v1::ModelStatus& model : info.models()) {
+    const std::string state = v1::ModelState_Name(model.state());
+    absl::StrAppendFormat(&text, "model %s%s: %s, version %s, engine %s%s%s\n", model.name(),
+                          model.name() == info.default_model() ? " (default)" : "",
+                          absl::StripPrefix(state, "MODEL_STATE_"),
+                          model.version().empty() ? "-" : model.version(),
+                          model.stereo_model().engine().empty() ? "-" : model.stereo_model().engine(),
+                          model.vfm_model().engine().empty() ? "" : ", vfm ",
+                          model.vfm_model().engine());
+    if (!model.last_error().empty()) {
+      absl::StrAppendFormat(&text, "  last_error: %s\n", model.last_error());
+    }
   }
   return text;
 }

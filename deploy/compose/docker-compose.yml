@@ -3,7 +3,10 @@
 # gRPC on localhost:50051, Prometheus on :9090, Grafana on :3000 (dashboard
 # "Depth service", anonymous viewer). Weights: put them in ./weights and set
 # STEREO_WEIGHTS / VFM_WEIGHTS (paths under /models); without them the server
-# runs the SGBM engine.
+# runs the SGBM engine. A model repository instead: put one folder per model
+# (each with a model.pbtxt) in ./model_repository and set
+# MODEL_REPOSITORY=/model_repository (and DEFAULT_MODEL with several models);
+# new weights renamed into it are loaded without a restart.
 services:
   depth-server:
     build:
@@ -12,8 +15,11 @@ services:
     environment:
       STEREO_WEIGHTS: ${STEREO_WEIGHTS:-}
       VFM_WEIGHTS: ${VFM_WEIGHTS:-}
+      MODEL_REPOSITORY: ${MODEL_REPOSITORY:-}
+      DEFAULT_MODEL: ${DEFAULT_MODEL:-}
     volumes:
       - ${WEIGHTS_DIR:-./weights}:/models:ro
+      - ${MODEL_REPOSITORY_DIR:-./model_repository}:/model_repository:ro
     ports:
       - "50051:50051"
       - "9464:9464"

@@ -7,7 +7,7 @@ DEPTH_SERVER=$1 DEPTHCTL=$2 SOURCE_DIR=$3
 source "$SOURCE_DIR/tests/deploy/lib.sh"
 skip_unless_aloe
 
-ok_requests='depth_requests_total{code="OK",priority="normal",rpc="EstimateStereo"}'
+ok_requests='depth_requests_total{code="OK",model="default",priority="normal",rpc="EstimateStereo"}'
 read -r -a free < <(free_ports 6)
 ports=("${free[@]:0:3}") metrics_ports=("${free[@]:3:3}") pids=()
 for i in 0 1 2; do

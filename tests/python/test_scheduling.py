@@ -33,7 +33,8 @@ def _metrics(server) -> str:
 
 
 def _count(text: str, priority: str, rpc: str) -> float:
-    pattern = rf'^depth_requests_total\{{code="OK",priority="{priority}",rpc="{rpc}"\}} (\S+)$'
+    pattern = (rf'^depth_requests_total\{{code="OK",model="[^"]*",priority="{priority}",'
+               rf'rpc="{rpc}"\}} (\S+)$')
     match = re.search(pattern, text, re.M)
     return float(match.group(1)) if match else 0.0
 

@@ -69,11 +69,13 @@ class Calls:
 
     def stereo(self, left: ImageInput, right: ImageInput, *, mono_left=None, mono_right=None,
                calibration=None, tag: str = "", color_order: str = DEFAULT_COLOR_ORDER,
-               timeout: Optional[float] = None, **options: Any) -> UnaryCall:
-        """`options`: stereo_options' keywords."""
+               timeout: Optional[float] = None, model: str = "", **options: Any) -> UnaryCall:
+        """`options`: stereo_options' keywords; `model`: the server's model
+        repository model to answer ("" = its default)."""
         request = stereo_request(left, right, options=stereo_options(**options),
                                  mono_left=mono_left, mono_right=mono_right,
-                                 calibration=calibration, tag=tag, color_order=color_order)
+                                 calibration=calibration, tag=tag, color_order=color_order,
+                                 model=model)
         return self._unary(self.stub.EstimateStereo, request, decode_stereo_response, timeout)
 
     def mono(self, image: ImageInput, *, timeout: Optional[float] = None,
@@ -117,8 +119,10 @@ class StreamState:
 
     def __init__(self, target: str, *, policy: str = "all", window: int = 4,
                  calibration=None, tag: str = "", color_order: str = DEFAULT_COLOR_ORDER,
-                 timeout: Optional[float] = None, **options: Any):
+                 timeout: Optional[float] = None, model: str = "", **options: Any):
         self.target = target
+        # Every frame names it: the server answers each with its serving version.
+        self.model = model
         self.window = check_window(window)
         self.tag = tag
         self.calibration = calibration
@@ -140,7 +144,7 @@ class StreamState:
         first = self.frames_sent == 0
         request = stereo_request(pair[0], pair[1], options=self.options if first else None,
                                  calibration=self.calibration if first else None, tag=self.tag,
-                                 color_order=self.color_order)
+                                 color_order=self.color_order, model=self.model)
         self.frames_sent += 1
         self.in_flight += 1
         return request

@@ -188,14 +188,16 @@ def calibration_proto(calibration) -> Optional[pb.StereoCalibration]:
 def stereo_request(left: ImageInput, right: ImageInput, *, options: pb.StereoOptions,
                    mono_left=None, mono_right=None, calibration=None, tag: str = "",
                    reset_temporal_state: bool = False,
-                   color_order: str = DEFAULT_COLOR_ORDER) -> pb.StereoRequest:
+                   color_order: str = DEFAULT_COLOR_ORDER, model: str = "") -> pb.StereoRequest:
+    """`model`: the server's model repository model to answer; "" = its default."""
     if (mono_left is None) != (mono_right is None):
         raise ValueError("mono_left, mono_right: give both mono maps or none")
     if not isinstance(tag, str):
         raise ValueError(f"tag: must be a str, got {type(tag).__name__}")
     request = pb.StereoRequest(tag=tag, left=encode_image(left, "left", color_order),
                                right=encode_image(right, "right", color_order), options=options,
-                               reset_temporal_state=bool(reset_temporal_state))
+                               reset_temporal_state=bool(reset_temporal_state),
+                               model=_model_name(model))
     if mono_left is not None:
         request.mono_left.CopyFrom(encode_mono_map(mono_left, "mono_left"))
         request.mono_right.CopyFrom(encode_mono_map(mono_right, "mono_right"))
@@ -207,11 +209,17 @@ def stereo_request(left: ImageInput, right: ImageInput, *, options: pb.StereoOpt
 
 def mono_request(image: ImageInput, *, encoding: str = DEFAULT_ENCODING,
                  png16_scale: float = 0.0, priority: str = "normal", tag: str = "",
-                 color_order: str = DEFAULT_COLOR_ORDER) -> pb.MonoRequest:
+                 color_order: str = DEFAULT_COLOR_ORDER, model: str = "") -> pb.MonoRequest:
     return pb.MonoRequest(tag=tag, image=encode_image(image, "image", color_order),
                           encoding=encoding_of(encoding),
                           png16_scale=_nonnegative(png16_scale, "png16_scale"),
-                          priority=priority_of(priority))
+                          priority=priority_of(priority), model=_model_name(model))
+
+
+def _model_name(model: Any) -> str:
+    if not isinstance(model, str):
+        raise ValueError(f"model: must be a str (a model's name), got {type(model).__name__}")
+    return model
 
 
 def _rectification(response: pb.StereoResponse) -> Optional[Rectification]:

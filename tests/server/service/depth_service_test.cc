@@ -498,8 +498,10 @@ TEST_F(DepthServiceTest, TheRequestedPriorityLabelsRequestAndQueueWaitMetrics) {
   ASSERT_TRUE(Stereo(request, &response).ok());
   const std::string metrics = server_->metrics().Serialize();
   for (const char* line :
-       {"depth_requests_total{code=\"OK\",priority=\"high\",rpc=\"EstimateStereo\"} 1",
-        "depth_requests_total{code=\"OK\",priority=\"background\",rpc=\"EstimateStereo\"} 1",
+       {"depth_requests_total{code=\"OK\",model=\"default\",priority=\"high\","
+        "rpc=\"EstimateStereo\"} 1",
+        "depth_requests_total{code=\"OK\",model=\"default\",priority=\"background\","
+        "rpc=\"EstimateStereo\"} 1",
         "depth_queue_wait_seconds_count{pool=\"stereo\",priority=\"high\"} 1",
         "depth_queue_wait_seconds_count{pool=\"stereo\",priority=\"background\"} 1"}) {
     EXPECT_NE(metrics.find(line), std::string::npos) << line << "\n" << metrics;

@@ -45,7 +45,8 @@ TEST(MetricsHttpServerTest, ServerMetricsAreScrapeable) {
   absl::StatusOr<int> port = metrics.StartExposer("127.0.0.1", 0);
   ASSERT_TRUE(port.ok()) << port.status();
   const std::string body = HttpGet(*port, "/metrics");
-  EXPECT_NE(body.find("depth_requests_total{code=\"OK\",priority=\"normal\",rpc=\"EstimateStereo\"} 1"), std::string::npos)
+  EXPECT_NE(body.find("depth_requests_total{code=\"OK\",model=\"\",priority=\"normal\",rpc=\"EstimateStereo\"} 1"),
+            std::string::npos)
       << body;
   EXPECT_NE(body.find("depth_batch_size_sum{pool=\"stereo\"} 3"), std::string::npos);
 }
