@@ -12,3 +12,7 @@ add_dependencies(depth_server_process_test depth_server)
 depth_add_gtest(memory_admission_process_test SOURCES memory_admission_process_test.cc
   LIBS depth_service TIMEOUT 600 SANITIZE)
 add_dependencies(memory_admission_process_test depth_server)
+# Loads Stereo Anywhere three times and computes it under 4 callers.
+depth_add_gtest(model_repository_process_test SOURCES model_repository_process_test.cc
+  LIBS depth_proto depth_checkpoint_writer depth_checkpoint opencv_core TIMEOUT 900)
+add_dependencies(model_repository_process_test depth_server)
