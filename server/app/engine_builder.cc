@@ -3,6 +3,7 @@
 #include <memory>
 #include <utility>
 
+#include "server/engines/device_memory_guard.h"
 #include "server/engines/sgbm_engine.h"
 #include "server/engines/stereoanywhere_engine.h"
 #include "server/engines/torch_mono_engine.h"
@@ -33,7 +34,9 @@ absl::StatusOr<std::unique_ptr<StereoEngineFactory>> BuildStereoEngine(
   neural.weights = options.stereo_weights;
   neural.compute = options.compute;
   neural.clock = context.clock;
-  return CreateStereoAnywhereEngine(neural);
+  absl::StatusOr<std::unique_ptr<StereoEngineFactory>> factory = CreateStereoAnywhereEngine(neural);
+  if (!factory.ok()) return factory.status();
+  return GuardDeviceMemory(*std::move(factory));
 }
 
 }  // namespace
@@ -53,8 +56,8 @@ absl::StatusOr<PipelineEngines> BuildEngines(const DepthServerOptions& options,
   mono.compute = options.compute;
   absl::StatusOr<TorchMonoEngines> loaded = CreateTorchMonoEngines(mono);
   if (!loaded.ok()) return loaded.status();
-  engines.vfm = std::move(loaded->stereo_vfm);
-  engines.estimate_mono = std::move(loaded->estimate_mono);
+  engines.vfm = GuardDeviceMemory(std::move(loaded->stereo_vfm));
+  if (loaded->estimate_mono) engines.estimate_mono = GuardDeviceMemory(std::move(loaded->estimate_mono));
   return engines;
 }
 

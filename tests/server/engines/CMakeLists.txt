@@ -7,3 +7,5 @@ depth_add_gtest(stereoanywhere_engine_test SOURCES stereoanywhere_engine_test.cc
   TIMEOUT 900 SANITIZE)
 depth_add_gtest(torch_mono_engine_test SOURCES torch_mono_engine_test.cc LIBS depth_engines
   opencv_imgproc SANITIZE)
+depth_add_gtest(device_memory_guard_test SOURCES device_memory_guard_test.cc
+  LIBS depth_engines depth_scheduling SANITIZE)
