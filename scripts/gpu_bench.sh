@@ -7,7 +7,8 @@
 # initialised Depth Anything v2 vitl in each precision. Prints key=value lines:
 # the machine first (GPU, driver, CUDA and LibTorch versions), then each
 # precision's figures prefixed with it (fp32_stereo_forward_ms=...). A failed
-# parity check is reported (parity_ok=0) and the timings still run.
+# parity check is reported (parity_ok=0) and the timings still run. Each
+# precision's GPU memory peak is sampled with nvidia-smi beside them.
 #
 #   scripts/gpu_bench.sh [FIXTURE_DIR]    FIXTURE_DIR holds stereoanywhere_seeded.pth
 #                                         and pipeline_shared.safetensors
@@ -58,11 +59,32 @@ else
   echo "# no fixtures: parity skipped (carry ../shared/fixtures/stereoanywhere, 57 MB, and pass its path)"
 fi
 
+# gpu_memory_peak COMMAND...: runs it while sampling the GPU's used memory
+# every 100 ms, then prints gpu_memory_peak_mib= (the process's
+# CUDA context, weights and the caching allocator's reserved blocks; the
+# host's peak is the bench's own *_peak_rss_mb). Without nvidia-smi, runs it.
+gpu_memory_peak() {
+  local samples status=0
+  if ! command -v nvidia-smi >/dev/null; then "$@"; return; fi
+  samples=$(mktemp)
+  local ordinal=0
+  [[ $DEVICE == cuda:* ]] && ordinal=${DEVICE#cuda:}
+  nvidia-smi --query-gpu=memory.used --format=csv,noheader,nounits -i "$ordinal" -lms 100 \
+    >"$samples" &
+  local sampler=$!
+  "$@" || status=$?
+  kill "$sampler" 2>/dev/null; wait "$sampler" 2>/dev/null || true
+  sort -n "$samples" | tail -n 1 | awk 'NF {print "gpu_memory_peak_mib=" $1}'
+  rm -f "$samples"
+  return $status
+}
+
 for precision in $PRECISIONS; do
   echo "# $precision: Stereo Anywhere ${SIZE}x${SIZE}, $ITERS iterations, + DAv2 vitl (random) at 518"
-  "$bench" --device="$DEVICE" --precision="$precision" "${stereo[@]}" --height="$SIZE" \
-    --width="$SIZE" --iters="$ITERS" --repeats="$REPEATS" --vfm_encoder=vitl --vfm_input_size=518 |
-    sed "s/^\([a-z0-9_]*=\)/${precision}_\1/" | tee "$BUILD_DIR/$precision.txt"
+  gpu_memory_peak "$bench" --device="$DEVICE" --precision="$precision" "${stereo[@]}" \
+    --height="$SIZE" --width="$SIZE" --iters="$ITERS" --repeats="$REPEATS" --vfm_encoder=vitl \
+    --vfm_input_size=518 | sed "s/^\([a-z0-9_]*=\)/${precision}_\1/" |
+    tee "$BUILD_DIR/$precision.txt"
   awk -F= -v p="$precision" '$1 == p "_stereo_forward_ms" {s = $2} $1 == p "_vfm_forward_ms" {v = $2}
     END {printf "%s_stereo_plus_vfm_ms=%.2f\n", p, s + v}' "$BUILD_DIR/$precision.txt"
 done
