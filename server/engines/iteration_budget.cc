@@ -1,6 +1,7 @@
 #include "server/engines/iteration_budget.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace depth::server {
 IterationCostModel::IterationCostModel(const Options& options)
@@ -40,7 +41,8 @@ void IterationCostModel::Observe(const ResolutionKey& key, absl::Duration Iterat
 
 BudgetedRun RunWithinBudget(IterationCostModel& model, const ResolutionKey& key,
                             absl::Time deadline, int requested, int minimum,
-                            const IterativeStages& stages, const Clock& clock) {
+                            const IterativeStages& stages, const Clock& clock, int sync_every) {
+  sync_every = std::max(1, sync_every);
   const std::optional<IterationCost> prior = model.Estimate(key);
   absl::Time t = clock.Now();
   stages.prepare();
@@ -51,17 +53,30 @@ BudgetedRun RunWithinBudget(IterationCostModel& model, const ResolutionKey& key,
   absl::Duration per_iteration = prior ? prior->per_iteration : absl::ZeroDuration();
   const absl::Duration finish = prior ? prior->finish : absl::ZeroDuration();
   while (run.iterations < requested) {
-    if (run.iterations >= minimum && now + per_iteration + finish > deadline) {
+    // The iterations below the minimum run whatever the deadline; beyond it,
+    // only those that fit before it with finish.
+    const int owed = std::max(0, minimum - run.iterations);
+    int fitting = requested - run.iterations;
+    const absl::Duration left = deadline - now - finish;
+    if (left < absl::ZeroDuration()) {
+      fitting = 0;
+    } else if (per_iteration > absl::ZeroDuration() && deadline != absl::InfiniteFuture()) {
+      fitting = int(std::min<double>(fitting, std::floor(absl::FDivDuration(left, per_iteration))));
+    }
+    const int chunk = std::min({sync_every, requested - run.iterations, std::max(owed, fitting)});
+    if (chunk < 1) {
       run.cut = true;
       break;
     }
     t = now;
-    stages.iterate_once();
+    for (int i = 0; i < chunk; ++i) stages.iterate_once();
+    if (stages.wait) stages.wait();
     now = clock.Now();
-    model.ObserveIteration(key, now - t);
+    const absl::Duration mean = (now - t) / chunk;
+    model.ObserveIteration(key, mean);
     const std::optional<IterationCost> estimate = model.Estimate(key);
-    per_iteration = estimate ? estimate->per_iteration : now - t;
-    ++run.iterations;
+    per_iteration = estimate ? estimate->per_iteration : mean;
+    run.iterations += chunk;
   }
   stages.finish();
   model.ObserveFinish(key, clock.Now() - now);

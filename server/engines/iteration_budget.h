@@ -70,11 +70,15 @@ class IterationCostModel {
   mutable CostCache entries_ ABSL_GUARDED_BY(mu_);
 };
 
-// The three stages of one iterative inference.
+// The stages of one iterative inference. prepare and finish return once
+// their work is done; iterate_once may return as soon as its work is queued
+// (a GPU stream), and wait then blocks until everything queued is done.
 struct IterativeStages {
   std::function<void()> prepare;
   std::function<void()> iterate_once;
   std::function<void()> finish;
+  // Empty: iterate_once is synchronous.
+  std::function<void()> wait;
 };
 
 struct BudgetedRun {
@@ -82,13 +86,17 @@ struct BudgetedRun {
   bool cut = false;  // fewer than requested because of the deadline
 };
 
-// Runs prepare, then iterations while the next one and finish still fit
-// before `deadline` (always at least `minimum`, at most `requested`), then
-// finish; records every stage's duration in `model`. Without an estimate yet,
-// the stage durations measured in this very run stand in.
+// Runs prepare, then iterations while they and finish still fit before
+// `deadline` (always at least `minimum`, at most `requested`), then finish;
+// records every stage's duration in `model`. Without an estimate yet, the
+// stage durations measured in this very run stand in. Iterations are queued
+// in runs of up to `sync_every` (>= 1) between waits, each run only as long
+// as what still fits, so that a device is not drained after every one: the
+// run's mean is the per-iteration sample.
 BudgetedRun RunWithinBudget(IterationCostModel& model, const ResolutionKey& key,
                             absl::Time deadline, int requested, int minimum,
-                            const IterativeStages& stages, const Clock& clock);
+                            const IterativeStages& stages, const Clock& clock,
+                            int sync_every = 1);
 
 }  // namespace depth::server
 

@@ -16,6 +16,11 @@
 namespace depth::server {
 namespace {
 
+// GRU iterations queued on a CUDA stream between two waits: enough to hide
+// the launch gaps, few enough that the budget still cuts close to its
+// deadline.
+constexpr int kCudaIterationsPerWait = 4;
+
 // What the iteration cost depends on besides the size: the network's batch
 // (the right view runs the mirrored pairs in it too) and vol_downsample.
 ResolutionKey CostKey(int width, int height, int pairs, const StereoInput& options) {
@@ -71,8 +76,11 @@ class StereoAnywhereEngine final : public StereoEngine {
       for (const StereoInput* in : batch) initial.push_back(&in->initial_disparity_low);
       prepare.initial_disparity_low = MapsToTensor(initial, device_);
     }
-    // The batch obeys its tightest deadline (iteration_budget.h). Each step
-    // waits for its kernels: the budget times steps by the wall clock.
+    // The batch obeys its tightest deadline (iteration_budget.h). The budget
+    // times steps by the wall clock, so each waits for its kernels; on a GPU
+    // iterations are queued a few at a time between waits, since draining
+    // the stream after each would leave the device idle while the next is
+    // launched.
     absl::Time deadline = absl::InfiniteFuture();
     for (const StereoInput* in : batch) deadline = std::min(deadline, in->deadline);
     const int requested = batch.front()->iterations;
@@ -90,32 +98,37 @@ class StereoAnywhereEngine final : public StereoEngine {
              run.emplace(net_, inputs, prepare);
              WaitFor(stream_);
            },
-           [&] {
-             run->Iterate(1);
-             WaitFor(stream_);
-           },
+           [&] { run->Iterate(1); },
            [&] {
              result = run->Finish();
              WaitFor(stream_);
-           }},
-          clock_);
+           },
+           [&] { WaitFor(stream_); }},
+          clock_, device_.is_cuda() ? kCudaIterationsPerWait : 1);
     } catch (const model::StereoAnywhereError& e) {
       // The network's documented refusal of its inputs or options: what the
       // request asked for (sizes, vol_downsample), not a compute failure.
       return absl::InvalidArgumentError(e.what());
     }
-    const torch::Tensor disparity_low = run->disparity_low();
+    // One copy back for every map of the batch.
+    std::vector<torch::Tensor> maps = {result.disparity, result.confidence,
+                                       result.scaled_mono_left, result.scaled_mono_right,
+                                       run->disparity_low()};
+    if (prepare.right_view) {
+      maps.push_back(result.disparity_right);
+      maps.push_back(result.stereo_confidence);
+    }
+    std::vector<std::vector<cv::Mat>> host = TensorsToMaps(maps);
     std::vector<StereoOutput> out(batch.size());
     for (size_t i = 0; i < batch.size(); ++i) {
-      const auto b = int64_t(i);
-      out[i].disparity = TensorToMap(result.disparity, b);
-      out[i].confidence = TensorToMap(result.confidence, b);
-      out[i].scaled_mono_left = TensorToMap(result.scaled_mono_left, b);
-      out[i].scaled_mono_right = TensorToMap(result.scaled_mono_right, b);
-      out[i].disparity_low = TensorToMap(disparity_low, b);
+      out[i].disparity = std::move(host[0][i]);
+      out[i].confidence = std::move(host[1][i]);
+      out[i].scaled_mono_left = std::move(host[2][i]);
+      out[i].scaled_mono_right = std::move(host[3][i]);
+      out[i].disparity_low = std::move(host[4][i]);
       if (prepare.right_view) {
-        out[i].disparity_right = TensorToMap(result.disparity_right, b);
-        out[i].stereo_confidence = TensorToMap(result.stereo_confidence, b);
+        out[i].disparity_right = std::move(host[5][i]);
+        out[i].stereo_confidence = std::move(host[6][i]);
       }
       out[i].iterations_run = budgeted.iterations;
       out[i].budget_cut = budgeted.cut;

@@ -25,10 +25,7 @@ class TorchMonoEngine final : public MonoEngine {
     torch::InferenceMode guard;
     const OnStream on_own_stream(stream_);
     const torch::Tensor raw = model_->PredictRaw(ImagesToTensor(images, device_));
-    std::vector<cv::Mat> out;
-    out.reserve(images.size());
-    for (size_t i = 0; i < images.size(); ++i) out.push_back(TensorToMap(raw, int64_t(i)));
-    return out;
+    return std::move(TensorsToMaps({raw})[0]);
   }
 
  private:

@@ -70,10 +70,31 @@ torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::D
   return Upload(out, device);
 }
 
-cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index) {
-  torch::Tensor map = batch[index].squeeze().to(torch::kCPU, torch::kFloat32).contiguous();
-  cv::Mat out(int(map.size(0)), int(map.size(1)), CV_32F);
-  std::memcpy(out.data, map.data_ptr<float>(), out.total() * sizeof(float));
+std::vector<std::vector<cv::Mat>> TensorsToMaps(absl::Span<const torch::Tensor> batches) {
+  std::vector<torch::Tensor> rows;
+  for (const torch::Tensor& batch : batches) {
+    rows.push_back(batch.reshape({batch.size(0), -1}).to(torch::kFloat32));
+  }
+  const torch::Tensor packed = torch::cat(rows, 1);
+  torch::Tensor host;
+  if (packed.is_cuda()) {
+    host = torch::empty(packed.sizes(), torch::TensorOptions(torch::kFloat32).pinned_memory(true));
+    host.copy_(packed, /*non_blocking=*/true);
+    WaitFor(c10::impl::VirtualGuardImpl(packed.device().type()).getStream(packed.device()));
+  } else {
+    host = packed.contiguous();
+  }
+  std::vector<std::vector<cv::Mat>> out(batches.size());
+  int64_t offset = 0;
+  for (size_t t = 0; t < batches.size(); ++t) {
+    const int h = int(batches[t].size(-2)), w = int(batches[t].size(-1));
+    for (int64_t b = 0; b < host.size(0); ++b) {
+      cv::Mat map(h, w, CV_32F);
+      std::memcpy(map.data, host[b].data_ptr<float>() + offset, map.total() * sizeof(float));
+      out[t].push_back(std::move(map));
+    }
+    offset += int64_t(h) * w;
+  }
   return out;
 }
 

@@ -28,8 +28,11 @@ torch::Tensor ImagesToTensor(absl::Span<const cv::Mat* const> images, const torc
 // CV_32FC1 maps of one size -> B x 1 x H x W float.
 torch::Tensor MapsToTensor(absl::Span<const cv::Mat* const> maps, const torch::Device& device);
 
-// Row `index` of a B x [1 x] H x W float tensor -> CV_32FC1 (copied to CPU).
-cv::Mat TensorToMap(const torch::Tensor& batch, int64_t index);
+// Each B x [1 x] H x W tensor (any float type; sizes may differ between
+// tensors) -> its B CV_32FC1 maps: out[tensor][row]. All come back in one
+// device-to-host copy (through pinned memory on a CUDA device, on the
+// current stream), not one per map.
+std::vector<std::vector<cv::Mat>> TensorsToMaps(absl::Span<const torch::Tensor> batches);
 
 // The LibTorch device of `device`: FAILED_PRECONDITION naming --device when
 // this LibTorch build or machine has no such CUDA device.

@@ -164,8 +164,12 @@ absl::StatusOr<std::unique_ptr<ModelRepository>> ModelRepository::Create(Options
           "--default_model: no model '", name, "' in the repository (", JoinNames(models), ")"));
     }
     if (it->second.serving == nullptr) {
-      return absl::FailedPreconditionError(
-          absl::StrCat("default model '", name, "' did not load: ", it->second.last_error));
+      // The load's own code: a missing file stays NOT_FOUND, a bad flag
+      // INVALID_ARGUMENT, as a server without a repository reported them.
+      const absl::Status& failure = it->second.last_failure;
+      return absl::Status(failure.ok() ? absl::StatusCode::kFailedPrecondition : failure.code(),
+                          absl::StrCat("default model '", name, "' did not load: ",
+                                       failure.ok() ? it->second.last_error : failure.message()));
     }
   }
   // The first poll counts from now, not from when the thread gets going.
@@ -280,8 +284,10 @@ void ModelRepository::LoadOne(const ModelSource& source, bool retry_failed) {
       entry.serving = retirer_->Adopt(std::move(version));
       entry.failed_key.clear();
       entry.last_error.clear();
+      entry.last_failure = absl::OkStatus();
     } else {
       entry.failed_key = key;
+      entry.last_failure = status;
       entry.last_error = source.version.empty()
                              ? status.ToString()
                              : absl::StrCat("version ", source.version, ": ", status.ToString());

@@ -155,6 +155,8 @@ class ModelRepository {
     // polling until the scan reports another.
     std::string failed_key;
     std::string last_error;
+    // That load's own status (last_error is its text for ModelStatus).
+    absl::Status last_failure;
     bool loading = false;
   };
   class Retirer;

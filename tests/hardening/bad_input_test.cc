@@ -404,8 +404,9 @@ TEST(ResponseSizeTest, ResponseThatCannotFitIsRefusedBeforeCompute) {
   StereoRequest request;
   SetEncoded(EncodePng(flat), request.mutable_left());
   SetEncoded(EncodePng(flat), request.mutable_right());
+  // Empty or not (warm-up runs outside the pools' batches), any computed
+  // batch would change it.
   const std::string batches_before = BatchCounts(server);
-  ASSERT_FALSE(batches_before.empty());
   StereoResponse response;
   grpc::Status s = server.Stereo(request, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();

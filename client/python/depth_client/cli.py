@@ -13,6 +13,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from depth_client._proto.depth.v1 import depth_service_pb2 as pb
 from depth_client.calibration import METRES, Calibration
 from depth_client.channel import ChannelSettings
 from depth_client.client import DepthClient
@@ -338,6 +339,14 @@ def format_server_info(info) -> str:
         text += (f"pool {pool.name}: workers {pool.workers}, threads_per_worker "
                  f"{pool.threads_per_worker}, max_batch_size {pool.max_batch_size}, "
                  f"max_queue_delay_us {pool.max_queue_delay_us}, max_queue {pool.max_queue}\n")
+    for model in info.models:
+        state = pb.ModelState.Name(model.state).removeprefix("MODEL_STATE_")
+        default = " (default)" if model.name == info.default_model else ""
+        vfm = f", vfm {model.vfm_model.engine}" if model.vfm_model.engine else ""
+        text += (f"model {model.name}{default}: {state}, version {model.version or '-'}, "
+                 f"engine {model.stereo_model.engine or '-'}{vfm}\n")
+        if model.last_error:
+            text += f"  last_error: {model.last_error}\n"
     return text
 
 

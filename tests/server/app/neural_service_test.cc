@@ -233,8 +233,9 @@ TEST(NeuralServiceTest, ABudgetBelowTheMinimumIsRefusedAtOnce) {
   SetRaw(ImageFromFixture(fixture.at("left_u8")), request.mutable_left());
   SetRaw(ImageFromFixture(fixture.at("right_u8")), request.mutable_right());
   SetFixtureMono(fixture, &request);
-  {
-    // Teaches the server this size's costs.
+  // Teaches the server this size's costs: the first run at a size is
+  // discarded (it pays for one-time set-up), the second kept.
+  for (int i = 0; i < 2; ++i) {
     depth::v1::StereoResponse response;
     grpc::ClientContext context;
     ASSERT_TRUE(stub->EstimateStereo(&context, request, &response).ok());

@@ -25,6 +25,30 @@ struct FakeEngine {
 
 const ResolutionKey kKey{320, 240, 1};
 
+// A device: iterations queue their time, which passes on the clock only when
+// the host waits for them.
+struct FakeDevice {
+  FakeClock clock;
+  absl::Duration per_iteration = absl::Milliseconds(10);
+  absl::Duration queued;
+  int iterations_queued = 0;
+  int waits = 0;
+
+  IterativeStages Stages() {
+    return {[this] { clock.Advance(absl::Milliseconds(100)); },
+            [this] {
+              queued += per_iteration;
+              ++iterations_queued;
+            },
+            [this] { clock.Advance(absl::Milliseconds(20)); },
+            [this] {
+              clock.Advance(queued);
+              queued = absl::ZeroDuration();
+              ++waits;
+            }};
+  }
+};
+
 TEST(IterationBudgetTest, GenerousBudgetRunsTheRequestedCount) {
   IterationCostModel model;
   FakeEngine engine;
@@ -85,6 +109,45 @@ TEST(IterationBudgetTest, TheFirstRunAtASizeDoesNotEnterTheEstimate) {
   EXPECT_EQ(cost->prepare, absl::Milliseconds(100));
   EXPECT_EQ(cost->per_iteration, absl::Milliseconds(10));
   EXPECT_EQ(cost->finish, absl::Milliseconds(20));
+}
+
+TEST(IterationBudgetTest, QueuedIterationsWaitOncePerRunAndTimeTheRunsMean) {
+  IterationCostModel model;
+  FakeDevice device;
+  const BudgetedRun run = RunWithinBudget(model, kKey, absl::InfiniteFuture(), 32, 4,
+                                          device.Stages(), device.clock, /*sync_every=*/4);
+  EXPECT_EQ(run.iterations, 32);
+  EXPECT_FALSE(run.cut);
+  EXPECT_EQ(device.iterations_queued, 32);
+  EXPECT_EQ(device.waits, 8);
+  // The first run's samples are discarded; the second learns 10 ms.
+  RunWithinBudget(model, kKey, absl::InfiniteFuture(), 8, 4, device.Stages(), device.clock, 4);
+  const std::optional<IterationCost> cost = model.Estimate(kKey);
+  ASSERT_TRUE(cost.has_value());
+  EXPECT_EQ(cost->per_iteration, absl::Milliseconds(10));
+}
+
+TEST(IterationBudgetTest, QueuedRunsShrinkToWhatStillFitsBeforeTheDeadline) {
+  IterationCostModel model;
+  FakeDevice device;
+  for (int i = 0; i < 2; ++i) {
+    RunWithinBudget(model, kKey, absl::InfiniteFuture(), 8, 4, device.Stages(), device.clock, 4);
+  }
+  // 100 ms prepare + 20 ms finish leave 75 ms: 7 iterations of 10 ms, queued
+  // as 4 then 3, never 8.
+  device.iterations_queued = device.waits = 0;
+  BudgetedRun run = RunWithinBudget(model, kKey, device.clock.Now() + absl::Milliseconds(195),
+                                    32, 1, device.Stages(), device.clock, 4);
+  EXPECT_EQ(run.iterations, 7);
+  EXPECT_TRUE(run.cut);
+  EXPECT_EQ(device.iterations_queued, 7);
+  EXPECT_EQ(device.waits, 2);
+  // Below the minimum the whole run goes, the deadline notwithstanding.
+  device.iterations_queued = 0;
+  run = RunWithinBudget(model, kKey, device.clock.Now() + absl::Milliseconds(50), 32, 6,
+                        device.Stages(), device.clock, 4);
+  EXPECT_EQ(run.iterations, 6);
+  EXPECT_TRUE(run.cut);
 }
 
 TEST(IterationBudgetTest, EstimateConvergesAndAdaptsToAChange) {

@@ -1,9 +1,11 @@
 // The typed compute options mapped onto LibTorch: what this build and
-// machine can run is accepted, the rest refused naming the flag.
+// machine can run is accepted, the rest refused naming the flag. Maps come
+// back from tensors intact.
 #include "server/engines/torch_tensors.h"
 
 #include <gtest/gtest.h>
 #include <torch/cuda.h>
+#include <torch/torch.h>
 
 #include <string>
 
@@ -70,6 +72,31 @@ TEST(CheckPrecisionRunsTest, Fp16OffCudaIsRefusedNamingTheFlag) {
   EXPECT_EQ(runs.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(runs.message().rfind("--precision: ", 0), 0u) << runs;
   EXPECT_NE(runs.message().find("CUDA"), std::string::npos) << runs;
+}
+
+TEST(TensorsToMapsTest, EveryRowOfEveryTensorComesBackAsItsMap) {
+  torch::manual_seed(3);
+  // Sizes, ranks and float types that differ, as an engine's outputs do.
+  const torch::Tensor full = torch::rand({2, 1, 5, 7});
+  const torch::Tensor low = torch::rand({2, 1, 2, 3}).to(torch::kBFloat16);
+  const torch::Tensor raw = torch::rand({2, 4, 6});
+  const std::vector<std::vector<cv::Mat>> maps = TensorsToMaps({full, low, raw});
+  ASSERT_EQ(maps.size(), 3u);
+  const torch::Tensor* tensors[] = {&full, &low, &raw};
+  for (size_t t = 0; t < 3; ++t) {
+    ASSERT_EQ(maps[t].size(), 2u) << t;
+    const torch::Tensor expected = tensors[t]->to(torch::kFloat32).reshape({2, -1});
+    for (int64_t b = 0; b < 2; ++b) {
+      const cv::Mat& map = maps[t][size_t(b)];
+      ASSERT_EQ(map.type(), CV_32F);
+      ASSERT_EQ(map.rows, int(tensors[t]->size(-2))) << t;
+      ASSERT_EQ(map.cols, int(tensors[t]->size(-1))) << t;
+      for (int i = 0; i < int(map.total()); ++i) {
+        EXPECT_EQ(map.at<float>(i / map.cols, i % map.cols), expected[b][i].item<float>())
+            << t << " " << b << " " << i;
+      }
+    }
+  }
 }
 
 }  // namespace
