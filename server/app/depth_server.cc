@@ -127,6 +127,12 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
           absl::StrCat(v.flag, " must be between 0 and ", INT_MAX / 1000));
     }
   }
+  if (options.metrics_port != 0 && options.metrics.max_connections < 1) {
+    return absl::InvalidArgumentError("--metrics_connections must be >= 1");
+  }
+  if (options.metrics_port != 0 && options.metrics.connection_timeout <= absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("--metrics_timeout_s must be > 0");
+  }
   if (options.executor.threads < 1) {
     return absl::InvalidArgumentError("--decode_threads must be >= 1");
   }
@@ -244,8 +250,9 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   server->clock_ = &clock;
   server->metrics_ = std::make_unique<ServerMetrics>();
   if (options.metrics_port != 0) {
-    absl::StatusOr<int> port =
-        server->metrics_->StartExposer(options.host, std::max(0, options.metrics_port));
+    absl::StatusOr<int> port = server->metrics_->StartExposer(
+        options.metrics_host.empty() ? options.host : options.metrics_host,
+        std::max(0, options.metrics_port), options.metrics);
     if (!port.ok()) return port.status();
     server->metrics_port_ = *port;
   }
@@ -329,6 +336,8 @@ void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duc
   server_->Shutdown(absl::ToChronoTime(deadline));
   metrics_->WatchMemory(nullptr);  // the service's pipeline owns the budget
   service_->Stop();
+  // Scrapes are served while draining; one being answered gets what is left.
+  metrics_->StopExposer(deadline);
 }
 
 DepthServer::~DepthServer() {

@@ -87,9 +87,14 @@ struct DepthServerOptions {
   // gRPC listening address; port 0 picks a free one (see DepthServer::port()).
   std::string host = "0.0.0.0";
   int port = 50051;
-  // Metrics on this port (same host); 0 disables the endpoint, -1 picks a
-  // free port (metrics_port() tells which).
+  // Metrics on this port; 0 disables the endpoint, -1 picks a free port
+  // (metrics_port() tells which).
   int metrics_port = 9464;
+  // The metrics endpoint's address; empty: `host`. It has no TLS or token,
+  // so 127.0.0.1 (or a private interface) keeps it off the network.
+  std::string metrics_host;
+  // Its connections at once and each one's whole-life deadline.
+  MetricsHttpServer::Options metrics;
   StereoEngineKind stereo_engine = StereoEngineKind::kAuto;
   // Official Stereo Anywhere checkpoint; sets the engine under kAuto.
   std::string stereo_weights;

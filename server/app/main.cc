@@ -28,6 +28,13 @@ ABSL_FLAG(std::string, host, Defaults().host, "Address to listen on");
 ABSL_FLAG(int, port, Defaults().port, "gRPC port (0 picks a free one, printed at start)");
 ABSL_FLAG(int, metrics_port, Defaults().metrics_port,
           "Prometheus /metrics port; 0 disables it, -1 picks a free one (printed at start)");
+ABSL_FLAG(std::string, metrics_host, Defaults().metrics_host,
+          "Address of /metrics (no TLS or token: 127.0.0.1 or a private interface keeps it "
+          "off the network); empty = --host");
+ABSL_FLAG(int, metrics_connections, Defaults().metrics.max_connections,
+          "/metrics connections served at once; a new one beyond it closes the oldest");
+ABSL_FLAG(double, metrics_timeout_s, absl::ToDoubleSeconds(Defaults().metrics.connection_timeout),
+          "Longest life of a /metrics connection (request, response and close)");
 ABSL_FLAG(depth::server::StereoEngineKind, stereo_engine, Defaults().stereo_engine,
           "auto | sgbm | stereoanywhere (auto: stereoanywhere when --stereo_weights is set)");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (.pth or .safetensors)");
@@ -140,6 +147,9 @@ int main(int argc, char** argv) {
   options.host = absl::GetFlag(FLAGS_host);
   options.port = absl::GetFlag(FLAGS_port);
   options.metrics_port = absl::GetFlag(FLAGS_metrics_port);
+  options.metrics_host = absl::GetFlag(FLAGS_metrics_host);
+  options.metrics.max_connections = absl::GetFlag(FLAGS_metrics_connections);
+  options.metrics.connection_timeout = absl::Seconds(absl::GetFlag(FLAGS_metrics_timeout_s));
   options.stereo_weights = absl::GetFlag(FLAGS_stereo_weights);
   options.vfm.depth_anything_v2_weights = absl::GetFlag(FLAGS_vfm_weights);
   options.vfm.torchscript_path = absl::GetFlag(FLAGS_vfm_torchscript);

@@ -127,12 +127,17 @@ void ServerMetrics::WatchMemory(const MemoryBudget* budget) {
 
 ServerMetrics::~ServerMetrics() = default;
 
-absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& host, int port) {
+absl::StatusOr<int> ServerMetrics::StartExposer(const std::string& host, int port,
+                                                const MetricsHttpServer::Options& options) {
   absl::StatusOr<std::unique_ptr<MetricsHttpServer>> server =
-      MetricsHttpServer::Start(host, port, [this] { return Serialize(); });
+      MetricsHttpServer::Start(host, port, [this] { return Serialize(); }, options);
   if (!server.ok()) return server.status();
   exposer_ = std::move(*server);
   return exposer_->port();
+}
+
+void ServerMetrics::StopExposer(absl::Time deadline) {
+  if (exposer_) exposer_->Stop(deadline);
 }
 
 void ServerMetrics::RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds,

@@ -44,7 +44,11 @@ class ServerMetrics final : public PoolObserver {
   ~ServerMetrics() override;
 
   // Serves /metrics on host:port (port 0 picks one). Returns the bound port.
-  absl::StatusOr<int> StartExposer(const std::string& host, int port);
+  absl::StatusOr<int> StartExposer(const std::string& host, int port,
+                                   const MetricsHttpServer::Options& options = {});
+  // Stops serving /metrics: responses being written get until `deadline`.
+  // Blocks until then at most; no-op without an exposer.
+  void StopExposer(absl::Time deadline);
 
   void RecordRequest(const std::string& rpc, absl::StatusCode code, double seconds,
                      const RequestLabels& labels = {});

@@ -6,11 +6,13 @@
 #include <chrono>
 #include <future>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/time/clock.h"
 #include "tests/hardening/hardening_server.h"
 #include "tests/support/fixtures.h"
+#include "tests/support/http_exchange.h"
 #include "tests/support/jpeg_scan_bomb.h"
 #include "tests/support/subprocess.h"
 
@@ -160,6 +162,33 @@ TEST(HostileClientProcessTest, ValuesBeyondWhatTheServerHoldsAreRefusedAtStart) 
     EXPECT_TRUE(refused) << c.flag << ": " << server.output();
     EXPECT_EQ(server.Wait(), 1) << c.flag;
   }
+}
+
+// /metrics against clients that hold connections (one dripping a request a
+// byte a second, one sending without end after its request): six scrapes a
+// second apart are answered, and SIGTERM with both connected exits within the
+// drain timeout.
+TEST(HostileClientProcessTest, MetricsServeBesideHeldConnectionsAndStopWithinTheDrain) {
+  Subprocess server({BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
+                     "--metrics_port=-1", "--stereo_engine=sgbm", "--drain_timeout_s=3"});
+  ASSERT_TRUE(server.started());
+  const auto port = server.WaitForLine("metrics port ([0-9]+)", std::chrono::seconds(60));
+  ASSERT_TRUE(port.has_value()) << server.output();
+  const int metrics_port = std::stoi(*port);
+  DrippingClient dripping(metrics_port, std::chrono::seconds(1));
+  DrippingClient after_request(metrics_port, std::chrono::milliseconds(100), true);
+  int answered = 0;
+  for (int i = 0; i < 6; ++i) {
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    const std::string scrape = HttpExchange(metrics_port, {"GET /metrics HTTP/1.1\r\n\r\n"},
+                                            {}, std::chrono::seconds(3));
+    answered += scrape.find("depth_inflight_streams") != std::string::npos;
+  }
+  EXPECT_GE(answered, 5);
+  const auto start = std::chrono::steady_clock::now();
+  server.Signal(SIGTERM);
+  EXPECT_EQ(server.Wait(), 0) << server.output();
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3)) << server.output();
 }
 
 }  // namespace
