@@ -48,6 +48,10 @@ ABSL_FLAG(int, requests, 10, "Requests (overhead, budget) or frames (stream)");
 ABSL_FLAG(int, concurrency, 4, "Budget, batching and completion modes: calls in flight");
 ABSL_FLAG(int, budget_ms, 0, "Budget mode: latency budget per request");
 ABSL_FLAG(int, threads, 2, "Intra-op threads per worker");
+ABSL_FLAG(double, return_memory_after_idle_s,
+          absl::ToDoubleSeconds(depth::server::DepthServerOptions().return_memory_after_idle),
+          "As depth_server's flag: malloc_trim once idle this long (0 = never; a tiny value "
+          "trims between calls: the worst case)");
 
 namespace {
 
@@ -90,6 +94,9 @@ std::unique_ptr<DepthServer> StartServer(int stream_window, size_t max_batch_siz
     pool->batching.max_batch_size = max_batch_size;
     pool->batching.max_queue_delay_us = max_queue_delay_us;
   }
+  options.return_memory_after_idle =
+      absl::Seconds(absl::GetFlag(FLAGS_return_memory_after_idle_s));
+  options.return_memory = [] { depth::model::ReturnFreedMemory(); };
   options.build_engines = depth::server::BuildEngines;
   auto server = DepthServer::Start(std::move(options));
   if (!server.ok()) {

@@ -12,4 +12,6 @@ bool KeepFreedTensorMemory() {
   return mallopt(M_MMAP_MAX, 0) == 1 && mallopt(M_TRIM_THRESHOLD, INT_MAX) == 1;
 }
 
+bool ReturnFreedMemory() { return malloc_trim(0) == 1; }
+
 }  // namespace depth::model

@@ -133,6 +133,9 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
   if (options.metrics_port != 0 && options.metrics.connection_timeout <= absl::ZeroDuration()) {
     return absl::InvalidArgumentError("--metrics_timeout_s must be > 0");
   }
+  if (options.return_memory_after_idle < absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("--return_memory_after_idle_s must be >= 0");
+  }
   if (options.executor.threads < 1) {
     return absl::InvalidArgumentError("--decode_threads must be >= 1");
   }
@@ -303,6 +306,16 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
   auto executor = ThreadPoolExecutor::Create(options.executor);
   if (!executor.ok()) return executor.status();
   executor_ = *std::move(executor);
+  if (options.return_memory && options.return_memory_after_idle > absl::ZeroDuration()) {
+    IdleWatch::Options idle;
+    idle.idle = options.return_memory_after_idle;
+    idle.on_idle = options.return_memory;
+    idle.clock = clock_;
+    absl::StatusOr<std::unique_ptr<IdleWatch>> watch = IdleWatch::Create(idle);
+    if (!watch.ok()) return watch.status();
+    idle_watch_ = *std::move(watch);
+    options.service.activity = idle_watch_.get();
+  }
   service_ = std::make_unique<DepthServiceImpl>(options.service, metrics_.get(), executor_.get(),
                                                 clock_);
   grpc::EnableDefaultHealthCheckService(true);

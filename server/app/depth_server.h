@@ -24,6 +24,7 @@
 #include "server/engines/torch_mono_engine.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
+#include "server/scheduling/idle_watch.h"
 #include "server/service/depth_service.h"
 #include "server/service/server_credentials.h"
 #include "server/service/server_metrics.h"
@@ -120,6 +121,13 @@ struct DepthServerOptions {
   // Memory admission's budget in MiB for the batches computing at once;
   // 0 disables admission. Resolved into pipeline.memory_budget_bytes.
   int64_t max_memory_mb = kAutoMemoryBudget;
+  // Once no call or stream frame has been in flight for this long, the
+  // server runs `return_memory` (main.cc: malloc_trim, model/host_memory.h),
+  // so that a spike's freed memory goes back to the system while a busy
+  // server keeps it for speed. 0 = never.
+  absl::Duration return_memory_after_idle = absl::Seconds(30);
+  // null: nothing to run.
+  std::function<void()> return_memory;
   // Required: makes the engines (stereo_engine, stereo_weights, vfm,
   // compute above are its to read).
   EngineBuilder build_engines;
@@ -156,6 +164,8 @@ class DepthServer {
   // Outlives the service, whose calls run their decoding and completion on
   // it; the service owns the pipeline, which owns the engines.
   std::unique_ptr<ThreadPoolExecutor> executor_;
+  // Told of the service's work; outlives it.
+  std::unique_ptr<IdleWatch> idle_watch_;
   std::unique_ptr<DepthServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
   depth::v1::ServerInfo info_;

@@ -111,6 +111,10 @@ ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certifi
 ABSL_FLAG(std::string, auth_token_file, "",
           "Accepted bearer tokens, one per line: TOKEN [TENANT [WEIGHT [MAX_PRIORITY]]] "
           "(needs TLS)");
+ABSL_FLAG(double, return_memory_after_idle_s,
+          absl::ToDoubleSeconds(Defaults().return_memory_after_idle),
+          "Once no call or stream frame has been in flight this long, freed memory goes back "
+          "to the system (malloc_trim; a busy server keeps it for speed); 0 = never");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
 ABSL_FLAG(int, lame_duck_ms, 1000,
           "On SIGTERM, how long new calls are refused with UNAVAILABLE (retryable on another "
@@ -182,6 +186,8 @@ int main(int argc, char** argv) {
   options.service.max_inflight_per_client = absl::GetFlag(FLAGS_max_inflight_per_client);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
+  options.return_memory_after_idle = absl::Seconds(absl::GetFlag(FLAGS_return_memory_after_idle_s));
+  options.return_memory = [] { depth::model::ReturnFreedMemory(); };
   options.build_engines = depth::server::BuildEngines;
 
   auto server = depth::server::DepthServer::Start(std::move(options));

@@ -5,6 +5,7 @@ add_library(depth_scheduling STATIC
   depth_pipeline.cc
   executor.cc
   flow.cc
+  idle_watch.cc
   largest_fit.cc
   memory_budget.cc
   process_limits.cc)

@@ -35,7 +35,7 @@ DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics*
       metrics_(metrics),
       executor_(executor),
       clock_(clock ? *clock : RealClock::Get()),
-      limiter_(options.max_inflight_per_client) {}
+      limiter_(options.max_inflight_per_client, options.activity) {}
 
 DepthServiceImpl::~DepthServiceImpl() { Stop(); }
 

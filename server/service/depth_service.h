@@ -47,6 +47,9 @@ struct ServiceOptions {
   // Told of cancellations and dropped frames; null = none. Must outlive the
   // service.
   ServiceObserver* observer = nullptr;
+  // Told of every unary call and stream frame in flight (the server's work);
+  // null = none. Must outlive the service.
+  IdleWatch* activity = nullptr;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);

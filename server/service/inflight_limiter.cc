@@ -20,15 +20,18 @@ void InflightLimiter::Slot::Release() {
 }
 
 absl::StatusOr<InflightLimiter::Slot> InflightLimiter::Acquire(const std::string& caller) {
-  if (max_per_caller_ == 0) return Slot();
-  absl::MutexLock lock(&mu_);
-  uint32_t& count = in_flight_[caller];
-  if (count >= max_per_caller_) {
-    return absl::ResourceExhaustedError(absl::StrCat(
-        caller, " already has ", count, " calls and stream frames in flight, the most "
-        "--max_inflight_per_client=", max_per_caller_, " allows; retry when one is answered"));
+  if (max_per_caller_ == 0 && activity_ == nullptr) return Slot();
+  if (max_per_caller_ > 0) {
+    absl::MutexLock lock(&mu_);
+    uint32_t& count = in_flight_[caller];
+    if (count >= max_per_caller_) {
+      return absl::ResourceExhaustedError(absl::StrCat(
+          caller, " already has ", count, " calls and stream frames in flight, the most "
+          "--max_inflight_per_client=", max_per_caller_, " allows; retry when one is answered"));
+    }
+    ++count;
   }
-  ++count;
+  if (activity_ != nullptr) activity_->Begin();
   return Slot(this, caller);
 }
 
@@ -39,9 +42,12 @@ uint32_t InflightLimiter::InFlight(const std::string& caller) const {
 }
 
 void InflightLimiter::Release(const std::string& caller) {
-  absl::MutexLock lock(&mu_);
-  auto it = in_flight_.find(caller);
-  if (--it->second == 0) in_flight_.erase(it);
+  if (max_per_caller_ > 0) {
+    absl::MutexLock lock(&mu_);
+    auto it = in_flight_.find(caller);
+    if (--it->second == 0) in_flight_.erase(it);
+  }
+  if (activity_ != nullptr) activity_->End();
 }
 
 }  // namespace depth::server

@@ -1,6 +1,7 @@
 // Counts each caller's calls and stream frames in flight against
 // --max_inflight_per_client, so that one caller's flood is refused at the
-// door instead of filling the queues. Thread-safe.
+// door instead of filling the queues, and tells an IdleWatch of all of them
+// (the server's work in flight). Thread-safe.
 #ifndef DEPTH_SERVER_SERVICE_INFLIGHT_LIMITER_H_
 #define DEPTH_SERVER_SERVICE_INFLIGHT_LIMITER_H_
 
@@ -11,6 +12,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "server/scheduling/idle_watch.h"
 
 namespace depth::server {
 
@@ -33,8 +35,11 @@ class InflightLimiter {
     std::string caller_;
   };
 
-  // 0: no limit (Acquire always succeeds and counts nothing).
-  explicit InflightLimiter(uint32_t max_per_caller) : max_per_caller_(max_per_caller) {}
+  // max_per_caller 0: no limit (Acquire always succeeds and counts no
+  // caller). `activity` (null: none) is told of every slot; it must outlive
+  // the slots.
+  explicit InflightLimiter(uint32_t max_per_caller, IdleWatch* activity = nullptr)
+      : max_per_caller_(max_per_caller), activity_(activity) {}
 
   // RESOURCE_EXHAUSTED naming `caller` and the limit when it already has
   // max_per_caller in flight. The limiter must outlive the slot.
@@ -46,6 +51,7 @@ class InflightLimiter {
   void Release(const std::string& caller);
 
   const uint32_t max_per_caller_;
+  IdleWatch* const activity_;
   mutable absl::Mutex mu_;
   // Callers with something in flight only.
   absl::flat_hash_map<std::string, uint32_t> in_flight_ ABSL_GUARDED_BY(mu_);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <atomic>
 #include <chrono>
 #include <future>
 #include <string>
@@ -60,6 +61,29 @@ TEST(HostileClientTest, NormalCallBesideTwoScanBombsAnswersWithinTwoSeconds) {
         << refused.error_message();
   }
   EXPECT_TRUE(server.Serving());
+}
+
+// Freed memory goes back once the server is idle: the server's
+// return_memory runs after the idle time that follows a call, once, and not
+// while a call is in flight.
+TEST(MemoryTest, FreedMemoryIsReturnedOnceIdleAfterWork) {
+  std::atomic<int> returned{0};
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.return_memory_after_idle = absl::Milliseconds(300);
+  options.return_memory = [&returned] { ++returned; };
+  InProcessServer server(std::move(options));
+  ASSERT_TRUE(server.ok());
+  StereoResponse response;
+  ASSERT_TRUE(server.Stereo(RawPair(160, 120, 1), &response).ok());
+  // Warm-up bypasses the service: only the call counts as work.
+  EXPECT_EQ(returned, 0);
+  for (int i = 0; i < 500 && returned == 0; ++i) absl::SleepFor(absl::Milliseconds(10));
+  EXPECT_EQ(returned, 1);
+  absl::SleepFor(absl::Milliseconds(600));
+  EXPECT_EQ(returned, 1);
+  ASSERT_TRUE(server.Stereo(RawPair(160, 120, 2), &response).ok());
+  for (int i = 0; i < 500 && returned == 1; ++i) absl::SleepFor(absl::Milliseconds(10));
+  EXPECT_EQ(returned, 2);
 }
 
 std::shared_ptr<grpc::Channel> OwnConnection(int port) {
