@@ -8,7 +8,6 @@
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/resource_quota.h>
 #include <opencv2/core.hpp>
 
@@ -119,6 +118,7 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
       {"--max_connection_age_s", transport.max_connection_age_s},
       {"--max_connection_age_grace_s", transport.max_connection_age_grace_s},
       {"--min_ping_interval_ms", transport.min_ping_interval_ms},
+      {"--max_open_calls", transport.max_open_calls},
   };
   for (const auto& v : non_negative) {
     // Seconds become gRPC's int milliseconds.
@@ -286,9 +286,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   }
   server->metrics_->WatchMemory(&(*pipeline)->memory());
   server->service_->SetReady(*std::move(pipeline), server->info_);
-  grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
-  health->SetServingStatus(true);
-  health->SetServingStatus(kServiceName, true);
+  server->health_->SetServing(true);
   return server;
 }
 
@@ -316,9 +314,11 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
     idle_watch_ = *std::move(watch);
     options.service.activity = idle_watch_.get();
   }
+  open_calls_ = std::make_unique<OpenCallLimit>(uint32_t(options.transport.max_open_calls));
+  options.service.open_calls = open_calls_.get();
   service_ = std::make_unique<DepthServiceImpl>(options.service, metrics_.get(), executor_.get(),
                                                 clock_);
-  grpc::EnableDefaultHealthCheckService(true);
+  health_ = std::make_unique<HealthService>(kServiceName, open_calls_.get());
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(absl::StrCat(options.host, ":", options.port), security->credentials,
@@ -327,12 +327,12 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
   builder.SetMaxSendMessageSize(int(options.max_message_bytes));
   ApplyTransportLimits(options.transport, builder);
   builder.RegisterService(service_.get());
+  builder.RegisterService(health_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {
     return absl::UnavailableError(
         absl::StrCat("cannot listen on ", options.host, ":", options.port));
   }
-  server_->GetHealthCheckService()->SetServingStatus(false);
   return absl::OkStatus();
 }
 
@@ -341,11 +341,11 @@ void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duc
   shut_down_ = true;
   // gRPC's transport keeps wall time.
   const absl::Time deadline = absl::Now() + drain_timeout;
-  if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
-    health->SetServingStatus(false);
-  }
+  health_->SetServing(false);
   service_->StartDraining();
   absl::SleepFor(std::min(lame_duck, drain_timeout));
+  // Watch streams would hold the transport's shutdown until the deadline.
+  health_->Shutdown();
   server_->Shutdown(absl::ToChronoTime(deadline));
   metrics_->WatchMemory(nullptr);  // the service's pipeline owns the budget
   service_->Stop();

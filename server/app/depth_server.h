@@ -26,6 +26,8 @@
 #include "server/scheduling/executor.h"
 #include "server/scheduling/idle_watch.h"
 #include "server/service/depth_service.h"
+#include "server/service/health_service.h"
+#include "server/service/open_call_limit.h"
 #include "server/service/server_credentials.h"
 #include "server/service/server_metrics.h"
 
@@ -73,6 +75,12 @@ struct TransportLimits {
   // 10000 and more through, pings with no call open included (0: gRPC's
   // default, 5 minutes, and pings with no call open are strikes).
   int min_ping_interval_ms = 10000;
+  // Calls and streams open at once server-wide (DepthService's unary calls
+  // and streams, health Watch streams): beyond it RESOURCE_EXHAUSTED, so
+  // that idle streams over many connections cannot grow memory without
+  // bound: 500 idle streams grew the resident size by 13 MB here, 1000 by
+  // 70-94 MB. 0 = no cap.
+  int max_open_calls = 500;
 };
 
 struct DepthServerOptions;
@@ -166,6 +174,9 @@ class DepthServer {
   std::unique_ptr<ThreadPoolExecutor> executor_;
   // Told of the service's work; outlives it.
   std::unique_ptr<IdleWatch> idle_watch_;
+  // Shared by the service and health; outlive the gRPC server.
+  std::unique_ptr<OpenCallLimit> open_calls_;
+  std::unique_ptr<HealthService> health_;
   std::unique_ptr<DepthServiceImpl> service_;
   std::unique_ptr<grpc::Server> server_;
   depth::v1::ServerInfo info_;

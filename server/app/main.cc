@@ -88,6 +88,9 @@ ABSL_FLAG(int, max_connection_age_grace_s, Defaults().transport.max_connection_a
 ABSL_FLAG(int, min_ping_interval_ms, Defaults().transport.min_ping_interval_ms,
           "Keepalive enforcement: a client pinging more often is closed after two strikes; "
           "0 = gRPC's default (5 minutes, pings with no call open refused)");
+ABSL_FLAG(int, max_open_calls, Defaults().transport.max_open_calls,
+          "Calls and streams open at once server-wide (health Watch streams included); beyond "
+          "it RESOURCE_EXHAUSTED; 0 = no cap");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(uint32_t, max_inflight_per_client, Defaults().service.max_inflight_per_client,
@@ -167,6 +170,7 @@ int main(int argc, char** argv) {
   options.transport.max_connection_age_s = absl::GetFlag(FLAGS_max_connection_age_s);
   options.transport.max_connection_age_grace_s = absl::GetFlag(FLAGS_max_connection_age_grace_s);
   options.transport.min_ping_interval_ms = absl::GetFlag(FLAGS_min_ping_interval_ms);
+  options.transport.max_open_calls = absl::GetFlag(FLAGS_max_open_calls);
   options.executor.threads = absl::GetFlag(FLAGS_decode_threads);
   options.executor.max_queued = absl::GetFlag(FLAGS_max_queued_decodes);
   options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);

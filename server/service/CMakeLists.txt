@@ -5,7 +5,9 @@ add_library(depth_service STATIC
   calls.cc
   depth_service.cc
   inflight_limiter.cc
+  health_service.cc
   metrics_http_server.cc
+  open_call_limit.cc
   server_credentials.cc
   server_metrics.cc
   stream_session.cc

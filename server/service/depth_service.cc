@@ -93,6 +93,15 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   }
   RequestLabels labels{std::string(PriorityLabel(requested_priority))};
   auto slot = std::make_shared<InflightLimiter::Slot>();
+  auto open_slot = std::make_shared<OpenCallLimit::Slot>();
+  if (unary.accepted.ok() && options_.open_calls != nullptr) {
+    absl::StatusOr<OpenCallLimit::Slot> opened = options_.open_calls->Open();
+    if (opened.ok()) {
+      *open_slot = *std::move(opened);
+    } else {
+      unary.accepted = opened.status();
+    }
+  }
   if (unary.accepted.ok()) {
     labels.tenant = unary.call.caller.metrics_tenant;
     absl::StatusOr<InflightLimiter::Slot> acquired = limiter_.Acquire(unary.call.caller.id);
@@ -105,8 +114,9 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   metrics_->UnaryStarted(rpc);
   unary.finish = [metrics = metrics_, &clock = clock_, rpc, reactor = unary.reactor,
                   start = unary.call.start,
-                  labels = std::move(labels), slot](const absl::Status& status) {
+                  labels = std::move(labels), slot, open_slot](const absl::Status& status) {
     slot->Release();
+    open_slot->Release();
     metrics->RecordRequest(rpc, status.code(), MillisSince(clock, start) / 1e3, labels);
     metrics->UnaryFinished(rpc);
     reactor->Finish(ToGrpcStatus(status));
@@ -213,8 +223,9 @@ class DepthServiceImpl::StreamReactor final
   // `accepting` is read before the session's environment: SetReady publishes
   // the pipeline before the flag. An error in `call` fails the stream.
   StreamReactor(DepthServiceImpl* service, const absl::Status& accepting,
-                absl::StatusOr<CallStart> call)
+                absl::StatusOr<CallStart> call, OpenCallLimit::Slot open_slot)
       : service_(service),
+        open_slot_(std::move(open_slot)),
         session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
     session_.Start(accepting.ok() ? call.status() : accepting);
@@ -243,16 +254,27 @@ class DepthServiceImpl::StreamReactor final
   }
 
   DepthServiceImpl* const service_;
+  // Held until the stream is done (the server-wide cap).
+  OpenCallLimit::Slot open_slot_;
   StreamSession session_;
 };
 
 grpc::ServerBidiReactor<StereoRequest, StereoResponse>* DepthServiceImpl::StreamStereo(
     grpc::CallbackServerContext* context) {
-  const absl::Status accepting = CheckAccepting();
+  absl::Status accepting = CheckAccepting();
+  OpenCallLimit::Slot open_slot;
+  if (accepting.ok() && options_.open_calls != nullptr) {
+    absl::StatusOr<OpenCallLimit::Slot> opened = options_.open_calls->Open();
+    if (opened.ok()) {
+      open_slot = *std::move(opened);
+    } else {
+      accepting = opened.status();
+    }
+  }
   absl::StatusOr<CallStart> call = StartOf(context);
   // Each stream is a flow of its own.
   if (call.ok()) absl::StrAppend(&call->flow_id, "/stream-", streams_started_.fetch_add(1));
-  return new StreamReactor(this, accepting, std::move(call));
+  return new StreamReactor(this, accepting, std::move(call), std::move(open_slot));
 }
 
 }  // namespace depth::server

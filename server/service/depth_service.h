@@ -28,6 +28,7 @@
 #include "server/scheduling/executor.h"
 #include "server/service/calls.h"
 #include "server/service/inflight_limiter.h"
+#include "server/service/open_call_limit.h"
 #include "server/service/server_metrics.h"
 #include "server/service/service_observer.h"
 #include "server/service/tenants.h"
@@ -50,6 +51,9 @@ struct ServiceOptions {
   // Told of every unary call and stream frame in flight (the server's work);
   // null = none. Must outlive the service.
   IdleWatch* activity = nullptr;
+  // Every call and stream holds one of its slots while open (RESOURCE_EXHAUSTED
+  // beyond it); null = no cap. Must outlive the service.
+  OpenCallLimit* open_calls = nullptr;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);

@@ -5,6 +5,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <fstream>
 #include <future>
 #include <string>
 #include <thread>
@@ -159,6 +161,71 @@ TEST(TransportLimitsTest, AQuotaThatCannotHoldOneMessageIsRefused) {
       << s;
 }
 
+using grpc::health::v1::HealthCheckResponse;
+
+// --max_open_calls: streams (health Watch included) hold the server-wide
+// slots, beyond them StreamStereo, unary calls and Watch are refused with
+// RESOURCE_EXHAUSTED naming the limit, health Check still answers, and a
+// closed stream frees its slot. Watch streams end at shutdown.
+TEST(TransportLimitsTest, OpenCallsAreCappedServerWideHealthWatchIncluded) {
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.transport.max_open_calls = 2;
+  InProcessServer server(std::move(options));
+  ASSERT_TRUE(server.ok());
+  const int port = server.server().port();
+  auto health = grpc::health::v1::Health::NewStub(OwnConnection(port));
+  grpc::ClientContext watch_context;
+  auto watch = health->Watch(&watch_context, {});
+  HealthCheckResponse status;
+  ASSERT_TRUE(watch->Read(&status));
+  EXPECT_EQ(status.status(), HealthCheckResponse::SERVING);
+
+  auto stub = depth::v1::DepthService::NewStub(OwnConnection(port));
+  grpc::ClientContext held_context;
+  auto held = stub->StreamStereo(&held_context);
+  // The stream is open on the server once its metrics say so.
+  for (int i = 0; i < 500 && server.Metric("depth_inflight_streams") < 1; ++i) {
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  ASSERT_EQ(server.Metric("depth_inflight_streams"), 1);
+  // Two open (the watch and the stream): the third of each kind is refused.
+  grpc::ClientContext refused_context;
+  auto refused = stub->StreamStereo(&refused_context);
+  StereoResponse ignored;
+  EXPECT_FALSE(refused->Read(&ignored));
+  const grpc::Status refused_status = refused->Finish();
+  EXPECT_EQ(refused_status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(refused_status.error_message().find("--max_open_calls=2"), std::string::npos)
+      << refused_status.error_message();
+  StereoResponse response;
+  EXPECT_EQ(server.Stereo(RawPair(32, 24, 1), &response).error_code(),
+            grpc::StatusCode::RESOURCE_EXHAUSTED);
+  grpc::ClientContext second_watch_context;
+  auto second_watch = health->Watch(&second_watch_context, {});
+  EXPECT_FALSE(second_watch->Read(&status));
+  EXPECT_EQ(second_watch->Finish().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_TRUE(server.Serving());
+
+  held->WritesDone();
+  while (held->Read(&ignored)) {
+  }
+  EXPECT_TRUE(held->Finish().ok());
+  bool answered = false;
+  for (int i = 0; i < 200 && !answered; ++i) {
+    answered = server.Stereo(RawPair(32, 24, 1), &response).ok();
+    if (!answered) absl::SleepFor(absl::Milliseconds(10));
+  }
+  EXPECT_TRUE(answered);
+
+  // Shutdown ends the watch (NOT_SERVING first) instead of waiting for it.
+  std::thread stop([&] { server.server().Shutdown(absl::Seconds(30)); });
+  const absl::Time start = absl::Now();
+  while (watch->Read(&status)) EXPECT_EQ(status.status(), HealthCheckResponse::NOT_SERVING);
+  watch->Finish();
+  stop.join();
+  EXPECT_LT(absl::Now() - start, absl::Seconds(5));
+}
+
 // The process's own start: flag values gRPC or the decoder cannot hold are
 // refused naming the flag and the largest value, and the server exits 1.
 TEST(HostileClientProcessTest, ValuesBeyondWhatTheServerHoldsAreRefusedAtStart) {
@@ -213,6 +280,96 @@ TEST(HostileClientProcessTest, MetricsServeBesideHeldConnectionsAndStopWithinThe
   server.Signal(SIGTERM);
   EXPECT_EQ(server.Wait(), 0) << server.output();
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3)) << server.output();
+}
+
+// The process's resident size in MB (0 when it cannot be read).
+double ResidentMb(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  }
+  return 0;
+}
+
+// 5,000 idle StreamStereo calls on one connection (its per-connection limit
+// raised so that one connection carries them all): the server-wide cap
+// (--max_open_calls, default 500) holds 500 of them open and refuses the rest,
+// the resident size grows by at most 60 MB, and health stays SERVING.
+TEST(HostileClientProcessTest, FiveThousandIdleStreamsOnOneConnectionAreBounded) {
+  Subprocess server({BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
+                     "--metrics_port=0", "--stereo_engine=sgbm",
+                     "--max_concurrent_streams=5000", "--drain_timeout_s=5"});
+  ASSERT_TRUE(server.started());
+  const auto port = server.WaitForLine("listening on port ([0-9]+)", std::chrono::seconds(60));
+  ASSERT_TRUE(port.has_value()) << server.output();
+  std::shared_ptr<grpc::Channel> channel = OwnConnection(std::stoi(*port));
+  ASSERT_TRUE(Info(*channel, absl::Seconds(10)).ok());
+  const double before_mb = ResidentMb(server.pid());
+  ASSERT_GT(before_mb, 0);
+
+  constexpr int kStreams = 5000;
+  constexpr int kDefaultOpenCalls = 500;
+  auto stub = depth::v1::DepthService::NewStub(channel);
+  grpc::CompletionQueue queue;
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<std::unique_ptr<grpc::ClientAsyncReaderWriter<StereoRequest, StereoResponse>>>
+      streams;
+  std::vector<grpc::Status> statuses(kStreams);
+  // Tags: 2i started, 2i+1 finished.
+  for (int i = 0; i < kStreams; ++i) {
+    contexts.push_back(std::make_unique<grpc::ClientContext>());
+    streams.push_back(stub->PrepareAsyncStreamStereo(contexts.back().get(), &queue));
+    streams.back()->StartCall(reinterpret_cast<void*>(intptr_t(2 * i)));
+  }
+  int refused = 0, finished = 0;
+  const auto give_up = std::chrono::system_clock::now() + std::chrono::seconds(120);
+  void* tag;
+  bool ok;
+  // Until every refusal has come: the rest are open on the server.
+  while (refused < kStreams - kDefaultOpenCalls &&
+         queue.AsyncNext(&tag, &ok, give_up) == grpc::CompletionQueue::GOT_EVENT) {
+    const intptr_t t = reinterpret_cast<intptr_t>(tag);
+    if (t % 2 == 0) {
+      streams[t / 2]->Finish(&statuses[t / 2], reinterpret_cast<void*>(t + 1));
+    } else {
+      ++finished;
+      EXPECT_EQ(statuses[t / 2].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+          << statuses[t / 2].error_message();
+      refused += statuses[t / 2].error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
+    }
+  }
+  EXPECT_EQ(refused, kStreams - kDefaultOpenCalls);
+  // The open ones settle (no event may come for them).
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  const double after_mb = ResidentMb(server.pid());
+  std::printf("idle streams: rss_before_mb=%.1f rss_after_mb=%.1f refused=%d\n", before_mb,
+              after_mb, refused);
+  EXPECT_LE(after_mb - before_mb, 60.0);
+  {
+    auto health = grpc::health::v1::Health::NewStub(OwnConnection(std::stoi(*port)));
+    grpc::ClientContext context;
+    context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(10)));
+    grpc::health::v1::HealthCheckResponse response;
+    EXPECT_TRUE(health->Check(&context, {}, &response).ok());
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  }
+  for (auto& context : contexts) context->TryCancel();
+  while (finished < kStreams &&
+         queue.AsyncNext(&tag, &ok, give_up) == grpc::CompletionQueue::GOT_EVENT) {
+    const intptr_t t = reinterpret_cast<intptr_t>(tag);
+    if (t % 2 == 0) {
+      streams[t / 2]->Finish(&statuses[t / 2], reinterpret_cast<void*>(t + 1));
+    } else {
+      ++finished;
+    }
+  }
+  EXPECT_EQ(finished, kStreams);
+  queue.Shutdown();
+  while (queue.Next(&tag, &ok)) {
+  }
+  server.Signal(SIGTERM);
+  EXPECT_EQ(server.Wait(), 0) << server.output();
 }
 
 }  // namespace
