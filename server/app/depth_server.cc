@@ -133,6 +133,9 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
   if (options.metrics_port != 0 && options.metrics.connection_timeout <= absl::ZeroDuration()) {
     return absl::InvalidArgumentError("--metrics_timeout_s must be > 0");
   }
+  if (options.service.stream_idle_timeout < absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("--stream_idle_timeout_s must be >= 0");
+  }
   if (options.return_memory_after_idle < absl::ZeroDuration()) {
     return absl::InvalidArgumentError("--return_memory_after_idle_s must be >= 0");
   }

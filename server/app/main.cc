@@ -91,6 +91,10 @@ ABSL_FLAG(int, min_ping_interval_ms, Defaults().transport.min_ping_interval_ms,
 ABSL_FLAG(int, max_open_calls, Defaults().transport.max_open_calls,
           "Calls and streams open at once server-wide (health Watch streams included); beyond "
           "it RESOURCE_EXHAUSTED; 0 = no cap");
+ABSL_FLAG(double, stream_idle_timeout_s,
+          absl::ToDoubleSeconds(Defaults().service.stream_idle_timeout),
+          "A StreamStereo whose client has sent nothing (and waits for no answer) this long is "
+          "ended with DEADLINE_EXCEEDED; 0 = never");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(uint32_t, max_inflight_per_client, Defaults().service.max_inflight_per_client,
@@ -187,6 +191,7 @@ int main(int argc, char** argv) {
   options.service.limits.image.max_pixels = absl::GetFlag(FLAGS_max_pixels);
   options.service.limits.image.max_jpeg_scans = absl::GetFlag(FLAGS_max_jpeg_scans);
   options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
+  options.service.stream_idle_timeout = absl::Seconds(absl::GetFlag(FLAGS_stream_idle_timeout_s));
   options.service.max_inflight_per_client = absl::GetFlag(FLAGS_max_inflight_per_client);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);

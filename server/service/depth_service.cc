@@ -35,9 +35,22 @@ DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics*
       metrics_(metrics),
       executor_(executor),
       clock_(clock ? *clock : RealClock::Get()),
-      limiter_(options.max_inflight_per_client, options.activity) {}
+      limiter_(options.max_inflight_per_client, options.activity) {
+  if (options_.stream_idle_timeout > absl::ZeroDuration()) {
+    idle_streams_ = std::thread([this] { EndIdleStreams(); });
+  }
+}
 
 DepthServiceImpl::~DepthServiceImpl() { Stop(); }
+
+void DepthServiceImpl::StopEndingIdleStreams() {
+  {
+    absl::MutexLock lock(&streams_mu_);
+    stop_ending_idle_ = true;
+    streams_changed_.SignalAll();
+  }
+  if (idle_streams_.joinable()) idle_streams_.join();
+}
 
 void DepthServiceImpl::SetReady(std::unique_ptr<DepthPipeline> pipeline,
                                 depth::v1::ServerInfo info) {
@@ -51,6 +64,7 @@ void DepthServiceImpl::StartDraining() { draining_.store(true); }
 
 void DepthServiceImpl::Stop() {
   StartDraining();
+  StopEndingIdleStreams();
   if (pipeline_) pipeline_->Shutdown();
 }
 
@@ -228,6 +242,10 @@ class DepthServiceImpl::StreamReactor final
         open_slot_(std::move(open_slot)),
         session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
+    {
+      absl::MutexLock lock(&service_->streams_mu_);
+      service_->streams_.insert(this);
+    }
     session_.Start(accepting.ok() ? call.status() : accepting);
   }
 
@@ -235,9 +253,14 @@ class DepthServiceImpl::StreamReactor final
   void OnWriteDone(bool ok) override { session_.OnWriteDone(ok); }
   void OnCancel() override { session_.OnCancel(); }
   void OnDone() override {
+    {
+      absl::MutexLock lock(&service_->streams_mu_);
+      service_->streams_.erase(this);
+    }
     service_->metrics_->StreamClosed();
     delete this;
   }
+  StreamSession& session() { return session_; }
 
  private:
   static StreamEnvironment Environment(DepthServiceImpl& service) {
@@ -258,6 +281,23 @@ class DepthServiceImpl::StreamReactor final
   OpenCallLimit::Slot open_slot_;
   StreamSession session_;
 };
+
+void DepthServiceImpl::EndIdleStreams() {
+  const absl::Duration timeout = options_.stream_idle_timeout;
+  const absl::Status idle = absl::DeadlineExceededError(absl::StrCat(
+      "the stream sent nothing for ", absl::FormatDuration(timeout),
+      " (--stream_idle_timeout_s); open a new one to go on"));
+  const absl::Duration period = std::min(absl::Seconds(1), timeout / 4);
+  absl::MutexLock lock(&streams_mu_);
+  while (!stop_ending_idle_) {
+    const absl::Time next = clock_.Now() + period;
+    while (!stop_ending_idle_ && clock_.Now() < next) clock_.WaitUntil(streams_changed_, streams_mu_, next);
+    if (stop_ending_idle_) break;
+    const absl::Time since = clock_.Now() - timeout;
+    // A stream's Finish never calls back into OnDone inline.
+    for (StreamReactor* stream : streams_) stream->session().EndIfIdleSince(since, idle);
+  }
+}
 
 grpc::ServerBidiReactor<StereoRequest, StereoResponse>* DepthServiceImpl::StreamStereo(
     grpc::CallbackServerContext* context) {

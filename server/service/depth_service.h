@@ -18,8 +18,12 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <thread>
 
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "server/base/clock.h"
@@ -51,6 +55,10 @@ struct ServiceOptions {
   // Told of every unary call and stream frame in flight (the server's work);
   // null = none. Must outlive the service.
   IdleWatch* activity = nullptr;
+  // A stream whose client has sent nothing (and waits for no answer) this
+  // long is ended with DEADLINE_EXCEEDED, so that idle streams do not hold
+  // their memory and slots for good. 0 = never.
+  absl::Duration stream_idle_timeout = absl::Seconds(300);
   // Every call and stream holds one of its slots while open (RESOURCE_EXHAUSTED
   // beyond it); null = no cap. Must outlive the service.
   OpenCallLimit* open_calls = nullptr;
@@ -106,6 +114,10 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   // What a call of `context` arriving now knows of itself (its flow is the
   // caller's), or the error identifying its caller.
   absl::StatusOr<CallStart> StartOf(grpc::CallbackServerContext* context) const;
+  // The idle-stream limit's thread: ends streams idle for
+  // options_.stream_idle_timeout, checking a few times per timeout.
+  void EndIdleStreams();
+  void StopEndingIdleStreams();
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;
@@ -119,6 +131,12 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   std::atomic<uint64_t> streams_started_{0};
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};
+  // Streams open now (registered by their reactor until OnDone).
+  absl::Mutex streams_mu_;
+  absl::CondVar streams_changed_;
+  absl::flat_hash_set<StreamReactor*> streams_ ABSL_GUARDED_BY(streams_mu_);
+  bool stop_ending_idle_ ABSL_GUARDED_BY(streams_mu_) = false;
+  std::thread idle_streams_;
 };
 
 }  // namespace depth::server

@@ -36,6 +36,7 @@ void StreamSession::Start(const absl::Status& accepting) {
     MaybeFinishLocked();
     return;
   }
+  last_activity_ = env_.call.clock->Now();
   StartReadLocked();
 }
 
@@ -61,6 +62,7 @@ bool StreamSession::Failed() {
 void StreamSession::OnReadDone(bool ok) {
   absl::MutexLock lock(&mu_);
   reading_ = false;
+  last_activity_ = env_.call.clock->Now();
   if (!ok) {
     reads_done_ = true;
   } else if (failed_.ok()) {
@@ -261,6 +263,7 @@ void StreamSession::AnswerDroppedLocked(const Frame& frame) {
 void StreamSession::OnWriteDone(bool ok) {
   absl::MutexLock lock(&mu_);
   writing_ = false;
+  last_activity_ = env_.call.clock->Now();
   if (!ok) {
     FailLocked(absl::CancelledError("the client stopped receiving"));
   } else if (!stats_written_pending_) {
@@ -276,6 +279,18 @@ void StreamSession::OnCancel() {
   absl::MutexLock lock(&mu_);
   FailLocked(absl::CancelledError("stream cancelled by the client"));
   MaybeFinishLocked();
+}
+
+bool StreamSession::EndIfIdleSince(absl::Time since, const absl::Status& status) {
+  absl::MutexLock lock(&mu_);
+  if (finished_ || !failed_.ok() || last_activity_ > since || OutstandingLocked() > 0 ||
+      writing_ || decoding_ || jobs_in_pipeline_ > 0 || !to_decode_.empty() ||
+      !waiting_.empty()) {
+    return false;
+  }
+  FailLocked(status);
+  MaybeFinishLocked();
+  return true;
 }
 
 void StreamSession::WriteNextLocked() {

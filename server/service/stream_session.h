@@ -84,6 +84,11 @@ class StreamSession {
   void OnReadDone(bool ok);
   void OnWriteDone(bool ok);
   void OnCancel();
+  // Ends the stream with `status` when every frame read has been answered
+  // and nothing has been read or written since `since`: the client has sent
+  // nothing and waits for nothing (the service's idle-stream limit). Returns
+  // whether it did.
+  bool EndIfIdleSince(absl::Time since, const absl::Status& status);
 
  private:
   struct Frame {
@@ -158,6 +163,8 @@ class StreamSession {
   bool stats_written_pending_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   absl::Status failed_ ABSL_GUARDED_BY(mu_);
+  // The last read or write done (or the start).
+  absl::Time last_activity_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace depth::server

@@ -226,6 +226,43 @@ TEST(TransportLimitsTest, OpenCallsAreCappedServerWideHealthWatchIncluded) {
   EXPECT_LT(absl::Now() - start, absl::Seconds(5));
 }
 
+// --stream_idle_timeout_s: a stream whose client sends nothing is ended with
+// DEADLINE_EXCEEDED naming the flag (and frees its slot); one that keeps
+// sending frames is not, however long it lasts.
+TEST(TransportLimitsTest, IdleStreamsAreEnded) {
+  server::DepthServerOptions options = SgbmServerOptions();
+  options.service.stream_idle_timeout = absl::Milliseconds(400);
+  options.transport.max_open_calls = 2;
+  InProcessServer server(std::move(options));
+  ASSERT_TRUE(server.ok());
+  grpc::ClientContext idle_context;
+  idle_context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(30)));
+  auto idle = server.stub()->StreamStereo(&idle_context);
+  grpc::ClientContext busy_context;
+  busy_context.set_deadline(absl::ToChronoTime(absl::Now() + absl::Seconds(30)));
+  auto busy = server.stub()->StreamStereo(&busy_context);
+  const absl::Time start = absl::Now();
+  StereoResponse response;
+  // The busy stream sends a frame every 100 ms for 1.2 s: three idle times.
+  for (int i = 0; i < 12; ++i) {
+    ASSERT_TRUE(busy->Write(RawPair(32, 24, i)));
+    ASSERT_TRUE(busy->Read(&response));
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  EXPECT_FALSE(idle->Read(&response));
+  const grpc::Status ended = idle->Finish();
+  EXPECT_LT(absl::Now() - start, absl::Seconds(10));
+  EXPECT_EQ(ended.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << ended.error_message();
+  EXPECT_NE(ended.error_message().find("--stream_idle_timeout_s"), std::string::npos)
+      << ended.error_message();
+  // Its slot is free again: a unary call fits beside the busy stream.
+  EXPECT_TRUE(server.Stereo(RawPair(32, 24, 1), &response).ok());
+  busy->WritesDone();
+  while (busy->Read(&response)) {
+  }
+  EXPECT_TRUE(busy->Finish().ok());
+}
+
 // The process's own start: flag values gRPC or the decoder cannot hold are
 // refused naming the flag and the largest value, and the server exits 1.
 TEST(HostileClientProcessTest, ValuesBeyondWhatTheServerHoldsAreRefusedAtStart) {

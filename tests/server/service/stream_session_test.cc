@@ -213,6 +213,28 @@ TEST_F(StreamSessionTest, AFrameBeyondTheCallersLimitEndsTheStream) {
   EXPECT_EQ(limiter.InFlight("client:robot-7"), 1u);  // the unary call's only
 }
 
+// The idle-stream limit ends a stream only while it waits for its client:
+// never with a frame outstanding, nor with activity since the given time.
+TEST_F(StreamSessionTest, OnlyAStreamWaitingForItsClientEndsAsIdle) {
+  RecordingSink sink;
+  StreamSession session(env_, &sink, CallStart{});
+  session.Start(absl::OkStatus());
+  const absl::Status idle = absl::DeadlineExceededError("idle");
+  const absl::Time later = absl::Now() + absl::Hours(1);
+  StereoRequest r;
+  SetPair(32, 24, 1, &r);
+  Send(session, sink, std::move(r));
+  EXPECT_FALSE(session.EndIfIdleSince(later, idle));  // computing or being written
+  ASSERT_TRUE(sink.AwaitWrite());
+  EXPECT_FALSE(session.EndIfIdleSince(later, idle));  // its write not done
+  session.OnWriteDone(true);
+  EXPECT_FALSE(session.EndIfIdleSince(absl::Now() - absl::Hours(1), idle));  // active since
+  EXPECT_TRUE(session.EndIfIdleSince(later, idle));
+  EXPECT_EQ(sink.AwaitFinish().code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_FALSE(session.EndIfIdleSince(later, idle));  // once
+  session.OnReadDone(false);  // the read pending at Finish comes back
+}
+
 TEST_F(StreamSessionTest, AChangedFrameSizeEndsTheStreamNamingTheFrame) {
   RecordingSink sink;
   StreamSession session(env_, &sink, CallStart{});
