@@ -361,20 +361,26 @@ TEST(HostileClientProcessTest, FiveThousandIdleStreamsOnOneConnectionAreBounded)
   }
   int refused = 0, finished = 0;
   const auto give_up = std::chrono::system_clock::now() + std::chrono::seconds(120);
-  void* tag;
-  bool ok;
-  // Until every refusal has come: the rest are open on the server.
-  while (refused < kStreams - kDefaultOpenCalls &&
-         queue.AsyncNext(&tag, &ok, give_up) == grpc::CompletionQueue::GOT_EVENT) {
+  // Takes one event: a started stream asks for its status. The index of a
+  // stream that finished, -1 for another event, -2 when none came in time.
+  const auto next_finished = [&]() -> int {
+    void* tag;
+    bool ok;
+    if (queue.AsyncNext(&tag, &ok, give_up) != grpc::CompletionQueue::GOT_EVENT) return -2;
     const intptr_t t = reinterpret_cast<intptr_t>(tag);
     if (t % 2 == 0) {
       streams[t / 2]->Finish(&statuses[t / 2], reinterpret_cast<void*>(t + 1));
-    } else {
-      ++finished;
-      EXPECT_EQ(statuses[t / 2].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
-          << statuses[t / 2].error_message();
-      refused += statuses[t / 2].error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
+      return -1;
     }
+    ++finished;
+    return int(t / 2);
+  };
+  // Until every refusal has come: the rest are open on the server.
+  for (int i; refused < kStreams - kDefaultOpenCalls && (i = next_finished()) != -2;) {
+    if (i < 0) continue;
+    EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+        << statuses[i].error_message();
+    refused += statuses[i].error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
   }
   EXPECT_EQ(refused, kStreams - kDefaultOpenCalls);
   // The open ones settle (no event may come for them).
@@ -392,17 +398,12 @@ TEST(HostileClientProcessTest, FiveThousandIdleStreamsOnOneConnectionAreBounded)
     EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
   }
   for (auto& context : contexts) context->TryCancel();
-  while (finished < kStreams &&
-         queue.AsyncNext(&tag, &ok, give_up) == grpc::CompletionQueue::GOT_EVENT) {
-    const intptr_t t = reinterpret_cast<intptr_t>(tag);
-    if (t % 2 == 0) {
-      streams[t / 2]->Finish(&statuses[t / 2], reinterpret_cast<void*>(t + 1));
-    } else {
-      ++finished;
-    }
+  while (finished < kStreams && next_finished() != -2) {
   }
   EXPECT_EQ(finished, kStreams);
   queue.Shutdown();
+  void* tag;
+  bool ok;
   while (queue.Next(&tag, &ok)) {
   }
   server.Signal(SIGTERM);
