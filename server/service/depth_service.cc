@@ -291,7 +291,9 @@ void DepthServiceImpl::EndIdleStreams() {
   absl::MutexLock lock(&streams_mu_);
   while (!stop_ending_idle_) {
     const absl::Time next = clock_.Now() + period;
-    while (!stop_ending_idle_ && clock_.Now() < next) clock_.WaitUntil(streams_changed_, streams_mu_, next);
+    while (!stop_ending_idle_ && clock_.Now() < next) {
+      clock_.WaitUntil(streams_changed_, streams_mu_, next);
+    }
     if (stop_ending_idle_) break;
     const absl::Time since = clock_.Now() - timeout;
     // A stream's Finish never calls back into OnDone inline.

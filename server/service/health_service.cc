@@ -174,7 +174,8 @@ grpc::ServerWriteReactor<HealthCheckResponse>* HealthService::Watch(
   }
   if (!opened.ok()) {
     watch->OfferFinish();
-    watch->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, std::string(opened.message())));
+    watch->Finish(
+        grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, std::string(opened.message())));
   } else {
     if (start) watch->StartPending();
     if (finish) watch->FinishNow();

@@ -154,8 +154,8 @@ TEST(MetricsHttpServerTest, ANewConnectionBeyondTheCapClosesTheOldest) {
   ASSERT_GE(oldest, 0);
   ASSERT_GE(second, 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  const std::string ok =
-      HttpExchange((*server)->port(), {"GET /metrics HTTP/1.1\r\n\r\n"}, {}, std::chrono::seconds(5));
+  const std::string ok = HttpExchange((*server)->port(), {"GET /metrics HTTP/1.1\r\n\r\n"}, {},
+                                      std::chrono::seconds(5));
   EXPECT_NE(ok.find("\r\n\r\nup 1\n"), std::string::npos) << ok;
   EXPECT_TRUE(ClosedWithin(oldest, std::chrono::seconds(2)));
   EXPECT_FALSE(ClosedWithin(second, std::chrono::milliseconds(200)));
