@@ -9,7 +9,6 @@
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/resource_quota.h>
 #include <opencv2/core.hpp>
 
@@ -102,6 +101,7 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
       {"--max_connection_age_s", transport.max_connection_age_s},
       {"--max_connection_age_grace_s", transport.max_connection_age_grace_s},
       {"--min_ping_interval_ms", transport.min_ping_interval_ms},
+      {"--max_open_calls", transport.max_open_calls},
   };
   for (const auto& v : non_negative) {
     // Seconds become gRPC's int milliseconds.
@@ -109,6 +109,18 @@ absl::Status ValidateOptions(const DepthServerOptions& options) {
       return absl::InvalidArgumentError(
           absl::StrCat(v.flag, " must be between 0 and ", INT_MAX / 1000));
     }
+  }
+  if (options.metrics_port != 0 && options.metrics.max_connections < 1) {
+    return absl::InvalidArgumentError("--metrics_connections must be >= 1");
+  }
+  if (options.metrics_port != 0 && options.metrics.connection_timeout <= absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("--metrics_timeout_s must be > 0");
+  }
+  if (options.service.stream_idle_timeout < absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("--stream_idle_timeout_s must be >= 0");
+  }
+  if (options.return_memory_after_idle < absl::ZeroDuration()) {
+    return absl::InvalidArgumentError("--return_memory_after_idle_s must be >= 0");
   }
   if (options.executor.threads < 1) {
     return absl::InvalidArgumentError("--decode_threads must be >= 1");
@@ -293,8 +305,9 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   server->clock_ = &clock;
   server->metrics_ = std::make_unique<ServerMetrics>();
   if (options.metrics_port != 0) {
-    absl::StatusOr<int> port =
-        server->metrics_->StartExposer(options.host, std::max(0, options.metrics_port));
+    absl::StatusOr<int> port = server->metrics_->StartExposer(
+        options.metrics_host.empty() ? options.host : options.metrics_host,
+        std::max(0, options.metrics_port), options.metrics);
     if (!port.ok()) return port.status();
     server->metrics_port_ = *port;
   }
@@ -316,9 +329,7 @@ absl::StatusOr<std::unique_ptr<DepthServer>> DepthServer::Start(DepthServerOptio
   default_model->reset();
   server->metrics_->WatchMemory(server->memory_.get());
   server->service_->SetReady(server->models_.get());
-  grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
-  health->SetServingStatus(true);
-  health->SetServingStatus(kServiceName, true);
+  server->health_->SetServing(true);
   return server;
 }
 
@@ -406,9 +417,21 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
   auto executor = ThreadPoolExecutor::Create(options.executor);
   if (!executor.ok()) return executor.status();
   executor_ = *std::move(executor);
+  if (options.return_memory && options.return_memory_after_idle > absl::ZeroDuration()) {
+    IdleWatch::Options idle;
+    idle.idle = options.return_memory_after_idle;
+    idle.on_idle = options.return_memory;
+    idle.clock = clock_;
+    absl::StatusOr<std::unique_ptr<IdleWatch>> watch = IdleWatch::Create(idle);
+    if (!watch.ok()) return watch.status();
+    idle_watch_ = *std::move(watch);
+    options.service.activity = idle_watch_.get();
+  }
+  open_calls_ = std::make_unique<OpenCallLimit>(uint32_t(options.transport.max_open_calls));
+  options.service.open_calls = open_calls_.get();
   service_ = std::make_unique<DepthServiceImpl>(options.service, metrics_.get(), executor_.get(),
                                                 clock_);
-  grpc::EnableDefaultHealthCheckService(true);
+  health_ = std::make_unique<HealthService>(kServiceName, open_calls_.get());
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(absl::StrCat(options.host, ":", options.port), security->credentials,
@@ -417,12 +440,12 @@ absl::Status DepthServer::StartGrpc(DepthServerOptions& options) {
   builder.SetMaxSendMessageSize(int(options.max_message_bytes));
   ApplyTransportLimits(options.transport, builder);
   builder.RegisterService(service_.get());
+  builder.RegisterService(health_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {
     return absl::UnavailableError(
         absl::StrCat("cannot listen on ", options.host, ":", options.port));
   }
-  server_->GetHealthCheckService()->SetServingStatus(false);
   return absl::OkStatus();
 }
 
@@ -431,15 +454,17 @@ void DepthServer::Shutdown(absl::Duration drain_timeout, absl::Duration lame_duc
   shut_down_ = true;
   // gRPC's transport keeps wall time.
   const absl::Time deadline = absl::Now() + drain_timeout;
-  if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
-    health->SetServingStatus(false);
-  }
+  health_->SetServing(false);
   service_->StartDraining();
   absl::SleepFor(std::min(lame_duck, drain_timeout));
+  // Watch streams would hold the transport's shutdown until the deadline.
+  health_->Shutdown();
   server_->Shutdown(absl::ToChronoTime(deadline));
   metrics_->WatchMemory(nullptr);
   // Waits for the versions' last calls, then stops their pipelines.
   models_.reset();
+  // Scrapes are served while draining; one being answered gets what is left.
+  metrics_->StopExposer(deadline);
 }
 
 DepthServer::~DepthServer() {

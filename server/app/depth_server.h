@@ -26,7 +26,10 @@
 #include "server/models/model_repository.h"
 #include "server/scheduling/depth_pipeline.h"
 #include "server/scheduling/executor.h"
+#include "server/scheduling/idle_watch.h"
 #include "server/service/depth_service.h"
+#include "server/service/health_service.h"
+#include "server/service/open_call_limit.h"
 #include "server/service/server_credentials.h"
 #include "server/service/server_metrics.h"
 
@@ -74,6 +77,12 @@ struct TransportLimits {
   // 10000 and more through, pings with no call open included (0: gRPC's
   // default, 5 minutes, and pings with no call open are strikes).
   int min_ping_interval_ms = 10000;
+  // Calls and streams open at once server-wide (DepthService's unary calls
+  // and streams, health Watch streams): beyond it RESOURCE_EXHAUSTED, so
+  // that idle streams over many connections cannot grow memory without
+  // bound: 500 idle streams grew the resident size by 13 MB here, 1000 by
+  // 70-94 MB. 0 = no cap.
+  int max_open_calls = 500;
 };
 
 struct DepthServerOptions;
@@ -89,9 +98,14 @@ struct DepthServerOptions {
   // gRPC listening address; port 0 picks a free one (see DepthServer::port()).
   std::string host = "0.0.0.0";
   int port = 50051;
-  // Metrics on this port (same host); 0 disables the endpoint, -1 picks a
-  // free port (metrics_port() tells which).
+  // Metrics on this port; 0 disables the endpoint, -1 picks a free port
+  // (metrics_port() tells which).
   int metrics_port = 9464;
+  // The metrics endpoint's address; empty: `host`. It has no TLS or token,
+  // so 127.0.0.1 (or a private interface) keeps it off the network.
+  std::string metrics_host;
+  // Its connections at once and each one's whole-life deadline.
+  MetricsHttpServer::Options metrics;
   StereoEngineKind stereo_engine = StereoEngineKind::kAuto;
   // Official Stereo Anywhere checkpoint; sets the engine under kAuto.
   std::string stereo_weights;
@@ -121,6 +135,13 @@ struct DepthServerOptions {
   // Memory admission's budget in MiB for the batches computing at once;
   // 0 disables admission. Resolved into pipeline.memory_budget_bytes.
   int64_t max_memory_mb = kAutoMemoryBudget;
+  // Once no call or stream frame has been in flight for this long, the
+  // server runs `return_memory` (main.cc: malloc_trim, model/host_memory.h),
+  // so that a spike's freed memory goes back to the system while a busy
+  // server keeps it for speed. 0 = never.
+  absl::Duration return_memory_after_idle = absl::Seconds(30);
+  // null: nothing to run.
+  std::function<void()> return_memory;
   // Required: makes the engines (stereo_engine, stereo_weights,
   // sgbm_max_disparity, vfm, compute above are its to read), once per model
   // version, with each repository model's model.pbtxt applied.
@@ -180,6 +201,11 @@ class DepthServer {
   std::unique_ptr<ThreadPoolExecutor> executor_;
   // Every version's pipeline reserves in it; outlives the repository.
   std::unique_ptr<MemoryBudget> memory_;
+  // Told of the service's work; outlives it.
+  std::unique_ptr<IdleWatch> idle_watch_;
+  // Shared by the service and health; outlive the gRPC server.
+  std::unique_ptr<OpenCallLimit> open_calls_;
+  std::unique_ptr<HealthService> health_;
   std::unique_ptr<DepthServiceImpl> service_;
   // The versions own the pipelines, which own the engines. Destroyed after
   // the gRPC server has shut down, before the service.

@@ -35,9 +35,25 @@ DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics*
       metrics_(metrics),
       executor_(executor),
       clock_(clock ? *clock : RealClock::Get()),
-      limiter_(options.max_inflight_per_client) {}
+      limiter_(options.max_inflight_per_client, options.activity) {
+  if (options_.stream_idle_timeout > absl::ZeroDuration()) {
+    idle_streams_ = std::thread([this] { EndIdleStreams(); });
+  }
+}
 
-DepthServiceImpl::~DepthServiceImpl() { StartDraining(); }
+DepthServiceImpl::~DepthServiceImpl() {
+  StartDraining();
+  StopEndingIdleStreams();
+}
+
+void DepthServiceImpl::StopEndingIdleStreams() {
+  {
+    absl::MutexLock lock(&streams_mu_);
+    stop_ending_idle_ = true;
+    streams_changed_.SignalAll();
+  }
+  if (idle_streams_.joinable()) idle_streams_.join();
+}
 
 void DepthServiceImpl::SetReady(const ModelRepository* models) {
   env_ = CallEnvironment{nullptr, executor_, metrics_, nullptr, &options_.limits, &clock_};
@@ -105,6 +121,15 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   }
   RequestLabels labels{std::string(PriorityLabel(requested_priority))};
   auto slot = std::make_shared<InflightLimiter::Slot>();
+  auto open_slot = std::make_shared<OpenCallLimit::Slot>();
+  if (unary.accepted.ok() && options_.open_calls != nullptr) {
+    absl::StatusOr<OpenCallLimit::Slot> opened = options_.open_calls->Open();
+    if (opened.ok()) {
+      *open_slot = *std::move(opened);
+    } else {
+      unary.accepted = opened.status();
+    }
+  }
   if (unary.accepted.ok()) {
     absl::StatusOr<CallEnvironment> env = ForModel(env_, model);
     if (env.ok()) {
@@ -126,8 +151,9 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   metrics_->UnaryStarted(rpc);
   unary.finish = [metrics = metrics_, &clock = clock_, rpc, reactor = unary.reactor,
                   start = unary.call.start,
-                  labels = std::move(labels), slot](const absl::Status& status) {
+                  labels = std::move(labels), slot, open_slot](const absl::Status& status) {
     slot->Release();
+    open_slot->Release();
     metrics->RecordRequest(rpc, status.code(), MillisSince(clock, start) / 1e3, labels);
     metrics->UnaryFinished(rpc);
     reactor->Finish(ToGrpcStatus(status));
@@ -245,8 +271,9 @@ class DepthServiceImpl::StreamReactor final
   // `accepting` is read before the session's environment: SetReady publishes
   // the pipeline before the flag. An error in `call` fails the stream.
   StreamReactor(DepthServiceImpl* service, const absl::Status& accepting,
-                absl::StatusOr<CallStart> call)
+                absl::StatusOr<CallStart> call, OpenCallLimit::Slot open_slot)
       : service_(service),
+        open_slot_(std::move(open_slot)),
         session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
     service_->TrackStream(&session_);
@@ -277,16 +304,46 @@ class DepthServiceImpl::StreamReactor final
   }
 
   DepthServiceImpl* const service_;
+  // Held until the stream is done (the server-wide cap).
+  OpenCallLimit::Slot open_slot_;
   StreamSession session_;
 };
 
+void DepthServiceImpl::EndIdleStreams() {
+  const absl::Duration timeout = options_.stream_idle_timeout;
+  const absl::Status idle = absl::DeadlineExceededError(absl::StrCat(
+      "the stream sent nothing for ", absl::FormatDuration(timeout),
+      " (--stream_idle_timeout_s); open a new one to go on"));
+  const absl::Duration period = std::min(absl::Seconds(1), timeout / 4);
+  absl::MutexLock lock(&streams_mu_);
+  while (!stop_ending_idle_) {
+    const absl::Time next = clock_.Now() + period;
+    while (!stop_ending_idle_ && clock_.Now() < next) {
+      clock_.WaitUntil(streams_changed_, streams_mu_, next);
+    }
+    if (stop_ending_idle_) break;
+    const absl::Time since = clock_.Now() - timeout;
+    // A stream's Finish never calls back into OnDone inline.
+    for (StreamSession* session : streams_) session->EndIfIdleSince(since, idle);
+  }
+}
+
 grpc::ServerBidiReactor<StereoRequest, StereoResponse>* DepthServiceImpl::StreamStereo(
     grpc::CallbackServerContext* context) {
-  const absl::Status accepting = CheckAccepting();
+  absl::Status accepting = CheckAccepting();
+  OpenCallLimit::Slot open_slot;
+  if (accepting.ok() && options_.open_calls != nullptr) {
+    absl::StatusOr<OpenCallLimit::Slot> opened = options_.open_calls->Open();
+    if (opened.ok()) {
+      open_slot = *std::move(opened);
+    } else {
+      accepting = opened.status();
+    }
+  }
   absl::StatusOr<CallStart> call = StartOf(context);
   // Each stream is a flow of its own.
   if (call.ok()) absl::StrAppend(&call->flow_id, "/stream-", streams_started_.fetch_add(1));
-  return new StreamReactor(this, accepting, std::move(call));
+  return new StreamReactor(this, accepting, std::move(call), std::move(open_slot));
 }
 
 }  // namespace depth::server

@@ -24,9 +24,10 @@
 #include <atomic>
 #include <functional>
 #include <memory>
-#include <unordered_set>
+#include <thread>
 
 #include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
@@ -37,6 +38,7 @@
 #include "server/scheduling/executor.h"
 #include "server/service/calls.h"
 #include "server/service/inflight_limiter.h"
+#include "server/service/open_call_limit.h"
 #include "server/service/server_metrics.h"
 #include "server/service/service_observer.h"
 #include "server/service/tenants.h"
@@ -58,6 +60,16 @@ struct ServiceOptions {
   // Told of cancellations and dropped frames; null = none. Must outlive the
   // service.
   ServiceObserver* observer = nullptr;
+  // Told of every unary call and stream frame in flight (the server's work);
+  // null = none. Must outlive the service.
+  IdleWatch* activity = nullptr;
+  // A stream whose client has sent nothing (and waits for no answer) this
+  // long is ended with DEADLINE_EXCEEDED, so that idle streams do not hold
+  // their memory and slots for good. 0 = never.
+  absl::Duration stream_idle_timeout = absl::Seconds(300);
+  // Every call and stream holds one of its slots while open (RESOURCE_EXHAUSTED
+  // beyond it); null = no cap. Must outlive the service.
+  OpenCallLimit* open_calls = nullptr;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);
@@ -115,6 +127,10 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   // What a call of `context` arriving now knows of itself (its flow is the
   // caller's), or the error identifying its caller.
   absl::StatusOr<CallStart> StartOf(grpc::CallbackServerContext* context) const;
+  // The idle-stream limit's thread: ends streams idle for
+  // options_.stream_idle_timeout, checking a few times per timeout.
+  void EndIdleStreams();
+  void StopEndingIdleStreams();
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;
@@ -126,9 +142,14 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
   std::atomic<uint64_t> streams_started_{0};
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};
+  // Streams open now (each session registered by its reactor until OnDone),
+  // for the drain and the idle-stream limit.
   absl::Mutex streams_mu_;
-  std::unordered_set<StreamSession*> streams_ ABSL_GUARDED_BY(streams_mu_);
+  absl::CondVar streams_changed_;
+  absl::flat_hash_set<StreamSession*> streams_ ABSL_GUARDED_BY(streams_mu_);
   bool streams_draining_ ABSL_GUARDED_BY(streams_mu_) = false;
+  bool stop_ending_idle_ ABSL_GUARDED_BY(streams_mu_) = false;
+  std::thread idle_streams_;
 };
 
 }  // namespace depth::server

@@ -37,6 +37,7 @@ void StreamSession::Start(const absl::Status& accepting) {
     MaybeFinishLocked();
     return;
   }
+  last_activity_ = env_.call.clock->Now();
   StartReadLocked();
 }
 
@@ -63,6 +64,7 @@ bool StreamSession::Failed() {
 void StreamSession::OnReadDone(bool ok) {
   absl::MutexLock lock(&mu_);
   reading_ = false;
+  last_activity_ = env_.call.clock->Now();
   if (!ok) {
     reads_done_ = true;
   } else if (failed_.ok() && !draining_) {
@@ -279,6 +281,7 @@ void StreamSession::AnswerDroppedLocked(const Frame& frame) {
 void StreamSession::OnWriteDone(bool ok) {
   absl::MutexLock lock(&mu_);
   writing_ = false;
+  last_activity_ = env_.call.clock->Now();
   if (!ok) {
     FailLocked(absl::CancelledError("the client stopped receiving"));
   } else if (!stats_written_pending_) {
@@ -300,6 +303,18 @@ void StreamSession::Drain() {
   absl::MutexLock lock(&mu_);
   draining_ = true;
   MaybeFinishLocked();
+}
+
+bool StreamSession::EndIfIdleSince(absl::Time since, const absl::Status& status) {
+  absl::MutexLock lock(&mu_);
+  if (finished_ || !failed_.ok() || last_activity_ > since || OutstandingLocked() > 0 ||
+      writing_ || decoding_ || jobs_in_pipeline_ > 0 || !to_decode_.empty() ||
+      !waiting_.empty()) {
+    return false;
+  }
+  FailLocked(status);
+  MaybeFinishLocked();
+  return true;
 }
 
 void StreamSession::WriteNextLocked() {

@@ -92,6 +92,11 @@ class StreamSession {
   void OnCancel();
   // Idempotent; before Start, the stream ends there without reading.
   void Drain();
+  // Ends the stream with `status` when every frame read has been answered
+  // and nothing has been read or written since `since`: the client has sent
+  // nothing and waits for nothing (the service's idle-stream limit). Returns
+  // whether it did.
+  bool EndIfIdleSince(absl::Time since, const absl::Status& status);
 
  private:
   struct Frame {
@@ -173,6 +178,8 @@ class StreamSession {
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool draining_ ABSL_GUARDED_BY(mu_) = false;
   absl::Status failed_ ABSL_GUARDED_BY(mu_);
+  // The last read or write done (or the start).
+  absl::Time last_activity_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace depth::server
