@@ -50,7 +50,11 @@
 #include "model/checkpoint/read_file.h"
 #include "model/checkpoint/zip_archive.h"
 #include "model/checkpoint/zip_writer.h"
+#include "model/depth_anything_v2/depth_anything_v2.h"
 #include "model/depth_anything_v2/mono_model.h"
+#include "model/depth_anything_v2/preprocess.h"
+#include "model/depth_anything_v2/row_products.h"
+#include "model/precision.h"
 #include "model/host_memory.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 #include "bench/bench_support.h"
@@ -229,31 +233,138 @@ void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
   peak_rss.Report("stereo");
 }
 
-void BenchVfm(const Flags& flags, const torch::Device& device,
-              depth::model::Precision precision) {
+// Milliseconds of each stage of one forward of the pair, summed over the
+// ViT's blocks. The network's parts run one at a time as
+// DepthAnythingV2Impl::forward and the VFM's PredictRaw compose them.
+struct VfmStages {
+  double preprocess = 0, patch_embed = 0, attention = 0, qkv_proj = 0, mlp = 0,
+         head = 0, resize = 0;
+  int64_t tokens = 0;  // per image, class token included
+  torch::Tensor raw;  // the result, to compare with PredictRaw's
+
+  void KeepMin(const VfmStages& other) {
+    for (auto [mine, theirs] :
+         {std::pair{&preprocess, other.preprocess}, {&patch_embed, other.patch_embed},
+          {&attention, other.attention}, {&qkv_proj, other.qkv_proj}, {&mlp, other.mlp},
+          {&head, other.head}, {&resize, other.resize}}) {
+      *mine = std::min(*mine, theirs);
+    }
+  }
+};
+
+VfmStages TimeVfmStages(depth::model::DepthAnythingV2& net, const torch::Tensor& rgb01,
+                        int input_size, depth::model::Precision precision,
+                        const torch::Device& device) {
+  namespace F = torch::nn::functional;
+  c10::InferenceMode inference;
+  const depth::model::AutocastScope autocast(precision, device);
+  VfmStages ms;
+  torch::Tensor input;
+  ms.preprocess = TimeMs(device, [&] {
+    input = depth::model::PrepareVfmInput(
+        rgb01, depth::model::LowerBoundResizeShape({rgb01.size(2), rgb01.size(3)},
+                                                   {input_size, input_size}),
+        depth::model::MonoConvention::kStereoAnywhere);
+  });
+  depth::model::DinoVisionTransformerImpl& vit = *net->pretrained;
+  const int64_t grid_h = input.size(2) / vit.kPatchSize, grid_w = input.size(3) / vit.kPatchSize;
+  ms.tokens = 1 + grid_h * grid_w;
+  torch::Tensor x;
+  ms.patch_embed = TimeMs(device, [&] {
+    x = vit.patch_embed->forward(input);
+    x = torch::cat({vit.cls_token.expand({x.size(0), -1, -1}), x}, 1) +
+        vit.InterpolatePosEncoding(grid_h, grid_w);
+  });
+  const std::vector<int64_t>& layers = net->config().intermediate_layers;
+  std::vector<torch::Tensor> features;
+  for (int64_t i = 0; i <= layers.back(); ++i) {
+    depth::model::BlockImpl& block = vit.blocks->at<depth::model::BlockImpl>(i);
+    ms.attention += TimeMs(device, [&] {
+      x = x + block.ls1->forward(block.attn->forward(block.norm1->forward(x)));
+    });
+    // The attention's two projections alone, on inputs of their shapes.
+    const torch::Tensor normed = block.norm1->forward(x);
+    ms.qkv_proj += TimeMs(device, [&] {
+      depth::model::LinearOnRows(normed, block.attn->qkv->weight, block.attn->qkv->bias);
+      depth::model::LinearOnRows(normed, block.attn->proj->weight, block.attn->proj->bias);
+    });
+    ms.mlp += TimeMs(device, [&] {
+      x = x + block.ls2->forward(block.mlp->forward(block.norm2->forward(x)));
+    });
+    if (std::find(layers.begin(), layers.end(), i) != layers.end()) {
+      features.push_back(vit.norm->forward(x).slice(1, 1));
+    }
+  }
+  torch::Tensor depth;
+  ms.head = TimeMs(device, [&] {
+    depth = net->depth_head->forward(features, grid_h, grid_w, /*output_align_corners=*/false)
+                .relu_()
+                .squeeze(1);
+  });
+  ms.resize = TimeMs(device, [&] {
+    ms.raw = F::interpolate(depth.to(torch::kFloat).unsqueeze(1),
+                            F::InterpolateFuncOptions()
+                                .size(std::vector<int64_t>{rgb01.size(2), rgb01.size(3)})
+                                .mode(torch::kBilinear)
+                                .align_corners(false))
+                 .squeeze(1);
+  });
+  return ms;
+}
+
+// Returns the VFM's best forward of the pair in ms.
+double BenchVfm(const Flags& flags, const torch::Device& device,
+                depth::model::Precision precision) {
   const int height = flags.Int("height", 256), width = flags.Int("width", 512);
   const int repeats = flags.Int("repeats", 3);
   const int input_size = flags.Int("vfm_input_size", 518);
   const std::string weights = flags.String("vfm_weights", "");
-  const auto vfm =
-      weights.empty()
-          ? depth::model::WrapDepthAnythingV2(
-                depth::model::DepthAnythingV2(
-                    depth::model::DepthAnythingV2ConfigFor(flags.String("vfm_encoder", ""))),
-                input_size, device, precision)
-          : depth::model::LoadDepthAnythingV2(weights, input_size, device, precision);
+  depth::model::DepthAnythingV2 net =
+      weights.empty() ? depth::model::DepthAnythingV2(
+                            depth::model::DepthAnythingV2ConfigFor(flags.String("vfm_encoder", "")))
+                      : depth::model::LoadDepthAnythingV2Network(weights);
+  const auto vfm = depth::model::WrapDepthAnythingV2(net, input_size, device, precision);
   // Both views of one pair, as the pipeline runs them.
   const torch::Tensor images =
       torch::rand({2, 3, height, width}, torch::TensorOptions().device(device));
   const PeakRss peak_rss;
   double best = std::numeric_limits<double>::infinity();
+  torch::Tensor raw;
   for (int repeat = 0; repeat <= repeats; ++repeat) {
-    const double ms = TimeMs(device, [&] { vfm->PredictRaw(images); });
+    const double ms = TimeMs(device, [&] { raw = vfm->PredictRaw(images); });
     if (repeat > 0) best = std::min(best, ms);
   }
   std::cout << "vfm_encoder=" << vfm->Encoder() << "\nvfm_input_size=" << input_size
             << "\nvfm_forward_ms=" << best << "\n";
   peak_rss.Report("vfm");
+  if (flags.Int("vfm_stages", 1) == 0) return best;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  VfmStages stages{kInf, kInf, kInf, kInf, kInf, kInf, kInf};
+  VfmStages last;
+  for (int repeat = 0; repeat < std::max(repeats, 1); ++repeat) {
+    last = TimeVfmStages(net, images, input_size, precision, device);
+    stages.KeepMin(last);
+  }
+  // Per image and block: the MLP's two products are 16 N D^2 FLOPs, the
+  // attention's products of q, k and v 4 N^2 D (N tokens, width D).
+  const double n = static_cast<double>(last.tokens);
+  const double d = static_cast<double>(net->config().backbone.embed_dim);
+  const double images_blocks = 2.0 * (net->config().intermediate_layers.back() + 1);
+  const double mlp_gflop = images_blocks * 16 * n * d * d / 1e9;
+  const double attention_core_gflop = images_blocks * 4 * n * n * d / 1e9;
+  std::cout << "vfm_stage_preprocess_ms=" << stages.preprocess
+            << "\nvfm_stage_patch_embed_ms=" << stages.patch_embed
+            << "\nvfm_stage_attention_ms=" << stages.attention
+            << "\nvfm_stage_attention_qkv_proj_ms=" << stages.qkv_proj
+            << "\nvfm_stage_mlp_ms=" << stages.mlp << "\nvfm_stage_head_ms=" << stages.head
+            << "\nvfm_stage_resize_ms=" << stages.resize
+            << "\nvfm_tokens_per_image=" << last.tokens
+            << "\nvfm_mlp_gflop_per_s=" << mlp_gflop / stages.mlp * 1e3
+            << "\nvfm_attention_core_gflop_per_s="
+            << attention_core_gflop / (stages.attention - stages.qkv_proj) * 1e3
+            << "\nvfm_stages_vs_forward_max_abs="
+            << (last.raw - raw).abs().max().item<double>() << "\n";
+  return best;
 }
 
 // Writes a random Depth Anything v2 of `encoder` size with torch.save's
