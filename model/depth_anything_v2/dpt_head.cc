@@ -1,11 +1,14 @@
 #include "model/depth_anything_v2/dpt_head.h"
 
+#include <array>
 #include <stdexcept>
 
 #include <torch/nn/functional/activation.h>
 #include <torch/nn/functional/upsampling.h>
 #include <torch/nn/modules/activation.h>
 #include <torch/nn/modules/linear.h>
+
+#include "model/depth_anything_v2/row_products.h"
 
 namespace depth::model {
 
@@ -30,6 +33,35 @@ torch::Tensor ResizeBilinear(const torch::Tensor& x, std::vector<int64_t> size,
                                .size(std::move(size))
                                .mode(torch::kBilinear)
                                .align_corners(align_corners));
+}
+
+// A transposed convolution whose stride equals its kernel and has no padding
+// writes each input pixel's own s x s output block: one matrix product of the
+// pixels' channels with the weight as (s * s * out) x in, then a shuffle of
+// the blocks into place. LibTorch 1.13 runs fp32 transposed convolutions
+// without oneDNN, about 30x slower than this on the head's two. Channels-last
+// output.
+torch::Tensor BlockTransposedConv(const torch::Tensor& x, const torch::nn::ConvTranspose2dImpl& conv) {
+  const int64_t batch = x.size(0), in = x.size(1), h = x.size(2), w = x.size(3);
+  const int64_t s = conv.options.stride()->at(0);
+  const int64_t out = conv.weight.size(1);
+  // weight: in x out x s x s -> rows ordered (i, j, o), o fastest.
+  const torch::Tensor matrix = conv.weight.permute({2, 3, 1, 0}).reshape({s * s * out, in});
+  const torch::Tensor rows = x.permute({0, 2, 3, 1}).reshape({batch * h * w, in});
+  const torch::Tensor blocks =
+      RowsTimesTransposed(rows, matrix, conv.bias.defined() ? conv.bias.repeat({s * s}) : conv.bias);
+  return blocks.view({batch, h, w, s, s, out})
+      .permute({0, 1, 3, 2, 4, 5})
+      .reshape({batch, h * s, w * s, out})
+      .permute({0, 3, 1, 2});
+}
+
+bool IsBlockTransposedConv(const torch::nn::ConvTranspose2dImpl& conv) {
+  const auto& o = conv.options;
+  const std::array<int64_t, 2> zero{0, 0}, one{1, 1};
+  const auto* padding = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
+  return *o.kernel_size() == *o.stride() && padding != nullptr && **padding == zero &&
+         *o.output_padding() == zero && *o.dilation() == one && o.groups() == 1;
 }
 
 }  // namespace
@@ -108,12 +140,20 @@ torch::Tensor DPTHeadImpl::forward(const std::vector<torch::Tensor>& tokens,
     throw std::invalid_argument("DPT head expects 4 token maps, got " +
                                 std::to_string(tokens.size()));
   }
+  // Channels-last throughout: a token sequence already is a channels-last
+  // map, and oneDNN's convolutions run 1.7x (fp32) to 2.3x (bf16) faster on
+  // it here than on NCHW, which they reorder on every call.
   std::vector<torch::Tensor> levels;
   for (size_t i = 0; i < tokens.size(); ++i) {
     const torch::Tensor& t = tokens[i];
-    const torch::Tensor grid =
-        t.permute({0, 2, 1}).reshape({t.size(0), t.size(2), grid_h, grid_w});
-    levels.push_back(resize_[i].forward(projects[i]->as<torch::nn::Conv2d>()->forward(grid)));
+    const torch::Tensor grid = t.reshape({t.size(0), grid_h, grid_w, t.size(2)})
+                                   .permute({0, 3, 1, 2})
+                                   .contiguous(torch::MemoryFormat::ChannelsLast);
+    const torch::Tensor projected = projects[i]->as<torch::nn::Conv2d>()->forward(grid);
+    const auto* transposed = resize_[i].ptr()->as<torch::nn::ConvTranspose2d>();
+    levels.push_back(transposed != nullptr && IsBlockTransposedConv(*transposed)
+                         ? BlockTransposedConv(projected, *transposed)
+                         : resize_[i].forward(projected));
   }
   const torch::Tensor layer_1 = scratch->layer1_rn->forward(levels[0]);
   const torch::Tensor layer_2 = scratch->layer2_rn->forward(levels[1]);
