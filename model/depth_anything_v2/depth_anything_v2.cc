@@ -3,6 +3,8 @@
 #include <stdexcept>
 
 #include <torch/nn/functional/activation.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/modules/linear.h>
 
 namespace depth::model {
 
@@ -60,6 +62,23 @@ torch::Tensor DepthAnythingV2Impl::forward(const torch::Tensor& image,
                 /*output_align_corners=*/convention == MonoConvention::kUpstream)
       .relu_()
       .squeeze(1);
+}
+
+void DepthAnythingV2Impl::LowerProductWeights(c10::ScalarType dtype) {
+  torch::NoGradGuard no_grad;
+  for (const std::shared_ptr<torch::nn::Module>& module : modules()) {
+    const bool product = module->as<torch::nn::Linear>() != nullptr ||
+                         module->as<torch::nn::Conv2d>() != nullptr ||
+                         module->as<torch::nn::ConvTranspose2d>() != nullptr;
+    if (!product) continue;
+    for (torch::Tensor& parameter : module->parameters(/*recurse=*/false)) {
+      parameter.set_data(parameter.to(dtype));
+    }
+  }
+}
+
+c10::ScalarType DepthAnythingV2Impl::product_weight_dtype() const {
+  return pretrained->blocks->at<BlockImpl>(0).attn->qkv->weight.scalar_type();
 }
 
 }  // namespace depth::model

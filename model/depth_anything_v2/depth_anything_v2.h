@@ -47,6 +47,15 @@ class DepthAnythingV2Impl : public torch::nn::Module {
 
   const DepthAnythingV2Config& config() const { return config_; }
 
+  // Converts the weights and biases of every matrix product and convolution
+  // to `dtype` (bf16 or fp16) in place, once, for a network that only runs
+  // under autocast to that type: autocast then casts nothing per forward, and
+  // the weights take half the memory. Norms, layer scales, the class token and
+  // position embeddings stay fp32. Idempotent for one dtype.
+  void LowerProductWeights(c10::ScalarType dtype);
+  // The dtype of the matrix products' weights: kFloat unless lowered.
+  c10::ScalarType product_weight_dtype() const;
+
   DinoVisionTransformer pretrained{nullptr};
   DPTHead depth_head{nullptr};
 

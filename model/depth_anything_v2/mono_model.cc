@@ -144,6 +144,15 @@ std::unique_ptr<MonoDepthModel> WrapDepthAnythingV2(DepthAnythingV2 net, int inp
   CheckVfmOptions(input_size, device, precision);
   net->eval();
   net->to(device);
+  const c10::ScalarType dtype = ComputeDtype(precision);
+  const c10::ScalarType lowered = net->product_weight_dtype();
+  if (lowered != torch::kFloat && lowered != dtype) {
+    throw MonoModelError("this Depth Anything v2 network's weights were lowered to " +
+                         std::string(c10::toString(lowered)) + " for another model; " +
+                         PrecisionName(precision) + " needs a network of its own");
+  }
+  // Once, here: autocast would cast every weight again on every forward.
+  if (dtype != torch::kFloat) net->LowerProductWeights(dtype);
   return std::make_unique<DepthAnythingV2Vfm>(std::move(net), input_size, device,
                                               precision, convention);
 }
