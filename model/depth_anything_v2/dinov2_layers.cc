@@ -4,6 +4,8 @@
 #include <cmath>
 #include <vector>
 
+#include <ATen/Parallel.h>
+#include <ATen/ThreadLocalState.h>
 #include <ATen/ops/_softmax.h>
 #include <torch/nn/functional/activation.h>
 
@@ -53,22 +55,38 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
   const int64_t block_rows = std::clamp<int64_t>(kLogitsBlockElements / tokens, 1, tokens);
   // In the dtype of the projections, which autocast may have lowered.
   torch::Tensor mixed = torch::empty({batch, tokens, dim}, q.options());
-  const torch::Tensor logits = torch::empty({block_rows, tokens}, q.options());
-  for (int64_t b = 0; b < batch; ++b) {
-    for (int64_t h = 0; h < num_heads_; ++h) {
+  const auto run_heads = [&](int64_t begin, int64_t end) {
+    const torch::Tensor logits = torch::empty({block_rows, tokens}, q.options());
+    for (int64_t pair = begin; pair < end; ++pair) {
+      const int64_t b = pair / num_heads_, h = pair % num_heads_;
       // logits = q k^T and out = p v = p (v^T)^T: both "rows times transposed".
       const torch::Tensor head_q = q[b].select(1, h);
       const torch::Tensor head_k = k[b].select(1, h).contiguous();
       const torch::Tensor head_v_t = v[b].select(1, h).t().contiguous();
       const torch::Tensor head_out = mixed[b].slice(1, h * head_dim, (h + 1) * head_dim);
       for (int64_t start = 0; start < tokens; start += block_rows) {
-        const int64_t end = std::min(start + block_rows, tokens);
+        const int64_t stop = std::min(start + block_rows, tokens);
         torch::Tensor block =
-            RowsTimesTransposed(head_q.slice(0, start, end), head_k, {}, logits);
+            RowsTimesTransposed(head_q.slice(0, start, stop), head_k, {}, logits);
         at::_softmax_out(block, block, /*dim=*/-1, /*half_to_float=*/false);
-        head_out.slice(0, start, end).copy_(RowsTimesTransposed(block, head_v_t));
+        head_out.slice(0, start, stop).copy_(RowsTimesTransposed(block, head_v_t));
       }
     }
+  };
+  if (!x.device().is_cpu()) {
+    run_heads(0, batch * num_heads_);  // on the caller's stream
+  } else {
+    // On the CPU the (image, head) pairs are spread over the threads, each
+    // running whole heads single-threaded in a logits buffer of its own: one
+    // parallel region per block, not three per block of rows. Those small
+    // regions cost most of the attention's time once the cores are shared
+    // with other work. The arithmetic of each head is unchanged.
+    const at::ThreadLocalState caller_state;  // inference mode, autocast
+    at::parallel_for(0, batch * num_heads_, /*grain_size=*/1,
+                     [&](int64_t begin, int64_t end) {
+                       const at::ThreadLocalStateGuard state_guard(caller_state);
+                       run_heads(begin, end);
+                     });
   }
   return LinearOnRows(mixed, proj->weight, proj->bias);
 }
@@ -97,9 +115,19 @@ BlockImpl::BlockImpl(int64_t dim, int64_t num_heads)
       mlp(register_module("mlp", Mlp(dim, 4 * dim))),
       ls2(register_module("ls2", LayerScale(dim))) {}
 
-torch::Tensor BlockImpl::forward(torch::Tensor x) {
-  x = x + ls1->forward(attn->forward(norm1->forward(x)));
-  return x + ls2->forward(mlp->forward(norm2->forward(x)));
+// Layer scale and residual sum in one pass each: x + branch * gamma.
+torch::Tensor BlockImpl::AttentionResidual(const torch::Tensor& x) {
+  return x.addcmul(attn->forward(norm1->forward(x)), ls1->gamma);
+}
+
+torch::Tensor BlockImpl::MlpResidual(const torch::Tensor& x) {
+  return x.addcmul(mlp->forward(norm2->forward(x)), ls2->gamma);
+}
+
+torch::Tensor BlockImpl::forward(const torch::Tensor& x) {
+  // In place on the first sum's fresh result (the caller may still hold x).
+  torch::Tensor y = AttentionResidual(x);
+  return y.addcmul_(mlp->forward(norm2->forward(y)), ls2->gamma);
 }
 
 }  // namespace depth::model

@@ -36,8 +36,8 @@ class AttentionImpl : public torch::nn::Module {
   torch::nn::Linear proj{nullptr};
 
  private:
-  // Logits computed per block of query rows: about 4 MB in float, so a block
-  // stays in cache between its product, its softmax and its use.
+  // Logits computed per block of query rows: about 4 MB in float per thread,
+  // so a block stays in cache between its product, its softmax and its use.
   static constexpr int64_t kLogitsBlockElements = int64_t{1} << 20;
 
   int64_t num_heads_;
@@ -70,7 +70,11 @@ TORCH_MODULE(Mlp);
 class BlockImpl : public torch::nn::Module {
  public:
   BlockImpl(int64_t dim, int64_t num_heads);
-  torch::Tensor forward(torch::Tensor x);
+  torch::Tensor forward(const torch::Tensor& x);
+  // forward's two halves, apart for timing: x + ls1(attn(norm1(x))) and
+  // x + ls2(mlp(norm2(x))).
+  torch::Tensor AttentionResidual(const torch::Tensor& x);
+  torch::Tensor MlpResidual(const torch::Tensor& x);
 
   torch::nn::LayerNorm norm1{nullptr};
   Attention attn{nullptr};
