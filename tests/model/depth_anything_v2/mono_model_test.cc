@@ -150,6 +150,23 @@ TEST(DepthAnythingV2VfmTest, BFloat16StaysCloseToFloat32) {
   EXPECT_LE(error.max().item<float>(), kBf16MaxTolerance);
 }
 
+TEST(DepthAnythingV2VfmTest, BFloat16LowersTheProductWeightsOnceAndOnlyThose) {
+  DepthAnythingV2 net(DepthAnythingV2ConfigFor("vits"));
+  const auto bf16 = WrapDepthAnythingV2(net, 28, torch::kCPU, Precision::kBFloat16);
+  const BlockImpl& block = net->pretrained->blocks->at<BlockImpl>(0);
+  EXPECT_EQ(block.attn->qkv->weight.scalar_type(), torch::kBFloat16);
+  EXPECT_EQ(block.mlp->fc2->bias.scalar_type(), torch::kBFloat16);
+  EXPECT_EQ(net->depth_head->scratch->output_conv1->weight.scalar_type(), torch::kBFloat16);
+  EXPECT_EQ(block.norm1->weight.scalar_type(), torch::kFloat);
+  EXPECT_EQ(block.ls1->gamma.scalar_type(), torch::kFloat);
+  EXPECT_EQ(net->pretrained->pos_embed.scalar_type(), torch::kFloat);
+  // A second bf16 model (the other convention) shares it; fp32 cannot.
+  EXPECT_NO_THROW(WrapDepthAnythingV2(net, 28, torch::kCPU, Precision::kBFloat16,
+                                      MonoConvention::kUpstream));
+  EXPECT_THROW(WrapDepthAnythingV2(net, 28, torch::kCPU, Precision::kFloat32), MonoModelError);
+  EXPECT_EQ(bf16->PredictRaw(torch::rand({1, 3, 20, 30})).scalar_type(), torch::kFloat);
+}
+
 // Section 9 of REFERENCE.md: upstream infer_image on a crop of aloeL.jpg as
 // OpenCV reads it (BGR), seeded vits weights, input size 266.
 TEST(DepthAnythingV2VfmTest, UpstreamConventionMatchesUpstreamInferImage) {
