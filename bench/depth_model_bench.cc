@@ -14,6 +14,10 @@
 // runs, reset before it (/proc/self/clear_refs), weights included;
 // *_idle_rss_mb the resident size just before, *_peak_above_idle_mb their
 // difference. --stereo=0 skips the stereo network (VFM figures alone).
+// With a VFM, vfm_stage_*_ms give one forward's stages (summed over the ViT's
+// blocks; the attention's two projections also alone; --vfm_stages=0 skips
+// them), and with both networks pair_forward_ms is a whole frame (VFM on both
+// views plus stereo).
 // --checkpoint_encoder writes a randomly initialised Depth Anything v2 of that
 // size as a torch.save archive (model/checkpoint/zip_writer.h) to DIR (/tmp),
 // then times reading it: checkpoint_crc_ms (CRC-32 of every entry, the
@@ -196,8 +200,9 @@ depth::model::StereoAnywhere LoadStereo(const Flags& flags, const torch::Device&
   return model;
 }
 
-void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
-                 const torch::Device& device) {
+// Returns the best forward (prepare + iterations + finish) in ms.
+double BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
+                   const torch::Device& device) {
   const int height = flags.Int("height", 256), width = flags.Int("width", 512);
   const int iters = flags.Int("iters", 32), repeats = flags.Int("repeats", 3);
   const int batch = flags.Int("batch", 1);
@@ -231,6 +236,7 @@ void BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags,
             << "\nstereo_vol_downsample=" << options.vol_downsample
             << "\nstereo_right_view=" << options.right_view << "\n";
   peak_rss.Report("stereo");
+  return best_total;
 }
 
 // Milliseconds of each stage of one forward of the pair, summed over the
@@ -280,7 +286,7 @@ VfmStages TimeVfmStages(depth::model::DepthAnythingV2& net, const torch::Tensor&
   for (int64_t i = 0; i <= layers.back(); ++i) {
     depth::model::BlockImpl& block = vit.blocks->at<depth::model::BlockImpl>(i);
     ms.attention += TimeMs(device, [&] {
-      x = x + block.ls1->forward(block.attn->forward(block.norm1->forward(x)));
+      x = block.AttentionResidual(x);
     });
     // The attention's two projections alone, on inputs of their shapes.
     const torch::Tensor normed = block.norm1->forward(x);
@@ -289,7 +295,7 @@ VfmStages TimeVfmStages(depth::model::DepthAnythingV2& net, const torch::Tensor&
       depth::model::LinearOnRows(normed, block.attn->proj->weight, block.attn->proj->bias);
     });
     ms.mlp += TimeMs(device, [&] {
-      x = x + block.ls2->forward(block.mlp->forward(block.norm2->forward(x)));
+      x = block.MlpResidual(x);
     });
     if (std::find(layers.begin(), layers.end(), i) != layers.end()) {
       features.push_back(vit.norm->forward(x).slice(1, 1));
@@ -459,13 +465,16 @@ int main(int argc, char** argv) {
       return 0;
     }
     depth::model::StereoAnywhere stereo{nullptr};
+    double stereo_ms = 0;
     if (flags.Int("stereo", 1) != 0) {
       stereo = LoadStereo(flags, device, precision);
-      BenchStereo(stereo, flags, device);
+      stereo_ms = BenchStereo(stereo, flags, device);
     }
     const std::string vfm_weights = flags.String("vfm_weights", "");
     if (!vfm_weights.empty() || !flags.String("vfm_encoder", "").empty()) {
-      BenchVfm(flags, device, precision);
+      const double vfm_ms = BenchVfm(flags, device, precision);
+      // A whole frame: both views through the VFM, then the stereo network.
+      if (!stereo.is_empty()) std::cout << "pair_forward_ms=" << vfm_ms + stereo_ms << "\n";
     }
     const std::optional<ParityFixture> fixture = LoadParityFixture(flags);
     if (fixture && stereo.is_empty()) {
