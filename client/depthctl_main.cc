@@ -106,8 +106,14 @@ ABSL_FLAG(double, focal_baseline, 0, "Focal length (px) x baseline (m); > 0 also
 ABSL_FLAG(int, latency_budget_ms, 0, "Latency budget per call in ms (0 = none)");
 ABSL_FLAG(std::string, priority, "normal",
           "Scheduling class: high, normal or background (stereo, stream, bench, mono)");
+ABSL_FLAG(std::string, model, "",
+          "The server's model repository model to answer with (depthctl info lists them); "
+          "empty = its default (stereo, stream, bench, mono)");
 ABSL_FLAG(std::string, policy, "all", "Stream frame policy: all or latest");
 ABSL_FLAG(int, window, kStreamDefaults.stream.window, "Stream frames in flight");
+ABSL_FLAG(int64_t, reconnect_timeout_ms, kClientDefaults.reconnect_timeout_ms,
+          "Stream: how long to keep resuming on a new call after losing the server "
+          "(0 = fail at once)");
 ABSL_FLAG(bool, warm_start, false, "Stream: start each frame from the previous one");
 ABSL_FLAG(int, concurrency, kBenchDefaults.concurrency, "Bench: calls in flight");
 ABSL_FLAG(int64_t, requests, kBenchDefaults.requests, "Bench: number of calls");
@@ -176,6 +182,7 @@ ClientOptions ClientFromFlags() {
   ClientOptions o;
   o.target = absl::GetFlag(FLAGS_server);
   o.deadline_ms = absl::GetFlag(FLAGS_deadline_ms);
+  o.reconnect_timeout_ms = absl::GetFlag(FLAGS_reconnect_timeout_ms);
   o.bearer_token = TokenFromFlags();
   o.client_id = absl::GetFlag(FLAGS_client_id);
   o.tls.enabled = absl::GetFlag(FLAGS_tls);
@@ -212,6 +219,7 @@ depth::client::StereoCallOptions CallFromFlags() {
   v1::StereoOptions& stereo = call.stereo;
   stereo.set_priority(PriorityFromFlag());
   stereo.set_iterations(absl::GetFlag(FLAGS_iters));
+  call.model = absl::GetFlag(FLAGS_model);
   stereo.set_encoding(EncodingFromFlag());
   stereo.set_focal_baseline(absl::GetFlag(FLAGS_focal_baseline));
   stereo.set_latency_budget_ms(absl::GetFlag(FLAGS_latency_budget_ms));
@@ -271,6 +279,7 @@ absl::Status Mono() {
   o.out_dir = Required(FLAGS_out_dir, "out_dir");
   o.call.encoding = EncodingFromFlag();
   o.call.priority = PriorityFromFlag();
+  o.call.model = absl::GetFlag(FLAGS_model);
   return cli::RunMono(o);
 }
 
@@ -373,7 +382,7 @@ const std::vector<Command>& Commands() {
        {"left_glob", "right_glob", "video", "left_video", "right_video", "out_dir", "max_frames",
         "policy", "window", "iters", "encoding", "focal_baseline", "latency_budget_ms",
         "warm_start", "color_min", "color_max", "calib", "outputs", "min_confidence",
-        "max_disparity", "priority"},
+        "max_disparity", "priority", "reconnect_timeout_ms"},
        Stream},
       {"bench", "Load test: send one pair repeatedly with --concurrency calls in flight",
        {"left", "right", "concurrency", "requests", "duration_s", "iters", "encoding",

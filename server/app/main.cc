@@ -1,4 +1,5 @@
-// depth_server: serves DepthService until SIGTERM/SIGINT, then drains.
+// depth_server: serves DepthService until SIGTERM/SIGINT, then drains;
+// SIGHUP reloads the models.
 #include <pthread.h>
 #include <signal.h>
 
@@ -11,6 +12,7 @@
 #include "model/host_memory.h"
 #include "server/app/depth_server.h"
 #include "server/app/engine_builder.h"
+#include "server/app/pair_sizes.h"
 #include "server/engine_api/compute_options.h"
 
 namespace {
@@ -28,6 +30,13 @@ ABSL_FLAG(std::string, host, Defaults().host, "Address to listen on");
 ABSL_FLAG(int, port, Defaults().port, "gRPC port (0 picks a free one, printed at start)");
 ABSL_FLAG(int, metrics_port, Defaults().metrics_port,
           "Prometheus /metrics port; 0 disables it, -1 picks a free one (printed at start)");
+ABSL_FLAG(std::string, metrics_host, Defaults().metrics_host,
+          "Address of /metrics (no TLS or token: 127.0.0.1 or a private interface keeps it "
+          "off the network); empty = --host");
+ABSL_FLAG(int, metrics_connections, Defaults().metrics.max_connections,
+          "/metrics connections served at once; a new one beyond it closes the oldest");
+ABSL_FLAG(double, metrics_timeout_s, absl::ToDoubleSeconds(Defaults().metrics.connection_timeout),
+          "Longest life of a /metrics connection (request, response and close)");
 ABSL_FLAG(depth::server::StereoEngineKind, stereo_engine, Defaults().stereo_engine,
           "auto | sgbm | stereoanywhere (auto: stereoanywhere when --stereo_weights is set)");
 ABSL_FLAG(std::string, stereo_weights, "", "Stereo Anywhere checkpoint (.pth or .safetensors)");
@@ -81,6 +90,13 @@ ABSL_FLAG(int, max_connection_age_grace_s, Defaults().transport.max_connection_a
 ABSL_FLAG(int, min_ping_interval_ms, Defaults().transport.min_ping_interval_ms,
           "Keepalive enforcement: a client pinging more often is closed after two strikes; "
           "0 = gRPC's default (5 minutes, pings with no call open refused)");
+ABSL_FLAG(int, max_open_calls, Defaults().transport.max_open_calls,
+          "Calls and streams open at once server-wide (health Watch streams included); beyond "
+          "it RESOURCE_EXHAUSTED; 0 = no cap");
+ABSL_FLAG(double, stream_idle_timeout_s,
+          absl::ToDoubleSeconds(Defaults().service.stream_idle_timeout),
+          "A StreamStereo whose client has sent nothing (and waits for no answer) this long is "
+          "ended with DEADLINE_EXCEEDED; 0 = never");
 ABSL_FLAG(uint32_t, stream_window, Defaults().service.stream_window,
           "Frames of a stream outstanding before reading pauses");
 ABSL_FLAG(uint32_t, max_inflight_per_client, Defaults().service.max_inflight_per_client,
@@ -104,7 +120,24 @@ ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA bundle: require client certifi
 ABSL_FLAG(std::string, auth_token_file, "",
           "Accepted bearer tokens, one per line: TOKEN [TENANT [WEIGHT [MAX_PRIORITY]]] "
           "(needs TLS)");
+ABSL_FLAG(std::string, model_repository, Defaults().model_repository,
+          "Model repository: one folder per model, each with a model.pbtxt (README \"Model "
+          "repository\"); empty: one model named \"default\" from the engine flags");
+ABSL_FLAG(std::string, default_model, Defaults().default_model,
+          "The model of requests naming none; may be left out when the repository holds one");
+ABSL_FLAG(int, model_poll_s, Defaults().model_poll_s,
+          "Rescan the models (their model.pbtxt and weight files) this often and load changed "
+          "versions beside the serving ones; 0 = only on SIGHUP");
+ABSL_FLAG(double, return_memory_after_idle_s,
+          absl::ToDoubleSeconds(Defaults().return_memory_after_idle),
+          "Once no call or stream frame has been in flight this long, freed memory goes back "
+          "to the system (malloc_trim; a busy server keeps it for speed); 0 = never");
 ABSL_FLAG(double, drain_timeout_s, 30, "On SIGTERM, how long accepted calls may take to finish");
+ABSL_FLAG(depth::server::PairSizes, warmup_sizes,
+          depth::server::PairSizes{Defaults().pipeline.warm_up.sizes},
+          "Pair sizes (WIDTHxHEIGHT,...) every worker computes once before the server reports "
+          "SERVING, so that first calls at those sizes do not pay for lazy initialisation; "
+          "none: no warm-up");
 ABSL_FLAG(int, lame_duck_ms, 1000,
           "On SIGTERM, how long new calls are refused with UNAVAILABLE (retryable on another "
           "replica) before the transport closes; part of the drain timeout");
@@ -133,6 +166,7 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   depth::server::DepthServerOptions options;
@@ -140,6 +174,9 @@ int main(int argc, char** argv) {
   options.host = absl::GetFlag(FLAGS_host);
   options.port = absl::GetFlag(FLAGS_port);
   options.metrics_port = absl::GetFlag(FLAGS_metrics_port);
+  options.metrics_host = absl::GetFlag(FLAGS_metrics_host);
+  options.metrics.max_connections = absl::GetFlag(FLAGS_metrics_connections);
+  options.metrics.connection_timeout = absl::Seconds(absl::GetFlag(FLAGS_metrics_timeout_s));
   options.stereo_weights = absl::GetFlag(FLAGS_stereo_weights);
   options.vfm.depth_anything_v2_weights = absl::GetFlag(FLAGS_vfm_weights);
   options.vfm.torchscript_path = absl::GetFlag(FLAGS_vfm_torchscript);
@@ -153,6 +190,7 @@ int main(int argc, char** argv) {
   options.transport.max_connection_age_s = absl::GetFlag(FLAGS_max_connection_age_s);
   options.transport.max_connection_age_grace_s = absl::GetFlag(FLAGS_max_connection_age_grace_s);
   options.transport.min_ping_interval_ms = absl::GetFlag(FLAGS_min_ping_interval_ms);
+  options.transport.max_open_calls = absl::GetFlag(FLAGS_max_open_calls);
   options.executor.threads = absl::GetFlag(FLAGS_decode_threads);
   options.executor.max_queued = absl::GetFlag(FLAGS_max_queued_decodes);
   options.security.tls_cert = absl::GetFlag(FLAGS_tls_cert);
@@ -169,10 +207,17 @@ int main(int argc, char** argv) {
   options.service.limits.image.max_pixels = absl::GetFlag(FLAGS_max_pixels);
   options.service.limits.image.max_jpeg_scans = absl::GetFlag(FLAGS_max_jpeg_scans);
   options.service.stream_window = absl::GetFlag(FLAGS_stream_window);
+  options.service.stream_idle_timeout = absl::Seconds(absl::GetFlag(FLAGS_stream_idle_timeout_s));
   options.service.max_inflight_per_client = absl::GetFlag(FLAGS_max_inflight_per_client);
   options.service.limits.default_vol_downsample = absl::GetFlag(FLAGS_vol_downsample);
   options.max_memory_mb = absl::GetFlag(FLAGS_max_memory_mb);
+  options.pipeline.warm_up.sizes = absl::GetFlag(FLAGS_warmup_sizes).sizes;
+  options.return_memory_after_idle = absl::Seconds(absl::GetFlag(FLAGS_return_memory_after_idle_s));
+  options.return_memory = [] { depth::model::ReturnFreedMemory(); };
   options.build_engines = depth::server::BuildEngines;
+  options.model_repository = absl::GetFlag(FLAGS_model_repository);
+  options.default_model = absl::GetFlag(FLAGS_default_model);
+  options.model_poll_s = absl::GetFlag(FLAGS_model_poll_s);
 
   auto server = depth::server::DepthServer::Start(std::move(options));
   if (!server.ok()) {
@@ -180,14 +225,19 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::printf("depth_server listening on port %d (metrics port %d), engine %s, "
-              "memory budget %lld MiB\n",
+              "default model %s, memory budget %lld MiB\n",
               (*server)->port(), (*server)->metrics_port(),
               (*server)->info().stereo_model().engine().c_str(),
+              (*server)->models().default_model().c_str(),
               static_cast<long long>((*server)->info().memory_budget_bytes() >> 20));
   std::fflush(stdout);
 
   int signal_number = 0;
-  sigwait(&signals, &signal_number);
+  while (sigwait(&signals, &signal_number) == 0 && signal_number == SIGHUP) {
+    std::printf("depth_server: SIGHUP, reloading the models\n");
+    std::fflush(stdout);
+    (*server)->ReloadModels();
+  }
   std::printf("depth_server: signal %d, draining\n", signal_number);
   std::fflush(stdout);
   (*server)->Shutdown(absl::Seconds(absl::GetFlag(FLAGS_drain_timeout_s)),

@@ -114,20 +114,42 @@ struct PipelineEngines {
   std::unique_ptr<MonoEngineFactory> estimate_mono;
 };
 
+// Runs on every worker before the pipeline takes jobs, so that no request
+// pays for an engine's lazy initialisation (kernel and primitive selection,
+// CUDA handles and streams), which is per worker, not per engine.
+struct WarmUpOptions {
+  // Pair sizes (width x height) each stereo and VFM worker computes once, on
+  // random pairs (synthetic mono maps for a stereo engine that needs them),
+  // at the inference scale a request of that size with allow_downscale runs
+  // at. Empty: no warm-up.
+  std::vector<cv::Size> sizes;
+  // Refinement iterations of each stereo warm-up run: the second already
+  // reuses everything the first set up.
+  int iterations = 2;
+};
+
 struct PipelineOptions {
   WorkerPoolOptions stereo_pool{"stereo"};
   WorkerPoolOptions vfm_pool{"vfm"};
+  // INVALID_ARGUMENT for a size below 1 x 1 or one that fits the memory
+  // budget at no scale; a failing warm-up run fails Create with its error.
+  WarmUpOptions warm_up;
   // Admission reads it, and both pools get it; null = RealClock::Get().
   const Clock* clock = nullptr;
   // Bytes the batches computing at once may take together (memory
   // admission, see above); <= 0: no memory admission.
   int64_t memory_budget_bytes = 0;
+  // A budget shared with other pipelines (the versions of a model
+  // repository), used instead of memory_budget_bytes; must outlive the
+  // pipeline. Null: a budget of the pipeline's own.
+  MemoryBudget* shared_memory = nullptr;
 };
 
 class DepthPipeline {
  public:
-  // INVALID_ARGUMENT without a stereo engine or for bad pool options; an
-  // engine instance that cannot be created fails it with its error.
+  // INVALID_ARGUMENT without a stereo engine or for bad pool or warm-up
+  // options; an engine instance that cannot be created or warmed up fails it
+  // with its error. Blocks until every worker is warm.
   // `observer` may be null; it must outlive the pipeline.
   static absl::StatusOr<std::unique_ptr<DepthPipeline>> Create(const PipelineOptions& options,
                                                                PipelineEngines engines,
@@ -174,13 +196,20 @@ class DepthPipeline {
   class StereoRunner;
   class VfmRunner;
 
-  DepthPipeline(const Clock& clock, PipelineEngines engines, int64_t memory_budget_bytes)
-      : clock_(clock), engines_(std::move(engines)), memory_(memory_budget_bytes) {}
+  DepthPipeline(const Clock& clock, PipelineEngines engines, MemoryBudget* shared_memory,
+                int64_t own_memory_bytes)
+      : clock_(clock),
+        engines_(std::move(engines)),
+        own_memory_(own_memory_bytes),
+        memory_(shared_memory ? *shared_memory : own_memory_) {}
 
   // Estimated bytes of each stage of a pair run at width x height.
   int64_t StereoBytes(int width, int height, const StereoInput& options) const;
   int64_t VfmBytes(int width, int height, int images) const;
   bool StagesFit(int width, int height, const StereoInput& options, bool runs_vfm) const;
+  // The sizes the engines see for each warm-up size (downscaled where the
+  // budget requires, as allow_downscale does), or INVALID_ARGUMENT.
+  absl::StatusOr<std::vector<cv::Size>> WarmUpSizes(const WarmUpOptions& warm_up) const;
   // Whether the job's stereo stage waits for the VFM's maps.
   bool NeedsVfm(const StereoJob& job) const;
   // The scale the job runs at, or RESOURCE_EXHAUSTED.
@@ -193,7 +222,8 @@ class DepthPipeline {
   // The engines and the budget are declared before the pools, whose workers
   // use them, so that they outlive the workers.
   const PipelineEngines engines_;
-  MemoryBudget memory_;
+  MemoryBudget own_memory_;
+  MemoryBudget& memory_;
   std::unique_ptr<StereoPool> stereo_pool_;
   // Declared last so it is drained first: its callbacks feed the stereo pool.
   std::unique_ptr<VfmPool> vfm_pool_;

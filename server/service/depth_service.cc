@@ -35,23 +35,50 @@ DepthServiceImpl::DepthServiceImpl(const ServiceOptions& options, ServerMetrics*
       metrics_(metrics),
       executor_(executor),
       clock_(clock ? *clock : RealClock::Get()),
-      limiter_(options.max_inflight_per_client) {}
+      limiter_(options.max_inflight_per_client, options.activity) {
+  if (options_.stream_idle_timeout > absl::ZeroDuration()) {
+    idle_streams_ = std::thread([this] { EndIdleStreams(); });
+  }
+}
 
-DepthServiceImpl::~DepthServiceImpl() { Stop(); }
+DepthServiceImpl::~DepthServiceImpl() {
+  StartDraining();
+  StopEndingIdleStreams();
+}
 
-void DepthServiceImpl::SetReady(std::unique_ptr<DepthPipeline> pipeline,
-                                depth::v1::ServerInfo info) {
-  pipeline_ = std::move(pipeline);
-  info_ = std::move(info);
-  env_ = CallEnvironment{pipeline_.get(), executor_, metrics_, &info_, &options_.limits, &clock_};
+void DepthServiceImpl::StopEndingIdleStreams() {
+  {
+    absl::MutexLock lock(&streams_mu_);
+    stop_ending_idle_ = true;
+    streams_changed_.SignalAll();
+  }
+  if (idle_streams_.joinable()) idle_streams_.join();
+}
+
+void DepthServiceImpl::SetReady(const ModelRepository* models) {
+  env_ = CallEnvironment{nullptr, executor_, metrics_, nullptr, &options_.limits, &clock_};
+  env_.models = models;
   ready_.store(true, std::memory_order_release);
 }
 
-void DepthServiceImpl::StartDraining() { draining_.store(true); }
+void DepthServiceImpl::StartDraining() {
+  draining_.store(true);
+  absl::MutexLock lock(&streams_mu_);
+  streams_draining_ = true;
+  // A session's Finish never runs its reactor's OnDone inline, so none of
+  // them leaves the set while this holds the lock.
+  for (StreamSession* session : streams_) session->Drain();
+}
 
-void DepthServiceImpl::Stop() {
-  StartDraining();
-  if (pipeline_) pipeline_->Shutdown();
+void DepthServiceImpl::TrackStream(StreamSession* session) {
+  absl::MutexLock lock(&streams_mu_);
+  streams_.insert(session);
+  if (streams_draining_) session->Drain();
+}
+
+void DepthServiceImpl::UntrackStream(StreamSession* session) {
+  absl::MutexLock lock(&streams_mu_);
+  streams_.erase(session);
 }
 
 // A unary call's reactor: it learns of the client's cancellation (the
@@ -75,7 +102,8 @@ class DepthServiceImpl::UnaryReactor final : public grpc::ServerUnaryReactor {
 
 DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
                                                            grpc::CallbackServerContext* context,
-                                                           int requested_priority) {
+                                                           int requested_priority,
+                                                           const std::string& model) {
   UnaryCall unary;
   auto* reactor = new UnaryReactor(rpc, options_.observer);
   unary.reactor = reactor;
@@ -93,6 +121,24 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   }
   RequestLabels labels{std::string(PriorityLabel(requested_priority))};
   auto slot = std::make_shared<InflightLimiter::Slot>();
+  auto open_slot = std::make_shared<OpenCallLimit::Slot>();
+  if (unary.accepted.ok() && options_.open_calls != nullptr) {
+    absl::StatusOr<OpenCallLimit::Slot> opened = options_.open_calls->Open();
+    if (opened.ok()) {
+      *open_slot = *std::move(opened);
+    } else {
+      unary.accepted = opened.status();
+    }
+  }
+  if (unary.accepted.ok()) {
+    absl::StatusOr<CallEnvironment> env = ForModel(env_, model);
+    if (env.ok()) {
+      unary.env = *std::move(env);
+      labels.model = ModelLabel(unary.env);
+    } else {
+      unary.accepted = env.status();
+    }
+  }
   if (unary.accepted.ok()) {
     labels.tenant = unary.call.caller.metrics_tenant;
     absl::StatusOr<InflightLimiter::Slot> acquired = limiter_.Acquire(unary.call.caller.id);
@@ -105,8 +151,9 @@ DepthServiceImpl::UnaryCall DepthServiceImpl::AcceptUnary(const char* rpc,
   metrics_->UnaryStarted(rpc);
   unary.finish = [metrics = metrics_, &clock = clock_, rpc, reactor = unary.reactor,
                   start = unary.call.start,
-                  labels = std::move(labels), slot](const absl::Status& status) {
+                  labels = std::move(labels), slot, open_slot](const absl::Status& status) {
     slot->Release();
+    open_slot->Release();
     metrics->RecordRequest(rpc, status.code(), MillisSince(clock, start) / 1e3, labels);
     metrics->UnaryFinished(rpc);
     reactor->Finish(ToGrpcStatus(status));
@@ -147,20 +194,21 @@ absl::Status DepthServiceImpl::CheckAccepting() const {
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerContext* context,
                                                            const StereoRequest* request,
                                                            StereoResponse* response) {
-  UnaryCall unary = AcceptUnary("EstimateStereo", context, request->options().priority());
+  UnaryCall unary =
+      AcceptUnary("EstimateStereo", context, request->options().priority(), request->model());
   if (unary.accepted.ok()) {
     const Flow flow = ExecutorFlow(unary.call, request->options().priority());
-    unary.accepted = executor_->TrySchedule([this, call = unary.call, request, response,
+    unary.accepted = executor_->TrySchedule([env = unary.env, call = unary.call, request, response,
                                              finish = unary.finish] {
       absl::StatusOr<DecodedStereo> decoded =
-          DecodeStereo(env_, *request, request->options(), call);
+          DecodeStereo(env, *request, request->options(), call);
       if (!decoded.ok()) {
         finish(decoded.status());
         return;
       }
       response->set_tag(request->tag());
       absl::Status submitted = SubmitStereo(
-          env_, *std::move(decoded), response,
+          env, *std::move(decoded), response,
           [finish](absl::Status status, ComputedState) { finish(status); });
       if (!submitted.ok()) finish(submitted);
     }, flow);
@@ -172,18 +220,18 @@ grpc::ServerUnaryReactor* DepthServiceImpl::EstimateStereo(grpc::CallbackServerC
 grpc::ServerUnaryReactor* DepthServiceImpl::EstimateMono(grpc::CallbackServerContext* context,
                                                          const depth::v1::MonoRequest* request,
                                                          depth::v1::MonoResponse* response) {
-  UnaryCall unary = AcceptUnary("EstimateMono", context, request->priority());
+  UnaryCall unary = AcceptUnary("EstimateMono", context, request->priority(), request->model());
   if (unary.accepted.ok()) {
     const Flow flow = ExecutorFlow(unary.call, request->priority());
-    unary.accepted = executor_->TrySchedule([this, call = unary.call, request, response,
+    unary.accepted = executor_->TrySchedule([env = unary.env, call = unary.call, request, response,
                                              finish = unary.finish] {
-      absl::StatusOr<DecodedMono> decoded = DecodeMono(env_, *request, call);
+      absl::StatusOr<DecodedMono> decoded = DecodeMono(env, *request, call);
       if (!decoded.ok()) {
         finish(decoded.status());
         return;
       }
       response->set_tag(request->tag());
-      absl::Status submitted = SubmitMono(env_, *std::move(decoded), *request, response, finish);
+      absl::Status submitted = SubmitMono(env, *std::move(decoded), *request, response, finish);
       if (!submitted.ok()) finish(submitted);
     }, flow);
   }
@@ -196,7 +244,17 @@ grpc::ServerUnaryReactor* DepthServiceImpl::GetServerInfo(grpc::CallbackServerCo
                                                           depth::v1::ServerInfo* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   absl::Status status = CheckAccepting();
-  if (status.ok()) *response = info_;
+  absl::StatusOr<CallEnvironment> default_model;
+  if (status.ok()) {
+    default_model = ForModel(env_, "");
+    // The default model may be unloading (removed from the repository):
+    // the list still answers.
+    if (default_model.ok()) *response = *default_model->info;
+    for (depth::v1::ModelStatus& model : env_.models->Statuses()) {
+      *response->add_models() = std::move(model);
+    }
+    response->set_default_model(env_.models->default_model());
+  }
   metrics_->RecordRequest("GetServerInfo", status.code(), 0);
   reactor->Finish(ToGrpcStatus(status));
   return reactor;
@@ -213,10 +271,12 @@ class DepthServiceImpl::StreamReactor final
   // `accepting` is read before the session's environment: SetReady publishes
   // the pipeline before the flag. An error in `call` fails the stream.
   StreamReactor(DepthServiceImpl* service, const absl::Status& accepting,
-                absl::StatusOr<CallStart> call)
+                absl::StatusOr<CallStart> call, OpenCallLimit::Slot open_slot)
       : service_(service),
+        open_slot_(std::move(open_slot)),
         session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
+    service_->TrackStream(&session_);
     session_.Start(accepting.ok() ? call.status() : accepting);
   }
 
@@ -224,6 +284,7 @@ class DepthServiceImpl::StreamReactor final
   void OnWriteDone(bool ok) override { session_.OnWriteDone(ok); }
   void OnCancel() override { session_.OnCancel(); }
   void OnDone() override {
+    service_->UntrackStream(&session_);
     service_->metrics_->StreamClosed();
     delete this;
   }
@@ -243,16 +304,46 @@ class DepthServiceImpl::StreamReactor final
   }
 
   DepthServiceImpl* const service_;
+  // Held until the stream is done (the server-wide cap).
+  OpenCallLimit::Slot open_slot_;
   StreamSession session_;
 };
 
+void DepthServiceImpl::EndIdleStreams() {
+  const absl::Duration timeout = options_.stream_idle_timeout;
+  const absl::Status idle = absl::DeadlineExceededError(absl::StrCat(
+      "the stream sent nothing for ", absl::FormatDuration(timeout),
+      " (--stream_idle_timeout_s); open a new one to go on"));
+  const absl::Duration period = std::min(absl::Seconds(1), timeout / 4);
+  absl::MutexLock lock(&streams_mu_);
+  while (!stop_ending_idle_) {
+    const absl::Time next = clock_.Now() + period;
+    while (!stop_ending_idle_ && clock_.Now() < next) {
+      clock_.WaitUntil(streams_changed_, streams_mu_, next);
+    }
+    if (stop_ending_idle_) break;
+    const absl::Time since = clock_.Now() - timeout;
+    // A stream's Finish never calls back into OnDone inline.
+    for (StreamSession* session : streams_) session->EndIfIdleSince(since, idle);
+  }
+}
+
 grpc::ServerBidiReactor<StereoRequest, StereoResponse>* DepthServiceImpl::StreamStereo(
     grpc::CallbackServerContext* context) {
-  const absl::Status accepting = CheckAccepting();
+  absl::Status accepting = CheckAccepting();
+  OpenCallLimit::Slot open_slot;
+  if (accepting.ok() && options_.open_calls != nullptr) {
+    absl::StatusOr<OpenCallLimit::Slot> opened = options_.open_calls->Open();
+    if (opened.ok()) {
+      open_slot = *std::move(opened);
+    } else {
+      accepting = opened.status();
+    }
+  }
   absl::StatusOr<CallStart> call = StartOf(context);
   // Each stream is a flow of its own.
   if (call.ok()) absl::StrAppend(&call->flow_id, "/stream-", streams_started_.fetch_add(1));
-  return new StreamReactor(this, accepting, std::move(call));
+  return new StreamReactor(this, accepting, std::move(call), std::move(open_slot));
 }
 
 }  // namespace depth::server

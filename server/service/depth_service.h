@@ -10,16 +10,26 @@
 // depth-client-id metadata, else its peer's address: the caller's unary calls
 // share one fair-share flow, each stream has its own.
 //
+// Each request is answered by the model it names (ForModel in calls.h):
+// unary calls pin the version serving at their start until they finish; a
+// stream resolves its model at every frame.
+//
 // Until SetReady is called (models loaded and warm) and after StartDraining,
-// new calls are answered UNAVAILABLE.
+// new calls are answered UNAVAILABLE; StartDraining also drains every open
+// stream (StreamSession::Drain), ending it UNAVAILABLE once the frames it
+// has read are answered, so that its client resumes on another replica.
 #ifndef DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
 #define DEPTH_SERVER_SERVICE_DEPTH_SERVICE_H_
 
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <thread>
 
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "depth/v1/depth_service.grpc.pb.h"
 #include "server/base/clock.h"
@@ -28,11 +38,14 @@
 #include "server/scheduling/executor.h"
 #include "server/service/calls.h"
 #include "server/service/inflight_limiter.h"
+#include "server/service/open_call_limit.h"
 #include "server/service/server_metrics.h"
 #include "server/service/service_observer.h"
 #include "server/service/tenants.h"
 
 namespace depth::server {
+
+class StreamSession;
 
 struct ServiceOptions {
   RequestLimits limits;
@@ -47,6 +60,16 @@ struct ServiceOptions {
   // Told of cancellations and dropped frames; null = none. Must outlive the
   // service.
   ServiceObserver* observer = nullptr;
+  // Told of every unary call and stream frame in flight (the server's work);
+  // null = none. Must outlive the service.
+  IdleWatch* activity = nullptr;
+  // A stream whose client has sent nothing (and waits for no answer) this
+  // long is ended with DEADLINE_EXCEEDED, so that idle streams do not hold
+  // their memory and slots for good. 0 = never.
+  absl::Duration stream_idle_timeout = absl::Seconds(300);
+  // Every call and stream holds one of its slots while open (RESOURCE_EXHAUSTED
+  // beyond it); null = no cap. Must outlive the service.
+  OpenCallLimit* open_calls = nullptr;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);
@@ -59,13 +82,12 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
                    const Clock* clock);
   ~DepthServiceImpl() override;
 
-  // Starts serving with `pipeline` (owned from now on) and the identity and
-  // limits GetServerInfo reports.
-  void SetReady(std::unique_ptr<DepthPipeline> pipeline, depth::v1::ServerInfo info);
-  // New calls are refused from now on; accepted ones still complete.
+  // Starts serving the models of `models`, which must outlive every call
+  // (the server destroys it once the gRPC server has shut down).
+  void SetReady(const ModelRepository* models);
+  // New calls are refused from now on; accepted unary calls still complete,
+  // open streams answer the frames they have read, then end UNAVAILABLE.
   void StartDraining();
-  // Drains and stops the pipeline (after the gRPC server has shut down).
-  void Stop();
 
   grpc::ServerUnaryReactor* EstimateStereo(grpc::CallbackServerContext* context,
                                            const depth::v1::StereoRequest* request,
@@ -85,33 +107,49 @@ class DepthServiceImpl final : public depth::v1::DepthService::CallbackService {
 
   // OK when calls are accepted now.
   absl::Status CheckAccepting() const;
+  // The open streams' sessions, which StartDraining drains; a session is
+  // tracked from before its Start until its reactor's OnDone.
+  void TrackStream(StreamSession* session);
+  void UntrackStream(StreamSession* session);
   // A unary call as accepted: `accepted` is OK when it may go on to the
   // executor; `finish` (call it once, also when not accepted) ends it with a
   // status, recording it in the metrics and releasing its in-flight slot.
   struct UnaryCall {
     grpc::ServerUnaryReactor* reactor = nullptr;  // deletes itself when done
     CallStart call;
+    // With the model the request named, pinned.
+    CallEnvironment env;
     std::function<void(const absl::Status&)> finish;
     absl::Status accepted;
   };
   UnaryCall AcceptUnary(const char* rpc, grpc::CallbackServerContext* context,
-                        int requested_priority);
+                        int requested_priority, const std::string& model);
   // What a call of `context` arriving now knows of itself (its flow is the
   // caller's), or the error identifying its caller.
   absl::StatusOr<CallStart> StartOf(grpc::CallbackServerContext* context) const;
+  // The idle-stream limit's thread: ends streams idle for
+  // options_.stream_idle_timeout, checking a few times per timeout.
+  void EndIdleStreams();
+  void StopEndingIdleStreams();
 
   const ServiceOptions options_;
   ServerMetrics* const metrics_;
   Executor* const executor_;
   const Clock& clock_;
-  std::unique_ptr<DepthPipeline> pipeline_;
-  depth::v1::ServerInfo info_;
   // Set by SetReady, read-only after it.
   CallEnvironment env_;
   InflightLimiter limiter_;
   std::atomic<uint64_t> streams_started_{0};
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};
+  // Streams open now (each session registered by its reactor until OnDone),
+  // for the drain and the idle-stream limit.
+  absl::Mutex streams_mu_;
+  absl::CondVar streams_changed_;
+  absl::flat_hash_set<StreamSession*> streams_ ABSL_GUARDED_BY(streams_mu_);
+  bool streams_draining_ ABSL_GUARDED_BY(streams_mu_) = false;
+  bool stop_ending_idle_ ABSL_GUARDED_BY(streams_mu_) = false;
+  std::thread idle_streams_;
 };
 
 }  // namespace depth::server

@@ -31,11 +31,13 @@ StreamSession::~StreamSession() {
 
 void StreamSession::Start(const absl::Status& accepting) {
   absl::MutexLock lock(&mu_);
+  if (finished_) return;  // drained before it started
   if (!accepting.ok()) {
     FailLocked(accepting);
     MaybeFinishLocked();
     return;
   }
+  last_activity_ = env_.call.clock->Now();
   StartReadLocked();
 }
 
@@ -48,7 +50,8 @@ void StreamSession::StartReadLocked() {
 }
 
 void StreamSession::MaybeReadLocked() {
-  if (!reading_ && !reads_done_ && failed_.ok() && OutstandingLocked() < env_.stream_window) {
+  if (!reading_ && !reads_done_ && !draining_ && failed_.ok() &&
+      OutstandingLocked() < env_.stream_window) {
     StartReadLocked();
   }
 }
@@ -61,11 +64,15 @@ bool StreamSession::Failed() {
 void StreamSession::OnReadDone(bool ok) {
   absl::MutexLock lock(&mu_);
   reading_ = false;
+  last_activity_ = env_.call.clock->Now();
   if (!ok) {
     reads_done_ = true;
-  } else if (failed_.ok()) {
+  } else if (failed_.ok() && !draining_) {
+    // (A frame arriving once the drain began is left unanswered: the client
+    // re-sends it to the replica it resumes on.)
     ReadFrame read{frames_read_, env_.call.clock->Now(), std::move(request_)};
     if (read.index == 0) {
+      stream_model_ = read.request.model();
       stream_options_ = read.request.options();
       policy_ = stream_options_.frame_policy();
       has_calibration_ = read.request.has_calibration();
@@ -115,21 +122,27 @@ void StreamSession::MaybeDecodeLocked() {
 void StreamSession::Decode(ReadFrame read) {
   depth::v1::StereoOptions options;
   bool warm_start = false;
+  std::string model;
   {
     absl::MutexLock lock(&mu_);
     options = read.request.has_options() ? read.request.options() : stream_options_;
     warm_start = stream_options_.warm_start();
+    model = read.request.model().empty() ? stream_model_ : read.request.model();
   }
+  // The version serving now answers this frame: a stream never pins one.
+  absl::StatusOr<CallEnvironment> env = ForModel(env_.call, model);
   // The expensive part, outside the lock.
   const CallStart call{read.start, call_.deadline, [this] { return Failed(); }, call_.caller,
                        call_.flow_id};
-  absl::StatusOr<DecodedStereo> decoded = DecodeStereo(env_.call, read.request, options, call);
+  absl::StatusOr<DecodedStereo> decoded =
+      env.ok() ? DecodeStereo(*env, read.request, options, call)
+               : absl::StatusOr<DecodedStereo>(env.status());
   Frame frame;
   if (decoded.ok() && warm_start) {
     const StereoJob& job = decoded->prepared.job;
     frame.thumbnail = WarmStart::Thumbnail(job.input.left_rgb);
     // A failure here is SubmitStereo's to report.
-    frame.inference_scale = float(env_.call.pipeline->InferenceScale(job).value_or(0));
+    frame.inference_scale = float(env->pipeline->InferenceScale(job).value_or(0));
   }
 
   ToSubmit to_submit;
@@ -151,6 +164,7 @@ void StreamSession::Decode(ReadFrame read) {
         frame.tag = read.request.tag();
         frame.priority = options.priority();
         frame.decoded = *std::move(decoded);
+        frame.env = *std::move(env);
         frame.reset_temporal_state = read.request.reset_temporal_state();
         AcceptFrameLocked(std::move(frame), to_submit);
       }
@@ -180,8 +194,13 @@ void StreamSession::AcceptFrameLocked(Frame frame, ToSubmit& to_submit) {
 
 std::shared_ptr<StreamSession::Frame> StreamSession::StartFrameLocked(Frame frame) {
   if (stream_options_.warm_start()) {
+    // Another model or version: its predecessor's state means nothing here.
+    const std::string answering =
+        frame.env.model ? absl::StrCat(frame.env.model->name, "@", frame.env.model->version) : "";
+    const bool model_changed = answering != warm_model_;
+    warm_model_ = answering;
     cv::Mat state = warm_start_.StateFor(frame.thumbnail, frame.inference_scale,
-                                         frame.reset_temporal_state);
+                                         frame.reset_temporal_state || model_changed);
     if (!state.empty()) {
       StereoInput& input = frame.decoded.prepared.job.input;
       input.initial_disparity_low = std::move(state);
@@ -201,7 +220,7 @@ void StreamSession::Submit(ToSubmit frames) {
   for (std::shared_ptr<Frame>& frame : frames) {
     const uint64_t index = frame->index;
     absl::Status submitted =
-        SubmitStereo(env_.call, std::move(frame->decoded), &frame->response,
+        SubmitStereo(frame->env, std::move(frame->decoded), &frame->response,
                      [this, frame](absl::Status status, ComputedState state) {
                        OnFrameComputed(frame, std::move(status), std::move(state));
                      });
@@ -218,7 +237,8 @@ void StreamSession::OnFrameComputed(const std::shared_ptr<Frame>& frame, absl::S
                                     ComputedState state) {
   env_.call.metrics->RecordRequest(
       "StreamStereo", status.code(), MillisSince(*env_.call.clock, frame->decoded.times.start) / 1e3,
-      RequestLabels{std::string(PriorityLabel(frame->priority)), call_.caller.metrics_tenant});
+      RequestLabels{std::string(PriorityLabel(frame->priority)), call_.caller.metrics_tenant,
+                    ModelLabel(frame->env)});
   ToSubmit to_submit;
   {
     absl::MutexLock lock(&mu_);
@@ -261,6 +281,7 @@ void StreamSession::AnswerDroppedLocked(const Frame& frame) {
 void StreamSession::OnWriteDone(bool ok) {
   absl::MutexLock lock(&mu_);
   writing_ = false;
+  last_activity_ = env_.call.clock->Now();
   if (!ok) {
     FailLocked(absl::CancelledError("the client stopped receiving"));
   } else if (!stats_written_pending_) {
@@ -276,6 +297,24 @@ void StreamSession::OnCancel() {
   absl::MutexLock lock(&mu_);
   FailLocked(absl::CancelledError("stream cancelled by the client"));
   MaybeFinishLocked();
+}
+
+void StreamSession::Drain() {
+  absl::MutexLock lock(&mu_);
+  draining_ = true;
+  MaybeFinishLocked();
+}
+
+bool StreamSession::EndIfIdleSince(absl::Time since, const absl::Status& status) {
+  absl::MutexLock lock(&mu_);
+  if (finished_ || !failed_.ok() || last_activity_ > since || OutstandingLocked() > 0 ||
+      writing_ || decoding_ || jobs_in_pipeline_ > 0 || !to_decode_.empty() ||
+      !waiting_.empty()) {
+    return false;
+  }
+  FailLocked(status);
+  MaybeFinishLocked();
+  return true;
 }
 
 void StreamSession::WriteNextLocked() {
@@ -298,6 +337,13 @@ void StreamSession::MaybeFinishLocked() {
   if (!failed_.ok()) {
     finished_ = true;
     sink_->Finish(failed_);
+    return;
+  }
+  if (draining_ && !reads_done_ && to_decode_.empty() && waiting_.empty() &&
+      OutstandingLocked() == 0) {
+    // Every frame read is answered; a pending read is left to the end of the call.
+    finished_ = true;
+    sink_->Finish(absl::UnavailableError("server draining"));
     return;
   }
   if (!reads_done_ || reading_ || !to_decode_.empty() || !waiting_.empty() ||

@@ -19,6 +19,12 @@
 // a status naming the frame; so does a frame beyond the caller's
 // --max_inflight_per_client (RESOURCE_EXHAUSTED).
 //
+// Drain (the server shutting down) hands the stream over to another replica:
+// no more frames are read, the frames already read are computed and
+// answered, then the stream ends with UNAVAILABLE "server draining", which
+// the client resumes elsewhere re-sending what was not answered (a stream
+// the client had half-closed ends as usual, with its stats and OK).
+//
 // Thread-safety: every method may be called from any thread. The session's
 // lock guards bookkeeping only: decoding, submitting and completing a frame
 // run outside it. The sink is called with the lock held and must not block
@@ -84,6 +90,13 @@ class StreamSession {
   void OnReadDone(bool ok);
   void OnWriteDone(bool ok);
   void OnCancel();
+  // Idempotent; before Start, the stream ends there without reading.
+  void Drain();
+  // Ends the stream with `status` when every frame read has been answered
+  // and nothing has been read or written since `since`: the client has sent
+  // nothing and waits for nothing (the service's idle-stream limit). Returns
+  // whether it did.
+  bool EndIfIdleSince(absl::Time since, const absl::Status& status);
 
  private:
   struct Frame {
@@ -91,6 +104,8 @@ class StreamSession {
     std::string tag;
     int priority = 0;  // as requested (metric label)
     DecodedStereo decoded;
+    // The model version answering it (resolved when it was decoded).
+    CallEnvironment env;
     // Warm start only: the left view's thumbnail and the scale it runs at.
     cv::Mat thumbnail;
     float inference_scale = 1;
@@ -130,7 +145,9 @@ class StreamSession {
   const CallStart call_;
   absl::Mutex mu_;
   depth::v1::StereoRequest request_ ABSL_GUARDED_BY(mu_);
-  // The first message's settings, which hold for the whole stream.
+  // The first message's settings, which hold for the whole stream (a frame
+  // naming a model overrides stream_model_ for itself).
+  std::string stream_model_ ABSL_GUARDED_BY(mu_);
   depth::v1::StereoOptions stream_options_ ABSL_GUARDED_BY(mu_);
   depth::v1::StereoCalibration stream_calibration_ ABSL_GUARDED_BY(mu_);
   bool has_calibration_ ABSL_GUARDED_BY(mu_) = false;
@@ -147,6 +164,8 @@ class StreamSession {
   // Decoded frames not yet submitted (LATEST keeps at most one).
   std::deque<Frame> waiting_ ABSL_GUARDED_BY(mu_);
   WarmStart warm_start_ ABSL_GUARDED_BY(mu_);
+  // "name@version" of the model that computed the warm-start state.
+  std::string warm_model_ ABSL_GUARDED_BY(mu_);
   std::map<uint64_t, depth::v1::StereoResponse> pending_ ABSL_GUARDED_BY(mu_);
   // The limiter's hold on each frame read and not yet answered.
   std::map<uint64_t, InflightLimiter::Slot> in_flight_ ABSL_GUARDED_BY(mu_);
@@ -157,7 +176,10 @@ class StreamSession {
   bool writing_ ABSL_GUARDED_BY(mu_) = false;
   bool stats_written_pending_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  bool draining_ ABSL_GUARDED_BY(mu_) = false;
   absl::Status failed_ ABSL_GUARDED_BY(mu_);
+  // The last read or write done (or the start).
+  absl::Time last_activity_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace depth::server
