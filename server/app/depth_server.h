@@ -80,8 +80,9 @@ struct TransportLimits {
   // Calls and streams open at once server-wide (DepthService's unary calls
   // and streams, health Watch streams): beyond it RESOURCE_EXHAUSTED, so
   // that idle streams over many connections cannot grow memory without
-  // bound: 500 idle streams grew the resident size by 13 MB here, 1000 by
-  // 70-94 MB. 0 = no cap.
+  // bound: each open call holds about 20 KB (5,000 idle streams uncapped
+  // grew the resident size by 100 MB here; 500 held and 4,500 refused, by
+  // 12-28 MB). 0 = no cap.
   int max_open_calls = 500;
 };
 

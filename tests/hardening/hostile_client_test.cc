@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -333,6 +334,13 @@ double ResidentMb(pid_t pid) {
 // raised so that one connection carries them all): the server-wide cap
 // (--max_open_calls, default 500) holds 500 of them open and refuses the rest,
 // the resident size grows by at most 60 MB, and health stays SERVING.
+// They open in waves of 500, each once the last has been answered: every call
+// the server has set up costs about 20 KB until it is refused (5,000 at once
+// uncapped: +100 MB here), so 5,000 HEADERS in one burst can briefly cost
+// that much before the first refusal runs, depending on how gRPC's threads
+// interleave. A burst is bounded by the connection's max_concurrent_streams
+// (100 by default) and the resource quota; what the open-call cap bounds is
+// what open streams hold, and that refused calls give their memory back.
 TEST(HostileClientProcessTest, FiveThousandIdleStreamsOnOneConnectionAreBounded) {
   Subprocess server({BuiltBinary("depth_server"), "--host=127.0.0.1", "--port=0",
                      "--metrics_port=0", "--stereo_engine=sgbm",
@@ -347,40 +355,48 @@ TEST(HostileClientProcessTest, FiveThousandIdleStreamsOnOneConnectionAreBounded)
 
   constexpr int kStreams = 5000;
   constexpr int kDefaultOpenCalls = 500;
+  constexpr int kWave = 500;
   auto stub = depth::v1::DepthService::NewStub(channel);
   grpc::CompletionQueue queue;
   std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
   std::vector<std::unique_ptr<grpc::ClientAsyncReaderWriter<StereoRequest, StereoResponse>>>
       streams;
   std::vector<grpc::Status> statuses(kStreams);
-  // Tags: 2i started, 2i+1 finished.
-  for (int i = 0; i < kStreams; ++i) {
-    contexts.push_back(std::make_unique<grpc::ClientContext>());
-    streams.push_back(stub->PrepareAsyncStreamStereo(contexts.back().get(), &queue));
-    streams.back()->StartCall(reinterpret_cast<void*>(intptr_t(2 * i)));
-  }
-  int refused = 0, finished = 0;
+  int refused = 0, finished = 0, started = 0;
   const auto give_up = std::chrono::system_clock::now() + std::chrono::seconds(120);
-  // Takes one event: a started stream asks for its status. The index of a
-  // stream that finished, -1 for another event, -2 when none came in time.
+  // Tags: 2i started, 2i+1 finished. Takes one event: a started stream asks
+  // for its status. The index of a stream that finished, -1 for another
+  // event, -2 when none came in time.
   const auto next_finished = [&]() -> int {
     void* tag;
     bool ok;
     if (queue.AsyncNext(&tag, &ok, give_up) != grpc::CompletionQueue::GOT_EVENT) return -2;
     const intptr_t t = reinterpret_cast<intptr_t>(tag);
     if (t % 2 == 0) {
+      ++started;
       streams[t / 2]->Finish(&statuses[t / 2], reinterpret_cast<void*>(t + 1));
       return -1;
     }
     ++finished;
     return int(t / 2);
   };
-  // Until every refusal has come: the rest are open on the server.
-  for (int i; refused < kStreams - kDefaultOpenCalls && (i = next_finished()) != -2;) {
-    if (i < 0) continue;
-    EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
-        << statuses[i].error_message();
-    refused += statuses[i].error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
+  for (int wave_end = kWave; wave_end <= kStreams; wave_end += kWave) {
+    for (int i = int(streams.size()); i < wave_end; ++i) {
+      contexts.push_back(std::make_unique<grpc::ClientContext>());
+      streams.push_back(stub->PrepareAsyncStreamStereo(contexts.back().get(), &queue));
+      streams.back()->StartCall(reinterpret_cast<void*>(intptr_t(2 * i)));
+    }
+    // Until the wave has started and each refusal due by now has come: the
+    // rest are open on the server.
+    const int refusals_due = std::max(0, wave_end - kDefaultOpenCalls);
+    for (int i; (started < wave_end || refused < refusals_due) && (i = next_finished()) != -2;) {
+      if (i < 0) continue;
+      EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+          << statuses[i].error_message();
+      refused += statuses[i].error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
+    }
+    EXPECT_EQ(refused, refusals_due) << "wave ending at " << wave_end;
+    if (refused != refusals_due) break;
   }
   EXPECT_EQ(refused, kStreams - kDefaultOpenCalls);
   // The open ones settle (no event may come for them).
