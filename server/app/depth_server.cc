@@ -357,11 +357,30 @@ absl::StatusOr<LoadedModel> DepthServer::LoadModel(const DepthServerOptions& bas
   options.pipeline.shared_memory = memory_->limited() ? memory_.get() : nullptr;
   auto pipeline = DepthPipeline::Create(options.pipeline, *std::move(engines), metrics_.get());
   if (!pipeline.ok()) return pipeline.status();
+  if (options.max_memory_mb == kAutoMemoryBudget) LimitBudgetToDevice(**pipeline);
   LoadedModel loaded;
   loaded.info = BuildServerInfo(options, **pipeline, source);
   loaded.pipeline = *std::move(pipeline);
   loaded.limits = options.service.limits;
   return loaded;
+}
+
+void DepthServer::LimitBudgetToDevice(const DepthPipeline& pipeline) {
+  std::optional<int64_t> left = pipeline.stereo_engine().DeviceMemoryForBatches();
+  if (const MonoEngineFactory* vfm = pipeline.vfm_engine()) {
+    const std::optional<int64_t> vfm_left = vfm->DeviceMemoryForBatches();
+    if (vfm_left && (!left || *vfm_left < *left)) left = vfm_left;
+  }
+  if (!left) return;
+  const int64_t before = memory_->capacity();
+  memory_->LimitTo(std::max<int64_t>(1, int64_t(double(*left) * kAutoMemoryShare)));
+  if (memory_->capacity() < before) {
+    std::fprintf(stderr,
+                 "depth_server: memory budget %lld MiB: %.0f%% of the %lld MiB the device has "
+                 "left for batches once the model is loaded and warm\n",
+                 static_cast<long long>(memory_->capacity() >> 20), kAutoMemoryShare * 100,
+                 static_cast<long long>(*left >> 20));
+  }
 }
 
 absl::Status DepthServer::StartModels(const DepthServerOptions& options) {

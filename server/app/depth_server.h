@@ -44,7 +44,8 @@ namespace depth::server {
 inline constexpr size_t kAutoBatchSize = 0;
 inline constexpr int kAutoThreads = 0;
 // max_memory_mb at this is 80% of the memory the process may use (its
-// cgroup limit, else MemTotal).
+// cgroup limit, else MemTotal), and on a CUDA device no more than 80% of what
+// the device has left once the models are loaded (LimitBudgetToDevice).
 inline constexpr int64_t kAutoMemoryBudget = -1;
 
 // What an engine builder may use besides the options; outlives the engines.
@@ -194,6 +195,11 @@ class DepthServer {
   // One version of `source`: engines, pipeline, warm-up, what it reports.
   absl::StatusOr<LoadedModel> LoadModel(const DepthServerOptions& options,
                                         const ModelSource& source);
+  // On a CUDA device a batch's memory is the device's: the automatic budget
+  // is lowered to kAutoMemoryShare of what the device has left for batches
+  // once `pipeline` (a model just loaded and warmed up) is on it. Each load
+  // can lower it, none raises it.
+  void LimitBudgetToDevice(const DepthPipeline& pipeline);
 
   const Clock* clock_ = nullptr;
   std::unique_ptr<ServerMetrics> metrics_;

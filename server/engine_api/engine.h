@@ -119,6 +119,11 @@ class StereoEngineFactory {
                                                    const StereoInput& options) const {
     return std::nullopt;
   }
+  // Device memory batches can still use now (read once the instances exist
+  // and have warmed up): on CUDA the device's free memory plus the caching
+  // allocator's cached, unallocated blocks. Empty on the CPU, whose limit is
+  // the process's own (scheduling/process_limits.h).
+  virtual std::optional<int64_t> DeviceMemoryForBatches() const { return std::nullopt; }
 };
 
 // A monocular model: CV_8UC3 RGB images of one size in, raw relative inverse
@@ -141,6 +146,8 @@ class MonoEngineFactory {
   virtual std::optional<int64_t> EstimatePeakBytes(int width, int height, int images) const {
     return std::nullopt;
   }
+  // As StereoEngineFactory's.
+  virtual std::optional<int64_t> DeviceMemoryForBatches() const { return std::nullopt; }
 };
 
 }  // namespace depth::server

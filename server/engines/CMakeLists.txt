@@ -11,6 +11,7 @@ target_link_libraries(depth_sgbm_engine PUBLIC depth_engine_api depth_engine_cos
 
 # Every engine: the neural ones on LibTorch, and SGBM.
 add_library(depth_engines STATIC
+  device_memory.cc
   device_memory_guard.cc
   stereoanywhere_engine.cc
   torch_mono_engine.cc
@@ -18,7 +19,8 @@ add_library(depth_engines STATIC
 target_link_libraries(depth_engines PUBLIC depth_sgbm_engine depth_engine_api depth_engine_costs
   depth_server_base depth_model opencv_core opencv_imgproc absl::strings)
 depth_use_torch_pch(depth_engines)
-# A CUDA LibTorch: the guard hands the caching allocator's blocks back.
+# A CUDA LibTorch: device memory is read from and handed back to the caching
+# allocator.
 if(TORCH_CUDA_LIBRARIES)
   target_compile_definitions(depth_engines PRIVATE DEPTH_WITH_CUDA=1)
 endif()

@@ -6,23 +6,13 @@
 #include <vector>
 
 #include <c10/util/Exception.h>
-#ifdef DEPTH_WITH_CUDA
-#include <c10/cuda/CUDACachingAllocator.h>
-#endif
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/engines/device_memory.h"
 
 namespace depth::server {
 namespace {
-
-// Unused blocks of the caching allocator back to the device; nothing to do
-// in a LibTorch built without CUDA.
-void ReleaseCachedDeviceMemory() {
-#ifdef DEPTH_WITH_CUDA
-  c10::cuda::CUDACachingAllocator::emptyCache();
-#endif
-}
 
 absl::Status OutOfDeviceMemory(const c10::OutOfMemoryError& error, const std::string& batch,
                                std::optional<int64_t> estimate_bytes) {
@@ -82,6 +72,9 @@ class GuardedStereoFactory final : public StereoEngineFactory {
                                            const StereoInput& options) const override {
     return factory_->EstimatePeakBytes(width, height, batch, options);
   }
+  std::optional<int64_t> DeviceMemoryForBatches() const override {
+    return factory_->DeviceMemoryForBatches();
+  }
 
  private:
   std::unique_ptr<StereoEngineFactory> factory_;
@@ -123,6 +116,9 @@ class GuardedMonoFactory final : public MonoEngineFactory {
   }
   std::optional<int64_t> EstimatePeakBytes(int width, int height, int images) const override {
     return factory_->EstimatePeakBytes(width, height, images);
+  }
+  std::optional<int64_t> DeviceMemoryForBatches() const override {
+    return factory_->DeviceMemoryForBatches();
   }
 
  private:

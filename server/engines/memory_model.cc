@@ -78,7 +78,8 @@ int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& q) {
   const double guidance_stage = kGuidanceVolumes * volume * 4;
   const double encoder_stage = kEncoderBytesPerPixel * double(batch * padded_h * padded_w);
   return int64_t(std::ceil(std::max({volume_stage, guidance_stage, encoder_stage}) +
-                           kPerPairBytes * double(batch)));
+                           kPerPairBytes * double(batch))) +
+         std::max<int64_t>(q.autocast_weight_bytes, 0) * std::max(q.batch, 1);
 }
 
 int64_t DepthAnythingV2PeakBytes(const std::string& encoder, int input_size, int width,

@@ -24,6 +24,10 @@ struct StereoAnywhereMemoryQuery {
   int vol_downsample = 0;
   // The right view runs the mirrored pair in the same batch: twice the work.
   bool right_view = false;
+  // 16-bit autocast: the weights' 16-bit copies autocast keeps while the
+  // batch runs (their bytes; 0 in fp32). Counted once per pair so that the
+  // estimate stays linear in the batch (an over-estimate for larger batches).
+  int64_t autocast_weight_bytes = 0;
 };
 
 // Stereo Anywhere (model/stereoanywhere), sizes padded to multiples of 32,
@@ -36,7 +40,8 @@ struct StereoAnywhereMemoryQuery {
 //   the guidance stage: the classified volumes at 1/4 and the softmax /
 //   entropy temporaries of the coarse disparities and confidences;
 //   the encoder stage: the feature and context encoders per padded pixel.
-// The same at every precision (see memory_model.cc).
+// The same at every precision (see memory_model.cc), plus the autocast
+// weight copies.
 int64_t StereoAnywherePeakBytes(const StereoAnywhereMemoryQuery& query);
 
 // Depth Anything v2 on `images` images of width x height, resized to cover

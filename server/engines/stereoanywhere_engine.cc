@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
+#include "server/engines/device_memory.h"
 #include "server/engines/iteration_budget.h"
 #include "server/engines/memory_model.h"
 #include "server/engines/torch_tensors.h"
@@ -144,6 +145,14 @@ class StereoAnywhereEngine final : public StereoEngine {
   const Clock& clock_;
 };
 
+// What autocast's 16-bit copies of the network's weights take (0 in fp32).
+int64_t AutocastWeightBytes(const model::StereoAnywhereImpl& net) {
+  if (net.precision() == model::Precision::kFloat32) return 0;
+  int64_t elements = 0;
+  for (const torch::Tensor& parameter : net.parameters()) elements += parameter.numel();
+  return elements * 2;
+}
+
 class StereoAnywhereFactory final : public StereoEngineFactory {
  public:
   StereoAnywhereFactory(model::StereoAnywhere net, torch::Device device, ComputeDevice compute_device,
@@ -172,10 +181,14 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
     query.batch = batch;
     query.vol_downsample = options.vol_downsample;
     query.right_view = options.want_right_view;
+    query.autocast_weight_bytes = autocast_weight_bytes_;
     return StereoAnywherePeakBytes(query);
   }
   EngineIdentity Identity() const override { return identity_; }
   ComputeDevice Device() const override { return compute_device_; }
+  std::optional<int64_t> DeviceMemoryForBatches() const override {
+    return server::DeviceMemoryForBatches(compute_device_);
+  }
   bool NeedsMono() const override { return true; }
   void InitWorkerThread(int threads_per_worker) const override {
     SetTorchThreads(threads_per_worker);
@@ -187,6 +200,7 @@ class StereoAnywhereFactory final : public StereoEngineFactory {
   ComputeDevice compute_device_;
   EngineIdentity identity_;
   const Clock& clock_;
+  const int64_t autocast_weight_bytes_ = AutocastWeightBytes(*net_);
   // Shared by every worker and by the pipeline's admission check.
   std::shared_ptr<IterationCostModel> costs_ = std::make_shared<IterationCostModel>();
 };

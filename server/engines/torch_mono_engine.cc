@@ -10,8 +10,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/depth_anything_v2/mono_model.h"
-#include "server/engines/torch_tensors.h"
+#include "server/engines/device_memory.h"
 #include "server/engines/memory_model.h"
+#include "server/engines/torch_tensors.h"
 
 namespace depth::server {
 namespace {
@@ -39,9 +40,10 @@ class TorchMonoFactory final : public MonoEngineFactory {
   // native_input_size: the DAv2 input size S, 0 for a TorchScript VFM (its
   // memory is unknown).
   TorchMonoFactory(std::shared_ptr<model::MonoDepthModel> model, torch::Device device,
-                   EngineIdentity identity, int native_input_size)
+                   ComputeDevice compute_device, EngineIdentity identity, int native_input_size)
       : model_(std::move(model)),
         device_(device),
+        compute_device_(compute_device),
         identity_(std::move(identity)),
         native_input_size_(native_input_size) {}
 
@@ -56,10 +58,14 @@ class TorchMonoFactory final : public MonoEngineFactory {
     if (native_input_size_ == 0) return std::nullopt;
     return DepthAnythingV2PeakBytes(identity_.encoder, native_input_size_, width, height, images);
   }
+  std::optional<int64_t> DeviceMemoryForBatches() const override {
+    return server::DeviceMemoryForBatches(compute_device_);
+  }
 
  private:
   std::shared_ptr<model::MonoDepthModel> model_;
   torch::Device device_;
+  ComputeDevice compute_device_;
   EngineIdentity identity_;
   int native_input_size_;
 };
@@ -128,7 +134,8 @@ absl::StatusOr<std::unique_ptr<MonoEngineFactory>> FactoryOf(const LoadedMono& l
   identity.encoder = model->Encoder();
   identity.convention = model->Convention();
   return std::unique_ptr<MonoEngineFactory>(
-      new TorchMonoFactory(std::move(model), loaded.device, std::move(identity),
+      new TorchMonoFactory(std::move(model), loaded.device, options.compute.device,
+                           std::move(identity),
                            loaded.torchscript ? 0 : options.input_size));
 }
 

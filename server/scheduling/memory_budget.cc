@@ -35,13 +35,28 @@ MemoryReservation MemoryBudget::Reserve(int64_t bytes) {
   const uint64_t ticket = next_ticket_++;
   const auto my_turn_and_room = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (serving_ != ticket) return false;
-    return !limited() || in_use_ == 0 || in_use_ + bytes <= capacity_;
+    return capacity_ <= 0 || in_use_ == 0 || in_use_ + bytes <= capacity_;
   };
   mu_.Await(absl::Condition(&my_turn_and_room));
   ++serving_;
   in_use_ += bytes;
   peak_ = std::max(peak_, in_use_);
   return MemoryReservation(this, bytes);
+}
+
+int64_t MemoryBudget::capacity() const {
+  absl::MutexLock lock(&mu_);
+  return capacity_;
+}
+
+bool MemoryBudget::Fits(int64_t bytes) const {
+  absl::MutexLock lock(&mu_);
+  return capacity_ <= 0 || bytes <= capacity_;
+}
+
+void MemoryBudget::LimitTo(int64_t bytes) {
+  absl::MutexLock lock(&mu_);
+  if (capacity_ > 0 && bytes > 0) capacity_ = std::min(capacity_, bytes);
 }
 
 void MemoryBudget::Give(int64_t bytes) {

@@ -49,10 +49,14 @@ class MemoryBudget {
   MemoryBudget(const MemoryBudget&) = delete;
   MemoryBudget& operator=(const MemoryBudget&) = delete;
 
-  int64_t capacity() const { return capacity_; }
-  bool limited() const { return capacity_ > 0; }
+  int64_t capacity() const;
+  bool limited() const { return capacity() > 0; }
   // Whether `bytes` can ever be reserved.
-  bool Fits(int64_t bytes) const { return !limited() || bytes <= capacity_; }
+  bool Fits(int64_t bytes) const;
+  // Lowers a limited capacity to `bytes` (> 0) when that is less: the
+  // server's budget once a CUDA device tells what its models left free.
+  // Reservations held stay; new ones wait until they fit the new capacity.
+  void LimitTo(int64_t bytes);
 
   // Blocks until granted (see the header comment).
   MemoryReservation Reserve(int64_t bytes);
@@ -67,8 +71,8 @@ class MemoryBudget {
   friend class MemoryReservation;
   void Give(int64_t bytes);
 
-  const int64_t capacity_;
   mutable absl::Mutex mu_;
+  int64_t capacity_ ABSL_GUARDED_BY(mu_);
   int64_t in_use_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t peak_ ABSL_GUARDED_BY(mu_) = 0;
   uint64_t next_ticket_ ABSL_GUARDED_BY(mu_) = 0;

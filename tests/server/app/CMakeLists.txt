@@ -16,3 +16,6 @@ add_dependencies(memory_admission_process_test depth_server)
 depth_add_gtest(model_repository_process_test SOURCES model_repository_process_test.cc
   LIBS depth_proto depth_checkpoint_writer depth_checkpoint opencv_core TIMEOUT 900)
 add_dependencies(model_repository_process_test depth_server)
+# The automatic budget on a device, with fake engines reporting one.
+depth_add_gtest(device_memory_budget_test SOURCES device_memory_budget_test.cc
+  LIBS depth_server_app)

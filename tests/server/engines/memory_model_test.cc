@@ -78,6 +78,16 @@ TEST(MemoryModelTest, StereoAnywhereGrowsWithSizeAndBatchAndShrinksWithTheKnobs)
 // The estimate must cover each measured peak and stay within 80% of it: the
 // allocator's fragmentation makes repeated runs of one size differ by up to
 // 35% (the 256 x 512 pair: 475-647 MiB; 512 x 1024 bf16: 4544-5392 MiB).
+TEST(MemoryModelTest, StereoAnywhereCountsAutocastsWeightCopiesPerPair) {
+  StereoAnywhereMemoryQuery q;
+  q.width = 512;
+  q.height = 256;
+  q.batch = 3;
+  const int64_t fp32 = StereoAnywherePeakBytes(q);
+  q.autocast_weight_bytes = 23'000'000;  // the seeded network's weights in 16 bits
+  EXPECT_EQ(StereoAnywherePeakBytes(q), fp32 + 3 * 23'000'000);
+}
+
 TEST(MemoryModelTest, StereoAnywhereCoversItsMeasuredPeaks) {
   for (const StereoMeasured& m : kStereoMeasured) {
     const double estimate_mib =

@@ -92,6 +92,12 @@ TEST_F(StereoAnywhereEngineTest, Bf16PrecisionIsReportedAndStaysNearFp32) {
   const double max_diff = cv::norm((*bf16)[0].disparity, fp32.disparity, cv::NORM_INF);
   EXPECT_GT(max_diff, 0);
   EXPECT_LE(max_diff, 0.25);
+  // Admission counts autocast's 16-bit weight copies: 2 bytes for each of the
+  // seeded network's 11.5 million weights (its checkpoint: 45.9 MB of fp32).
+  const int64_t copies = *(*factory)->EstimatePeakBytes(512, 256, 1, input) -
+                         *factory_->EstimatePeakBytes(512, 256, 1, input);
+  EXPECT_GT(copies, 20'000'000);
+  EXPECT_LT(copies, 23'000'000);
 }
 
 // Unknown precision names are refused by ParseComputePrecision

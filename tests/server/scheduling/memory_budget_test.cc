@@ -55,6 +55,34 @@ TEST(MemoryBudgetTest, AReservationWaitsForRoomAndIsNeverOvertakenBySmallerOnes)
   EXPECT_LE(budget.peak_in_use(), 100);
 }
 
+TEST(MemoryBudgetTest, LimitToLowersTheCapacityAndWaitersWaitForTheNewOne) {
+  MemoryBudget budget(100);
+  budget.LimitTo(200);  // never raised
+  EXPECT_EQ(budget.capacity(), 100);
+  MemoryReservation held = budget.Reserve(60);
+  budget.LimitTo(80);
+  EXPECT_EQ(budget.capacity(), 80);
+  EXPECT_FALSE(budget.Fits(81));
+  EXPECT_EQ(budget.in_use(), 60);  // what is held stays
+  std::atomic<bool> granted{false};
+  // 30 fitted beside the 60 under the old capacity, not under the new one.
+  std::thread waiter([&] {
+    MemoryReservation r = budget.Reserve(30);
+    granted = true;
+  });
+  WaitUntilWaiting(budget, 1);
+  EXPECT_FALSE(granted.load());
+  held.ShrinkTo(50);
+  waiter.join();
+  EXPECT_TRUE(granted.load());
+  budget.LimitTo(0);  // not a capacity: ignored
+  EXPECT_EQ(budget.capacity(), 80);
+
+  MemoryBudget unlimited(0);
+  unlimited.LimitTo(10);  // admission off stays off
+  EXPECT_FALSE(unlimited.limited());
+}
+
 TEST(MemoryBudgetTest, WithoutALimitEverythingIsGrantedAtOnce) {
   MemoryBudget budget(0);
   MemoryReservation a = budget.Reserve(int64_t{1} << 40);
