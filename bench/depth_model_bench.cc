@@ -7,6 +7,7 @@
 //                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
 //                     [--default_allocator=1] [--precision=fp32|bf16|fp16]
 //                     [--vol_downsample=V] [--right_view=1] [--stereo=0]
+//                     [--stereo_profile=TRACE.json]
 //   depth_model_bench --checkpoint_encoder=vits|vitb|vitl [--checkpoint_dir=DIR]
 //
 // Each *_ms value is the minimum over the repeats, after one warm-up run.
@@ -17,7 +18,8 @@
 // With a VFM, vfm_stage_*_ms give one forward's stages (summed over the ViT's
 // blocks; the attention's two projections also alone; --vfm_stages=0 skips
 // them), and with both networks pair_forward_ms is a whole frame (VFM on both
-// views plus stereo).
+// views plus stereo). --stereo_profile writes one more stereo forward's ops
+// and their times as a Chrome trace.
 // --checkpoint_encoder writes a randomly initialised Depth Anything v2 of that
 // size as a torch.save archive (model/checkpoint/zip_writer.h) to DIR (/tmp),
 // then times reading it: checkpoint_crc_ms (CRC-32 of every entry, the
@@ -45,6 +47,7 @@
 #include <string>
 #include <vector>
 
+#include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
@@ -236,6 +239,17 @@ double BenchStereo(const depth::model::StereoAnywhere& model, const Flags& flags
             << "\nstereo_vol_downsample=" << options.vol_downsample
             << "\nstereo_right_view=" << options.right_view << "\n";
   peak_rss.Report("stereo");
+  // One more forward under LibTorch's profiler: every op's time, as a Chrome
+  // trace (chrome://tracing) to find where a precision spends it.
+  if (const std::string trace = flags.String("stereo_profile", ""); !trace.empty()) {
+    {
+      torch::autograd::profiler::RecordProfile profile(trace);
+      StereoAnywhereRun run(model, inputs, options);
+      run.Iterate(iters);
+      run.Finish();
+    }
+    std::cout << "stereo_profile=" << trace << "\n";
+  }
   return best_total;
 }
 

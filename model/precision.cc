@@ -75,6 +75,10 @@ void CheckPrecisionSupported(Precision precision, const c10::Device& device) {
   }
 }
 
+c10::ScalarType ProductDtype(const c10::Device& device) {
+  return AutocastEnabled(device.is_cuda()) ? AutocastDtype(device.is_cuda()) : c10::kFloat;
+}
+
 AutocastScope::AutocastScope(Precision precision, const c10::Device& device)
     : cuda_(device.is_cuda()),
       was_enabled_(AutocastEnabled(cuda_)),

@@ -27,6 +27,9 @@ c10::ScalarType ComputeDtype(Precision precision);
 std::string ComputeDtypeName(Precision precision);
 // Throws PrecisionError when `device` cannot run `precision` (fp16 off CUDA).
 void CheckPrecisionSupported(Precision precision, const c10::Device& device);
+// What this thread's convolutions on `device` compute in now: autocast's
+// 16-bit type inside a 16-bit AutocastScope, else kFloat.
+c10::ScalarType ProductDtype(const c10::Device& device);
 
 // Runs this thread's operations on `device`'s type at `precision` while alive:
 // autocast to its 16-bit type, or autocast off for fp32 (so a scope can keep

@@ -169,6 +169,7 @@ void StereoAnywhereImpl::FoldBatchNorm() { cnet_->FoldBatchNorm(); }
 void StereoAnywhereImpl::set_precision(Precision precision) {
   CheckPrecisionSupported(precision, parameters().front().device());
   precision_ = precision;
+  update_block_->FuseGateWeights(ComputeDtype(precision));
 }
 
 StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,

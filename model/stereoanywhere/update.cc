@@ -2,6 +2,8 @@
 
 #include <torch/torch.h>
 
+#include "model/precision.h"
+
 namespace depth::model {
 namespace {
 
@@ -40,9 +42,12 @@ torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
   parts.insert(parts.end(), inputs.begin(), inputs.end());
   torch::Tensor hx = torch::cat(parts, 1);
   // z and r read the same input: one convolution with both kernels.
+  const bool fused = zr_weight_.defined() && zr_versions_ == GateWeightVersions() &&
+                     zr_weight_.device() == h.device() &&
+                     zr_weight_.scalar_type() == ProductDtype(h.device());
   const torch::Tensor zr =
-      torch::conv2d(hx, torch::cat({convz_->weight, convr_->weight}),
-                    torch::cat({convz_->bias, convr_->bias}), 1, 1)
+      torch::conv2d(hx, fused ? zr_weight_ : torch::cat({convz_->weight, convr_->weight}),
+                    fused ? zr_bias_ : torch::cat({convz_->bias, convr_->bias}), 1, 1)
           .add_(context.zr)
           .sigmoid_();
   const int64_t hidden = h.size(1);
@@ -55,6 +60,18 @@ torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
   // (1 - z) * h + z * q, summed in h's dtype: under 16-bit autocast q and z
   // are 16-bit, the hidden state stays fp32.
   return h + q.sub_(h).mul_(z);
+}
+
+int64_t ConvGRUImpl::GateWeightVersions() const {
+  return convz_->weight._version() + convr_->weight._version() + convz_->bias._version() +
+         convr_->bias._version();
+}
+
+void ConvGRUImpl::FuseGateWeights(c10::ScalarType dtype) {
+  torch::NoGradGuard no_grad;
+  zr_weight_ = torch::cat({convz_->weight, convr_->weight}).to(dtype);
+  zr_bias_ = torch::cat({convz_->bias, convr_->bias}).to(dtype);
+  zr_versions_ = GateWeightVersions();
 }
 
 BasicMotionEncoderImpl::BasicMotionEncoderImpl(int64_t corr_planes,
@@ -119,6 +136,12 @@ torch::Tensor BasicMultiUpdateBlockImpl::forward(
   net[0] = gru08_->forward(net[0], context[0],
                            {motion, ResizeLike(net[1], net[0])});
   return flow_head_->forward(net[0]);
+}
+
+void BasicMultiUpdateBlockImpl::FuseGateWeights(c10::ScalarType dtype) {
+  for (ConvGRUImpl* gru : {gru08_.get(), gru16_.get(), gru32_.get()}) {
+    gru->FuseGateWeights(dtype);
+  }
 }
 
 torch::Tensor BasicMultiUpdateBlockImpl::UpsampleMask(const torch::Tensor& net0) {

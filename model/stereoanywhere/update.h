@@ -29,11 +29,24 @@ class ConvGRUImpl : public torch::nn::Module {
   // h: B x hidden x H x W; inputs are concatenated along channels.
   torch::Tensor forward(const torch::Tensor& h, const GateContext& context,
                         const std::vector<torch::Tensor>& inputs);
+  // Stacks convz and convr's weights once, in `dtype` (what the runs
+  // convolve in), so that no iteration concatenates and casts them; called
+  // again after the weights or their device change. Not thread-safe; forward
+  // only reads the stack, and concatenates the weights itself when the stack
+  // does not match (another dtype or device, weights loaded since).
+  void FuseGateWeights(c10::ScalarType dtype);
 
  private:
+  int64_t GateWeightVersions() const;
+
   torch::nn::Conv2d convz_{nullptr};
   torch::nn::Conv2d convr_{nullptr};
   torch::nn::Conv2d convq_{nullptr};
+  // Not parameters: derived from convz and convr, absent from state dicts.
+  torch::Tensor zr_weight_;
+  torch::Tensor zr_bias_;
+  // The weights' versions when stacked (in-place loads bump them).
+  int64_t zr_versions_ = -1;
 };
 TORCH_MODULE(ConvGRU);
 
@@ -81,6 +94,8 @@ class BasicMultiUpdateBlockImpl : public torch::nn::Module {
                         const torch::Tensor& corr_mono,
                         const torch::Tensor& flow);
 
+  // ConvGRU::FuseGateWeights of each level.
+  void FuseGateWeights(c10::ScalarType dtype);
   // Logits of the convex-upsampling weights from the finest hidden state:
   // B x (9 * factor^2) x H x W, already scaled by 0.25.
   torch::Tensor UpsampleMask(const torch::Tensor& net0);
