@@ -169,7 +169,7 @@ void StereoAnywhereImpl::FoldBatchNorm() { cnet_->FoldBatchNorm(); }
 void StereoAnywhereImpl::set_precision(Precision precision) {
   CheckPrecisionSupported(precision, parameters().front().device());
   precision_ = precision;
-  update_block_->FuseGateWeights(ComputeDtype(precision));
+  update_block_->PrepareWeights(ComputeDtype(precision));
 }
 
 StereoAnywhereRun::StereoAnywhereRun(StereoAnywhere model,

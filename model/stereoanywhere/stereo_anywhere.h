@@ -93,9 +93,10 @@ class StereoAnywhereImpl : public torch::nn::Module {
   // encoders, hourglass and update block convolve in 16 bits, as the
   // reference's --mixed_precision does; the correlations, the mono guidance
   // and the GRU hidden states stay fp32. Throws PrecisionError when the
-  // parameters' device cannot run it. It also stacks the update block's gate
-  // weights for the runs: after loading weights or moving the network, call
-  // it again, or each iteration stacks them itself.
+  // parameters' device cannot run it. It also prepares the update block's
+  // weights for the runs (BasicMultiUpdateBlock::PrepareWeights): after
+  // loading weights or moving the network, call it again, or each iteration
+  // stacks the gate weights itself.
   void set_precision(Precision precision);
   Precision precision() const { return precision_; }
 

@@ -69,7 +69,9 @@ int64_t ConvGRUImpl::GateWeightVersions() const {
 
 void ConvGRUImpl::FuseGateWeights(c10::ScalarType dtype) {
   torch::NoGradGuard no_grad;
-  zr_weight_ = torch::cat({convz_->weight, convr_->weight}).to(dtype);
+  zr_weight_ = torch::cat({convz_->weight, convr_->weight})
+                   .to(dtype)
+                   .contiguous(torch::MemoryFormat::ChannelsLast);
   zr_bias_ = torch::cat({convz_->bias, convr_->bias}).to(dtype);
   zr_versions_ = GateWeightVersions();
 }
@@ -138,7 +140,13 @@ torch::Tensor BasicMultiUpdateBlockImpl::forward(
   return flow_head_->forward(net[0]);
 }
 
-void BasicMultiUpdateBlockImpl::FuseGateWeights(c10::ScalarType dtype) {
+void BasicMultiUpdateBlockImpl::PrepareWeights(c10::ScalarType dtype) {
+  torch::NoGradGuard no_grad;
+  for (const std::shared_ptr<torch::nn::Module>& module : modules()) {
+    if (auto* conv = module->as<torch::nn::Conv2d>()) {
+      conv->weight.set_data(conv->weight.contiguous(torch::MemoryFormat::ChannelsLast));
+    }
+  }
   for (ConvGRUImpl* gru : {gru08_.get(), gru16_.get(), gru32_.get()}) {
     gru->FuseGateWeights(dtype);
   }

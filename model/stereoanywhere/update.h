@@ -94,8 +94,10 @@ class BasicMultiUpdateBlockImpl : public torch::nn::Module {
                         const torch::Tensor& corr_mono,
                         const torch::Tensor& flow);
 
-  // ConvGRU::FuseGateWeights of each level.
-  void FuseGateWeights(c10::ScalarType dtype);
+  // For the runs, after loading weights: ConvGRU::FuseGateWeights of each
+  // level, and every convolution's weights channels-last like the maps they
+  // convolve (else each call copies them into that layout). Not thread-safe.
+  void PrepareWeights(c10::ScalarType dtype);
   // Logits of the convex-upsampling weights from the finest hidden state:
   // B x (9 * factor^2) x H x W, already scaled by 0.25.
   torch::Tensor UpsampleMask(const torch::Tensor& net0);
