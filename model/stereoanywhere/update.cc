@@ -69,9 +69,11 @@ int64_t ConvGRUImpl::GateWeightVersions() const {
 
 void ConvGRUImpl::FuseGateWeights(c10::ScalarType dtype) {
   torch::NoGradGuard no_grad;
+  // In the layout of the weights it stacks (BasicMultiUpdateBlock's are
+  // channels-last).
   zr_weight_ = torch::cat({convz_->weight, convr_->weight})
                    .to(dtype)
-                   .contiguous(torch::MemoryFormat::ChannelsLast);
+                   .contiguous(convz_->weight.suggest_memory_format());
   zr_bias_ = torch::cat({convz_->bias, convr_->bias}).to(dtype);
   zr_versions_ = GateWeightVersions();
 }
