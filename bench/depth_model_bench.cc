@@ -5,7 +5,8 @@
 //                     [--vfm_weights=PATH | --vfm_encoder=vits|vitb|vitl]
 //                     [--vfm_input_size=S]
 //                     [--parity_fixture=shared/.../pipeline_shared.safetensors]
-//                     [--default_allocator=1] [--precision=fp32|bf16|fp16]
+//                     [--default_allocator=1] [--aten_avx512=0]
+//                     [--precision=fp32|bf16|fp16]
 //                     [--vol_downsample=V] [--right_view=1] [--stereo=0]
 //                     [--stereo_profile=TRACE.json]
 //   depth_model_bench --checkpoint_encoder=vits|vitb|vitl [--checkpoint_dir=DIR]
@@ -62,6 +63,7 @@
 #include "model/depth_anything_v2/preprocess.h"
 #include "model/depth_anything_v2/row_products.h"
 #include "model/precision.h"
+#include "model/cpu_kernels.h"
 #include "model/host_memory.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
 #include "bench/bench_support.h"
@@ -462,10 +464,14 @@ void BenchCheckpoint(const Flags& flags) {
 int main(int argc, char** argv) {
   try {
     const Flags flags(argc, argv);
-    // As depth_server runs; --default_allocator=1 measures glibc's defaults.
+    // As depth_server runs; --default_allocator=1 measures glibc's defaults,
+    // --aten_avx512=0 LibTorch's default choice of CPU kernels.
     const bool tuned_allocator =
         flags.Int("default_allocator", 0) == 0 && depth::model::KeepFreedTensorMemory();
-    std::cout << "tuned_allocator=" << tuned_allocator << "\n";
+    const char* kernels = flags.Int("aten_avx512", 1) != 0 ? depth::model::PreferAvx512Kernels()
+                                                           : std::getenv("ATEN_CPU_CAPABILITY");
+    std::cout << "tuned_allocator=" << tuned_allocator
+              << "\naten_cpu_capability=" << (kernels && *kernels ? kernels : "default") << "\n";
     const int threads = flags.Int("threads", 2);
     at::set_num_threads(threads);
     const torch::Device device(flags.String("device", "cpu"));

@@ -24,6 +24,7 @@
 
 #include "bench/bench_support.h"
 #include "model/depth_anything_v2/mono_model.h"
+#include "model/cpu_kernels.h"
 #include "model/host_memory.h"
 #include "model/precision.h"
 #include "model/stereoanywhere/stereo_anywhere.h"
@@ -132,6 +133,7 @@ int main(int argc, char** argv) {
   try {
     const Flags flags(argc, argv);
     if (!depth::model::KeepFreedTensorMemory()) std::cerr << "allocator kept its defaults\n";
+    depth::model::PreferAvx512Kernels();  // as depth_server
     torch::set_num_threads(flags.Int("threads", 2));
     const int height = flags.Int("height", 256), width = flags.Int("width", 512);
     std::cout << "height=" << height << "\nwidth=" << width << "\n";

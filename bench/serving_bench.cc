@@ -31,6 +31,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "depth/v1/depth_service.grpc.pb.h"
+#include "model/cpu_kernels.h"
 #include "model/host_memory.h"
 #include "server/app/depth_server.h"
 #include "server/app/engine_builder.h"
@@ -287,6 +288,7 @@ void Budget(const depth::v1::StereoRequest& base) {
 int main(int argc, char** argv) {
   absl::ParseCommandLine(argc, argv);
   depth::model::KeepFreedTensorMemory();  // as depth_server
+  depth::model::PreferAvx512Kernels();
   const double scale = absl::GetFlag(FLAGS_scale);
   const cv::Mat left = LoadRgb(absl::GetFlag(FLAGS_left), scale);
   const cv::Mat right = LoadRgb(absl::GetFlag(FLAGS_right), scale);

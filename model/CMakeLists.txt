@@ -20,6 +20,10 @@ add_subdirectory(depth_anything_v2)
 add_library(depth_host_memory STATIC host_memory.cc)
 target_include_directories(depth_host_memory PUBLIC ${PROJECT_SOURCE_DIR})
 
+# Process-wide choice of ATen's CPU kernels (cpu_kernels.h).
+add_library(depth_cpu_kernels STATIC cpu_kernels.cc)
+target_include_directories(depth_cpu_kernels PUBLIC ${PROJECT_SOURCE_DIR})
+
 add_library(depth_model INTERFACE)
 target_link_libraries(depth_model INTERFACE depth_checkpoint depth_stereoanywhere depth_vfm
-  depth_host_memory)
+  depth_host_memory depth_cpu_kernels)

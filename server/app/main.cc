@@ -9,6 +9,7 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/time/time.h"
+#include "model/cpu_kernels.h"
 #include "model/host_memory.h"
 #include "server/app/depth_server.h"
 #include "server/app/engine_builder.h"
@@ -160,6 +161,8 @@ int main(int argc, char** argv) {
   if (!depth::model::KeepFreedTensorMemory()) {
     std::fprintf(stderr, "depth_server: the allocator kept its default settings\n");
   }
+  // Before any tensor: ATen picks its CPU kernels at its first operation.
+  depth::model::PreferAvx512Kernels();
 
   // Signals go to a dedicated sigwait below, never to a worker thread.
   sigset_t signals;

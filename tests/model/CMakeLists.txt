@@ -8,3 +8,5 @@ depth_add_gtest(precision_test
 add_subdirectory(checkpoint)
 add_subdirectory(stereoanywhere)
 add_subdirectory(depth_anything_v2)
+# Environment only: no LibTorch.
+depth_add_gtest(cpu_kernels_test SOURCES cpu_kernels_test.cc LIBS depth_cpu_kernels)
