@@ -12,6 +12,13 @@ target_link_libraries(depth_precision PUBLIC depth_precision_name ${TORCH_LIBRAR
 target_include_directories(depth_precision PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_precision PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# Shape-dependent constants kept per device (device_constants.h), shared by
+# both networks.
+add_library(depth_device_constants STATIC device_constants.cc)
+target_link_libraries(depth_device_constants PUBLIC ${TORCH_LIBRARIES})
+target_include_directories(depth_device_constants PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(depth_device_constants PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 add_subdirectory(checkpoint)
 add_subdirectory(stereoanywhere)
 add_subdirectory(depth_anything_v2)

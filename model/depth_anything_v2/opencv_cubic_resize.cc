@@ -8,6 +8,8 @@
 
 #include <torch/torch.h>
 
+#include "model/device_constants.h"
+
 namespace depth::model {
 namespace {
 
@@ -46,15 +48,20 @@ AxisTaps TapsFor(int64_t in, int64_t out) {
 
 // Resizes `axis` (2: rows, 3: columns) of a B x C x H x W float64 tensor.
 torch::Tensor ResizeAxis(const torch::Tensor& x, int64_t axis, int64_t out) {
-  const AxisTaps taps = TapsFor(x.size(axis), out);
-  const torch::Tensor gathered = x.index_select(axis, taps.index.to(x.device()));
+  const int64_t in = x.size(axis);
+  const std::string key = "cubic_taps:" + std::to_string(in) + ":" + std::to_string(out);
+  const torch::Tensor index =
+      DeviceConstant(key + ":index", x.device(), [&] { return TapsFor(in, out).index; });
+  const torch::Tensor weight =
+      DeviceConstant(key + ":weight", x.device(), [&] { return TapsFor(in, out).weight; });
+  const torch::Tensor gathered = x.index_select(axis, index);
   std::vector<int64_t> shape = x.sizes().vec();
   shape[axis] = out;
   shape.insert(shape.begin() + axis + 1, kTaps);
   std::vector<int64_t> weight_shape(shape.size(), 1);
   weight_shape[axis] = out;
   weight_shape[axis + 1] = kTaps;
-  return (gathered.view(shape) * taps.weight.to(x.device()).view(weight_shape))
+  return (gathered.view(shape) * weight.view(weight_shape))
       .sum(axis + 1);
 }
 

@@ -8,6 +8,7 @@
 #include <torch/nn/functional/upsampling.h>
 
 #include "model/depth_anything_v2/opencv_cubic_resize.h"
+#include "model/device_constants.h"
 
 namespace depth::model {
 
@@ -58,9 +59,14 @@ torch::Tensor PrepareVfmInput(const torch::Tensor& rgb01, ImageSize size,
                                       .size(std::vector<int64_t>{size.height, size.width})
                                       .mode(torch::kBicubic)
                                       .align_corners(false));
-  const auto options = resized.options();
-  const torch::Tensor mean = torch::tensor({0.485, 0.456, 0.406}, options).view({1, 3, 1, 1});
-  const torch::Tensor std = torch::tensor({0.229, 0.224, 0.225}, options).view({1, 3, 1, 1});
+  const auto dtype = resized.scalar_type();
+  const std::string key = std::string("imagenet_") + c10::toString(dtype);
+  const torch::Tensor mean = DeviceConstant(key + "_mean", resized.device(), [&] {
+    return torch::tensor({0.485, 0.456, 0.406}, dtype).view({1, 3, 1, 1});
+  });
+  const torch::Tensor std = DeviceConstant(key + "_std", resized.device(), [&] {
+    return torch::tensor({0.229, 0.224, 0.225}, dtype).view({1, 3, 1, 1});
+  });
   return ((resized - mean) / std).to(rgb01.scalar_type());
 }
 

@@ -2,7 +2,12 @@
 
 #include <cmath>
 
+#include <string>
+#include <vector>
+
 #include <torch/torch.h>
+
+#include "model/device_constants.h"
 
 namespace depth::model {
 
@@ -20,27 +25,38 @@ CorrelationPyramid::CorrelationPyramid(const torch::Tensor& volume,
   torch::Tensor level = volume.reshape(
       {volume.size(0) * volume.size(2) * volume.size(3), 1, volume.size(4)});
   std::vector<torch::Tensor> pooled;
-  std::vector<float> offsets, scales, last_columns, first_columns;
-  int64_t first_column = 0;
+  std::vector<int64_t> widths;
   for (int64_t i = 0; i < levels; ++i) {
     if (i > 0) level = torch::avg_pool1d(level, 2, 2);
     pooled.push_back(level.squeeze(1));
-    for (int64_t k = 0; k < samples; ++k) {
-      offsets.push_back(static_cast<float>(k - radius));
-      scales.push_back(1.0f / static_cast<float>(int64_t{1} << i));
-      last_columns.push_back(static_cast<float>(level.size(2) - 1));
-      first_columns.push_back(static_cast<float>(first_column));
-    }
-    first_column += level.size(2);
+    widths.push_back(level.size(2));
   }
   levels_ = torch::cat(pooled, 1);
-  const auto row = [&volume](const std::vector<float>& values) {
-    return torch::tensor(values, volume.options()).view({1, -1});
-  };
-  offsets_ = row(offsets);
-  scales_ = row(scales);
-  last_columns_ = row(last_columns);
-  first_columns_ = row(first_columns);
+  // Per sample of each level: its offset, scale, last and first column.
+  std::string key = "correlation_lookup:" + std::to_string(radius) + ":" +
+                    c10::toString(volume.scalar_type());
+  for (const int64_t width : widths) key += ":" + std::to_string(width);
+  const torch::Tensor rows = DeviceConstant(key, volume.device(), [&] {
+    std::vector<float> values;
+    for (const int row : {0, 1, 2, 3}) {
+      int64_t first_column = 0;
+      for (int64_t i = 0; i < levels; ++i) {
+        for (int64_t k = 0; k < samples; ++k) {
+          const float value[] = {static_cast<float>(k - radius),
+                                 1.0f / static_cast<float>(int64_t{1} << i),
+                                 static_cast<float>(widths[i] - 1),
+                                 static_cast<float>(first_column)};
+          values.push_back(value[row]);
+        }
+        first_column += widths[i];
+      }
+    }
+    return torch::tensor(values, volume.scalar_type()).view({4, 1, -1});
+  });
+  offsets_ = rows[0];
+  scales_ = rows[1];
+  last_columns_ = rows[2];
+  first_columns_ = rows[3];
 }
 
 torch::Tensor CorrelationPyramid::Lookup(const torch::Tensor& x) const {
