@@ -1,7 +1,6 @@
 #include "model/stereoanywhere/correlation.h"
 
 #include <cmath>
-
 #include <string>
 #include <vector>
 
