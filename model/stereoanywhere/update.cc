@@ -99,7 +99,9 @@ torch::Tensor BasicMotionEncoderImpl::forward(const torch::Tensor& flow,
       convf2_->forward(convf1_->forward(flow).relu_()).relu_();
   const torch::Tensor out =
       conv_->forward(torch::cat({encoded[0], encoded[1], flo}, 1)).relu_();
-  return torch::cat({out, flow}, 1);
+  // In the flow's dtype, as autocast's promotion would make it, but cast
+  // first: a concatenation of mixed dtypes takes a slower path.
+  return torch::cat({out.to(flow.scalar_type()), flow}, 1);
 }
 
 UpdateHeadImpl::UpdateHeadImpl(int64_t input_dim, int64_t hidden_dim,
