@@ -57,8 +57,11 @@ torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
   torch::Tensor h_part = hx.narrow(1, 0, hidden);
   torch::mul_out(h_part, r, h);
   const torch::Tensor q = convq_->forward(hx).add_(context.q).tanh_();
-  // (1 - z) * h + z * q, summed in h's dtype: under 16-bit autocast q and z
-  // are 16-bit, the hidden state stays fp32.
+  // (1 - z) * h + z * q as h + z * (q - h), summed in h's dtype. Under
+  // 16-bit autocast q and z are 16-bit while the hidden state stays fp32:
+  // q - h in fp32, then one fused pass (in-place on the 16-bit q took a
+  // conversion copy per step). fp32 keeps the reference-exact sequence.
+  if (q.scalar_type() != h.scalar_type()) return h.addcmul(q - h, z);
   return h + q.sub_(h).mul_(z);
 }
 
