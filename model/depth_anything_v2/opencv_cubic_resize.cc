@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -50,10 +51,16 @@ AxisTaps TapsFor(int64_t in, int64_t out) {
 torch::Tensor ResizeAxis(const torch::Tensor& x, int64_t axis, int64_t out) {
   const int64_t in = x.size(axis);
   const std::string key = "cubic_taps:" + std::to_string(in) + ":" + std::to_string(out);
+  // Computed at most once here, whichever of the two is not kept yet.
+  std::optional<AxisTaps> taps;
+  const auto made = [&]() -> const AxisTaps& {
+    if (!taps) taps = TapsFor(in, out);
+    return *taps;
+  };
   const torch::Tensor index =
-      DeviceConstant(key + ":index", x.device(), [&] { return TapsFor(in, out).index; });
+      DeviceConstant(key + ":index", x.device(), [&] { return made().index; });
   const torch::Tensor weight =
-      DeviceConstant(key + ":weight", x.device(), [&] { return TapsFor(in, out).weight; });
+      DeviceConstant(key + ":weight", x.device(), [&] { return made().weight; });
   const torch::Tensor gathered = x.index_select(axis, index);
   std::vector<int64_t> shape = x.sizes().vec();
   shape[axis] = out;
