@@ -19,6 +19,14 @@ target_link_libraries(depth_device_constants PUBLIC ${TORCH_LIBRARIES})
 target_include_directories(depth_device_constants PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_device_constants PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# Loops split over LibTorch's intra-op threads (parallel_chunks.h). Built with
+# OpenMP, and without the precompiled LibTorch header, which is not.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+add_library(depth_parallel STATIC parallel_chunks.cc)
+target_link_libraries(depth_parallel PUBLIC ${TORCH_LIBRARIES} PRIVATE OpenMP::OpenMP_CXX)
+target_include_directories(depth_parallel PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(depth_parallel PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 add_subdirectory(checkpoint)
 add_subdirectory(stereoanywhere)
 add_subdirectory(depth_anything_v2)

@@ -4,12 +4,11 @@
 #include <cmath>
 #include <vector>
 
-#include <ATen/Parallel.h>
-#include <ATen/ThreadLocalState.h>
 #include <ATen/ops/_softmax.h>
 #include <torch/nn/functional/activation.h>
 
 #include "model/depth_anything_v2/row_products.h"
+#include "model/parallel_chunks.h"
 
 namespace depth::model {
 
@@ -78,15 +77,9 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
   } else {
     // On the CPU the (image, head) pairs are spread over the threads, each
     // running whole heads single-threaded in a logits buffer of its own: one
-    // parallel region per block, not three per block of rows. Those small
-    // regions cost most of the attention's time once the cores are shared
-    // with other work. The arithmetic of each head is unchanged.
-    const at::ThreadLocalState caller_state;  // inference mode, autocast
-    at::parallel_for(0, batch * num_heads_, /*grain_size=*/1,
-                     [&](int64_t begin, int64_t end) {
-                       const at::ThreadLocalStateGuard state_guard(caller_state);
-                       run_heads(begin, end);
-                     });
+    // parallel region per block, not three per block of rows. The arithmetic
+    // of each head is unchanged.
+    ParallelChunks(batch * num_heads_, run_heads);
   }
   return LinearOnRows(mixed, proj->weight, proj->bias);
 }

@@ -12,3 +12,4 @@ add_subdirectory(depth_anything_v2)
 depth_add_gtest(cpu_kernels_test SOURCES cpu_kernels_test.cc LIBS depth_cpu_kernels)
 # Its own process: it fills the process-wide store to its bound.
 depth_add_gtest(device_constants_test SOURCES device_constants_test.cc LIBS depth_vfm)
+depth_add_gtest(parallel_chunks_test SOURCES parallel_chunks_test.cc LIBS depth_parallel)
