@@ -8,6 +8,7 @@ add_library(depth_vfm STATIC
   opencv_cubic_resize.cc
   preprocess.cc
   row_products.cc
+  softmax_rows.cc
 )
 target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint depth_precision depth_device_constants
   depth_parallel)

@@ -4,10 +4,10 @@
 #include <cmath>
 #include <vector>
 
-#include <ATen/ops/_softmax.h>
 #include <torch/nn/functional/activation.h>
 
 #include "model/depth_anything_v2/row_products.h"
+#include "model/depth_anything_v2/softmax_rows.h"
 #include "model/parallel_chunks.h"
 
 namespace depth::model {
@@ -67,7 +67,7 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
         const int64_t stop = std::min(start + block_rows, tokens);
         torch::Tensor block =
             RowsTimesTransposed(head_q.slice(0, start, stop), head_k, {}, logits);
-        at::_softmax_out(block, block, /*dim=*/-1, /*half_to_float=*/false);
+        SoftmaxRowsInPlace(block);
         head_out.slice(0, start, stop).copy_(RowsTimesTransposed(block, head_v_t));
       }
     }
