@@ -23,8 +23,8 @@ bool CpuHasAvx512() {
 }
 
 // e^x for x <= 88.7: x = n ln 2 + r, |r| <= ln 2 / 2, e^r by Cephes's expf
-// polynomial, times 2^n by scalef (which flushes to zero below the
-// subnormals, as e^x does).
+// polynomial, times 2^n by scalef. Below -104, where e^x rounds to 0 in fp32,
+// x is clamped and the result is 0.
 DEPTH_AVX512 inline __m512 Exp(__m512 x) {
   x = _mm512_min_ps(x, _mm512_set1_ps(88.72283f));
   x = _mm512_max_ps(x, _mm512_set1_ps(-104.0f));
