@@ -9,6 +9,10 @@
 
 namespace depth::model {
 
+// Whether this CPU has AVX-512 F, BW, DQ and VL (false off x86-64): what
+// ATen's AVX-512 kernels and this project's own need.
+bool CpuHasAvx512();
+
 // Sets ATEN_CPU_CAPABILITY=avx512 when the CPU has AVX-512 (F, BW, DQ, VL)
 // and the variable is unset (a value given by the user is kept). ATen reads
 // it once, at its first operation: call before any tensor is made. Returns

@@ -11,7 +11,7 @@ add_library(depth_vfm STATIC
   softmax_rows.cc
 )
 target_link_libraries(depth_vfm PUBLIC ${TORCH_LIBRARIES} depth_checkpoint depth_precision depth_device_constants
-  depth_parallel)
+  depth_parallel depth_cpu_kernels)
 target_include_directories(depth_vfm PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(depth_vfm PROPERTIES POSITION_INDEPENDENT_CODE ON)
 depth_use_torch_pch(depth_vfm)

@@ -6,6 +6,8 @@
 
 #include <ATen/ops/_softmax.h>
 
+#include "model/cpu_kernels.h"
+
 #if defined(__x86_64__)
 #include <immintrin.h>
 #define DEPTH_AVX512 __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl")))
@@ -15,12 +17,6 @@ namespace depth::model {
 namespace {
 
 #if defined(__x86_64__)
-
-bool CpuHasAvx512() {
-  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                          __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
-  return has;
-}
 
 // e^x for x <= 88.7: x = n ln 2 + r, |r| <= ln 2 / 2, e^r by Cephes's expf
 // polynomial, times 2^n by scalef. Below -104, where e^x rounds to 0 in fp32,
