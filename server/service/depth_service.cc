@@ -265,8 +265,7 @@ grpc::ServerUnaryReactor* DepthServiceImpl::GetServerInfo(grpc::CallbackServerCo
 // gRPC calls only after Finish, itself called by the session only once
 // nothing of the stream is left in the executor or the pipeline.
 class DepthServiceImpl::StreamReactor final
-    : public grpc::ServerBidiReactor<StereoRequest, StereoResponse>,
-      private StreamSink {
+    : public grpc::ServerBidiReactor<StereoRequest, StereoResponse> {
  public:
   // `accepting` is read before the session's environment: SetReady publishes
   // the pipeline before the flag. An error in `call` fails the stream.
@@ -274,7 +273,8 @@ class DepthServiceImpl::StreamReactor final
                 absl::StatusOr<CallStart> call, OpenCallLimit::Slot open_slot)
       : service_(service),
         open_slot_(std::move(open_slot)),
-        session_(Environment(*service), this, call.ok() ? *std::move(call) : CallStart{}) {
+        sink_(this),
+        session_(Environment(*service), &sink_, call.ok() ? *std::move(call) : CallStart{}) {
     service_->metrics_->StreamOpened();
     service_->TrackStream(&session_);
     session_.Start(accepting.ok() ? call.status() : accepting);
@@ -295,17 +295,26 @@ class DepthServiceImpl::StreamReactor final
                              service.options_.observer};
   }
 
-  void StartRead(StereoRequest* request) override { ServerBidiReactor::StartRead(request); }
-  void StartWrite(const StereoResponse* response) override {
-    ServerBidiReactor::StartWrite(response);
-  }
-  void Finish(const absl::Status& status) override {
-    ServerBidiReactor::Finish(ToGrpcStatus(status));
-  }
+  // The session's reads, writes and finish, passed on to the call. A member,
+  // not a second base: GCC emits a second base's this-adjusting thunks without
+  // line information, so gRPC's inline StartWrite showed in ThreadSanitizer's
+  // stacks as our code and tests/hardening/tsan_triage.py blamed us for its
+  // hand-offs.
+  class Sink final : public StreamSink {
+   public:
+    explicit Sink(StreamReactor* reactor) : reactor_(reactor) {}
+    void StartRead(StereoRequest* request) override { reactor_->StartRead(request); }
+    void StartWrite(const StereoResponse* response) override { reactor_->StartWrite(response); }
+    void Finish(const absl::Status& status) override { reactor_->Finish(ToGrpcStatus(status)); }
+
+   private:
+    StreamReactor* const reactor_;
+  };
 
   DepthServiceImpl* const service_;
   // Held until the stream is done (the server-wide cap).
   OpenCallLimit::Slot open_slot_;
+  Sink sink_;
   StreamSession session_;
 };
 
