@@ -38,13 +38,16 @@ ConvGRUImpl::ConvGRUImpl(int64_t hidden_dim, int64_t input_dim) {
 torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
                                    const GateContext& context,
                                    const std::vector<torch::Tensor>& inputs) {
-  std::vector<torch::Tensor> parts{h};
-  parts.insert(parts.end(), inputs.begin(), inputs.end());
+  // [h, x] in what the convolutions read: under 16-bit autocast they would
+  // cast an fp32 [h, x] to 16 bits, and do so twice (z and r, then q). The
+  // same values, built once without the fp32 copy.
+  const c10::ScalarType product = ProductDtype(h.device());
+  std::vector<torch::Tensor> parts{h.to(product)};
+  for (const torch::Tensor& input : inputs) parts.push_back(input.to(product));
   torch::Tensor hx = torch::cat(parts, 1);
   // z and r read the same input: one convolution with both kernels.
   const bool fused = zr_weight_.defined() && zr_versions_ == GateWeightVersions() &&
-                     zr_weight_.device() == h.device() &&
-                     zr_weight_.scalar_type() == ProductDtype(h.device());
+                     zr_weight_.device() == h.device() && zr_weight_.scalar_type() == product;
   const torch::Tensor zr =
       torch::conv2d(hx, fused ? zr_weight_ : torch::cat({convz_->weight, convr_->weight}),
                     fused ? zr_bias_ : torch::cat({convz_->bias, convr_->bias}), 1, 1)
@@ -53,9 +56,15 @@ torch::Tensor ConvGRUImpl::forward(const torch::Tensor& h,
   const int64_t hidden = h.size(1);
   const torch::Tensor z = zr.narrow(1, 0, hidden);
   const torch::Tensor r = zr.narrow(1, hidden, hidden);
-  // q reads [r * h, x]: the buffer of [h, x] with its h part overwritten.
+  // q reads [r * h, x]: the buffer of [h, x] with its h part overwritten
+  // (r * h in h's dtype, then rounded once, as the cast of an fp32 [r * h, x]
+  // would: a 16-bit output of the mixed product takes ATen's scalar path).
   torch::Tensor h_part = hx.narrow(1, 0, hidden);
-  torch::mul_out(h_part, r, h);
+  if (product == h.scalar_type()) {
+    torch::mul_out(h_part, r, h);
+  } else {
+    h_part.copy_(r * h);
+  }
   const torch::Tensor q = convq_->forward(hx).add_(context.q).tanh_();
   // (1 - z) * h + z * q as h + z * (q - h), summed in h's dtype. Under
   // 16-bit autocast q and z are 16-bit while the hidden state stays fp32:
@@ -102,9 +111,10 @@ torch::Tensor BasicMotionEncoderImpl::forward(const torch::Tensor& flow,
       convf2_->forward(convf1_->forward(flow).relu_()).relu_();
   const torch::Tensor out =
       conv_->forward(torch::cat({encoded[0], encoded[1], flo}, 1)).relu_();
-  // In the flow's dtype, as autocast's promotion would make it, but cast
-  // first: a concatenation of mixed dtypes takes a slower path.
-  return torch::cat({out.to(flow.scalar_type()), flow}, 1);
+  // In the convolutions' dtype, which only gru08 reads: the flow rounded as
+  // its cast of an fp32 [out, flow] would. Cast first: a concatenation of
+  // mixed dtypes takes a slower path.
+  return torch::cat({out, flow.to(out.scalar_type())}, 1);
 }
 
 UpdateHeadImpl::UpdateHeadImpl(int64_t input_dim, int64_t hidden_dim,

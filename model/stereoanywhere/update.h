@@ -55,7 +55,8 @@ class BasicMotionEncoderImpl : public torch::nn::Module {
   BasicMotionEncoderImpl(int64_t corr_planes, int64_t output_dim);
 
   // flow: B x 2 x H x W; corr, corr_mono: B x corr_planes x H x W.
-  // Returns B x output_dim x H x W (the flow in the last two channels).
+  // Returns B x output_dim x H x W (the flow in the last two channels), in
+  // the dtype its convolutions computed in.
   torch::Tensor forward(const torch::Tensor& flow, const torch::Tensor& corr,
                         const torch::Tensor& corr_mono);
 

@@ -57,5 +57,40 @@ TEST(ConvGRUTest, FusedGateWeightsEqualConcatenatingThemEachCall) {
   EXPECT_TRUE(torch::equal(gru->forward(in.h, in.context, in.inputs), reloaded));
 }
 
+
+// Under bf16 autocast the step builds [h, x] and [r * h, x] in bf16 itself:
+// the same values as autocast's casts of the fp32 concatenations before each
+// convolution (the reference's sequence), bit for bit.
+TEST(ConvGRUTest, Bf16StepEqualsAutocastOfTheFp32Concatenations) {
+  torch::manual_seed(12);
+  ConvGRU gru(8, 4);
+  GruInputs in = RandomInputs();
+  torch::InferenceMode inference;
+  const AutocastScope autocast(Precision::kBFloat16, torch::kCPU);
+  // In the model the context terms are bf16 convolution outputs.
+  in.context = {in.context.zr.to(torch::kBFloat16), in.context.q.to(torch::kBFloat16)};
+  const torch::Tensor& h = in.h;
+  const torch::Tensor& x = in.inputs[0];
+  const auto params = gru->named_parameters();
+  const torch::Tensor zr =
+      torch::conv2d(torch::cat({h, x}, 1),
+                    torch::cat({params["convz.weight"], params["convr.weight"]}),
+                    torch::cat({params["convz.bias"], params["convr.bias"]}), 1, 1)
+          .add(in.context.zr)
+          .sigmoid();
+  const torch::Tensor z = zr.narrow(1, 0, 8), r = zr.narrow(1, 8, 8);
+  ASSERT_EQ(z.scalar_type(), torch::kBFloat16);
+  const torch::Tensor rh = r * h;
+  ASSERT_EQ(rh.scalar_type(), torch::kFloat);
+  const torch::Tensor q = torch::conv2d(torch::cat({rh, x}, 1), params["convq.weight"],
+                                        params["convq.bias"], 1, 1)
+                              .add(in.context.q)
+                              .tanh();
+  const torch::Tensor expected = h.addcmul(q - h, z);
+  const torch::Tensor step = gru->forward(h, in.context, in.inputs);
+  EXPECT_EQ(step.scalar_type(), torch::kFloat);
+  EXPECT_TRUE(torch::equal(step, expected));
+}
+
 }  // namespace
 }  // namespace depth::model
