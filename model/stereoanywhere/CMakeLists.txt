@@ -6,6 +6,7 @@ add_library(depth_stereoanywhere
   hourglass.cc
   stereo_anywhere.cc
   update.cc)
-target_link_libraries(depth_stereoanywhere PUBLIC depth_checkpoint depth_precision depth_device_constants ${TORCH_LIBRARIES})
+target_link_libraries(depth_stereoanywhere PUBLIC depth_checkpoint depth_precision depth_device_constants depth_parallel
+  ${TORCH_LIBRARIES})
 target_include_directories(depth_stereoanywhere PUBLIC ${PROJECT_SOURCE_DIR})
 depth_use_torch_pch(depth_stereoanywhere)

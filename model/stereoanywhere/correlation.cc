@@ -1,5 +1,6 @@
 #include "model/stereoanywhere/correlation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -7,6 +8,7 @@
 #include <torch/torch.h>
 
 #include "model/device_constants.h"
+#include "model/parallel_chunks.h"
 
 namespace depth::model {
 
@@ -59,6 +61,14 @@ CorrelationPyramid::CorrelationPyramid(const torch::Tensor& volume,
 }
 
 torch::Tensor CorrelationPyramid::Lookup(const torch::Tensor& x) const {
+  if (x.device().is_cpu() && x.scalar_type() == torch::kFloat &&
+      levels_.scalar_type() == torch::kFloat) {
+    return LookupOnCpu(x);
+  }
+  return LookupWithTensorOps(x);
+}
+
+torch::Tensor CorrelationPyramid::LookupWithTensorOps(const torch::Tensor& x) const {
   const int64_t batch = x.size(0), height = x.size(2), width = x.size(3);
   // Linear interpolation between the two neighbouring columns, each taken as
   // zero outside its level (grid_sample's zero padding).
@@ -76,6 +86,50 @@ torch::Tensor CorrelationPyramid::Lookup(const torch::Tensor& x) const {
   const torch::Tensor sampled =
       levels_.gather(1, column(lower)) * lower_weight +
       levels_.gather(1, column(lower + 1)) * (upper_weight * upper_in);
+  // B x H x W1 x C viewed as B x C x H x W1 (channels-last strides).
+  return sampled.view({batch, height, width, -1}).permute({0, 3, 1, 2});
+}
+
+torch::Tensor CorrelationPyramid::LookupOnCpu(const torch::Tensor& x) const {
+  const int64_t batch = x.size(0), height = x.size(2), width = x.size(3);
+  const int64_t rows = batch * height * width, channels = offsets_.size(1);
+  const int64_t row_stride = levels_.size(1);
+  TORCH_CHECK(levels_.size(0) == rows, "CorrelationPyramid: ", rows,
+              " matches for a volume of ", levels_.size(0), " rows");
+  const torch::Tensor matches = x.contiguous();
+  torch::Tensor sampled = torch::empty({rows, channels}, levels_.options());
+  const float* const match = matches.data_ptr<float>();
+  const float* const volume = levels_.data_ptr<float>();
+  const float* const offset = offsets_.data_ptr<float>();
+  const float* const scale = scales_.data_ptr<float>();
+  const float* const last_column = last_columns_.data_ptr<float>();
+  const float* const first_column = first_columns_.data_ptr<float>();
+  float* const out = sampled.data_ptr<float>();
+  ParallelChunks(rows, [&](int64_t begin, int64_t end) {
+    for (int64_t r = begin; r < end; ++r) {
+      const float* const row = volume + r * row_stride;
+      for (int64_t c = 0; c < channels; ++c) {
+        // Each line one tensor operation, rounded to fp32 as it is (the
+        // build has no FMA to contract them into).
+        const float scaled = match[r] * scale[c];
+        const float position = scaled + offset[c];
+        const float lower = std::floor(position);
+        const float upper_weight = position - lower;
+        const float last = last_column[c];
+        const float lower_in = (lower >= 0 && lower <= last) ? 1.0f : 0.0f;
+        const float upper_in = (lower >= -1 && lower < last) ? 1.0f : 0.0f;
+        const float lower_weight = (1 - upper_weight) * lower_in;
+        // Clamped into the level; NaN to its first column.
+        const auto column = [&](float at) {
+          const float clamped = std::min(at > 0 ? at : 0.0f, last);
+          return static_cast<int64_t>(clamped + first_column[c]);
+        };
+        const float from_lower = row[column(lower)] * lower_weight;
+        const float from_upper = row[column(lower + 1)] * (upper_weight * upper_in);
+        out[r * channels + c] = from_lower + from_upper;
+      }
+    }
+  });
   // B x H x W1 x C viewed as B x C x H x W1 (channels-last strides).
   return sampled.view({batch, height, width, -1}).permute({0, 3, 1, 2});
 }

@@ -22,10 +22,19 @@ class CorrelationPyramid {
   CorrelationPyramid(const torch::Tensor& volume, int64_t levels, int64_t radius);
 
   // x: B x 1 x H x W1, the matched right-pixel coordinate of each left pixel.
-  // Returns B x (levels * (2 * radius + 1)) x H x W1, level-major.
+  // Returns B x (levels * (2 * radius + 1)) x H x W1, level-major. On the CPU
+  // in fp32 one pass per pixel (LookupOnCpu), else LookupWithTensorOps.
   torch::Tensor Lookup(const torch::Tensor& x) const;
+  // The same lookup as a sequence of tensor operations, on any device and
+  // dtype; public so that tests hold the CPU pass to it bit for bit.
+  torch::Tensor LookupWithTensorOps(const torch::Tensor& x) const;
 
  private:
+  // LookupWithTensorOps's arithmetic, operation for operation in fp32,
+  // without its thirty temporaries. A non-finite match gives NaN samples
+  // (the tensor operations would fail on its gather index).
+  torch::Tensor LookupOnCpu(const torch::Tensor& x) const;
+
   // All levels side by side: (B * H * W1) x (W2 + W2/2 + ...), so that one
   // gather samples every level.
   torch::Tensor levels_;

@@ -1,5 +1,8 @@
 #include "model/stereoanywhere/correlation.h"
 
+#include <cmath>
+#include <limits>
+
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -54,6 +57,36 @@ TEST(CorrelationPyramidTest, IntegerMatchesReadTheVolume) {
   const torch::Tensor got = pyramid.Lookup(torch::full({1, 1, 1, 1}, 2.0f)).flatten();
   // Level 0 at 1, 2, 3; level 1 (pairs averaged: 0.5, 2.5, 4.5, 6.5) at 0, 1, 2.
   EXPECT_TRUE(torch::allclose(got, torch::tensor({1.0f, 2.0f, 3.0f, 0.5f, 2.5f, 4.5f})));
+}
+
+
+// The CPU pass is the tensor operations' arithmetic bit for bit, on
+// fractional, integer and far-outside matches, and over several threads.
+TEST(CorrelationPyramidTest, CpuPassEqualsTheTensorOperationsBitForBit) {
+  torch::manual_seed(4);
+  const torch::Tensor volume = torch::randn({2, 1, 7, 33, 64});
+  torch::Tensor x = torch::rand({2, 1, 7, 33}) * 90 - 13;
+  x.index_put_({0, 0, 0}, torch::arange(33, torch::kFloat) - 1);  // integers, borders
+  const CorrelationPyramid pyramid(volume, 4, 4);
+  const torch::Tensor got = pyramid.Lookup(x);
+  const torch::Tensor expected = pyramid.LookupWithTensorOps(x);
+  ASSERT_EQ(got.sizes(), expected.sizes());
+  ASSERT_EQ(got.strides(), expected.strides());
+  EXPECT_TRUE(torch::equal(got, expected));
+}
+
+// A match that is not finite samples NaN and reads nothing outside the volume.
+TEST(CorrelationPyramidTest, NonFiniteMatchesGiveNaNSamples) {
+  const torch::Tensor volume = torch::randn({1, 1, 1, 3, 16});
+  const CorrelationPyramid pyramid(volume, 2, 2);
+  const float inf = std::numeric_limits<float>::infinity();
+  const torch::Tensor got =
+      pyramid.Lookup(torch::tensor({std::nanf(""), inf, 5.0f}).view({1, 1, 1, 3}));
+  EXPECT_TRUE(got.select(3, 0).isnan().all().item<bool>());
+  EXPECT_TRUE(got.select(3, 1).isnan().all().item<bool>());
+  const CorrelationPyramid finite_row(volume.narrow(3, 2, 1), 2, 2);
+  EXPECT_TRUE(torch::equal(got.narrow(3, 2, 1),
+                           finite_row.LookupWithTensorOps(torch::full({1, 1, 1, 1}, 5.0f))));
 }
 
 }  // namespace
