@@ -59,7 +59,9 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& x) {
     for (int64_t pair = begin; pair < end; ++pair) {
       const int64_t b = pair / num_heads_, h = pair % num_heads_;
       // logits = q k^T and out = p v = p (v^T)^T: both "rows times transposed".
-      const torch::Tensor head_q = q[b].select(1, h);
+      // Each head's q dense too: for rows strided between heads oneDNN's bf16
+      // matmul takes its slower gemm kernel (0.44 against 0.38 ms a block).
+      const torch::Tensor head_q = q[b].select(1, h).contiguous();
       const torch::Tensor head_k = k[b].select(1, h).contiguous();
       const torch::Tensor head_v_t = v[b].select(1, h).t().contiguous();
       const torch::Tensor head_out = mixed[b].slice(1, h * head_dim, (h + 1) * head_dim);
