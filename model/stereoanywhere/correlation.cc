@@ -109,8 +109,8 @@ torch::Tensor CorrelationPyramid::LookupOnCpu(const torch::Tensor& x) const {
     for (int64_t r = begin; r < end; ++r) {
       const float* const row = volume + r * row_stride;
       for (int64_t c = 0; c < channels; ++c) {
-        // Each line one tensor operation, rounded to fp32 as it is (the
-        // build has no FMA to contract them into).
+        // Each line one tensor operation, rounded to fp32 as it is (this
+        // file is compiled without FMA contraction).
         const float scaled = match[r] * scale[c];
         const float position = scaled + offset[c];
         const float lower = std::floor(position);

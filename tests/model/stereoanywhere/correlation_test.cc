@@ -59,7 +59,6 @@ TEST(CorrelationPyramidTest, IntegerMatchesReadTheVolume) {
   EXPECT_TRUE(torch::allclose(got, torch::tensor({1.0f, 2.0f, 3.0f, 0.5f, 2.5f, 4.5f})));
 }
 
-
 // The CPU pass is the tensor operations' arithmetic bit for bit, on
 // fractional, integer and far-outside matches, and over several threads.
 TEST(CorrelationPyramidTest, CpuPassEqualsTheTensorOperationsBitForBit) {

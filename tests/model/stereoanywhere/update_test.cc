@@ -57,7 +57,6 @@ TEST(ConvGRUTest, FusedGateWeightsEqualConcatenatingThemEachCall) {
   EXPECT_TRUE(torch::equal(gru->forward(in.h, in.context, in.inputs), reloaded));
 }
 
-
 // Under bf16 autocast the step builds [h, x] and [r * h, x] in bf16 itself:
 // the same values as autocast's casts of the fp32 concatenations before each
 // convolution (the reference's sequence), bit for bit.
