@@ -32,7 +32,7 @@ class CorrelationPyramid {
  private:
   // LookupWithTensorOps's arithmetic, operation for operation in fp32,
   // without its thirty temporaries. A non-finite match gives NaN samples
-  // (the tensor operations would fail on its gather index).
+  // (for a NaN match the tensor operations' gather index is undefined).
   torch::Tensor LookupOnCpu(const torch::Tensor& x) const;
 
   // All levels side by side: (B * H * W1) x (W2 + W2/2 + ...), so that one
