@@ -42,6 +42,24 @@ BasicConv MakeConv3d(int64_t in, int64_t out, int64_t kernel, int64_t stride = 1
 torch::Tensor Conv3d(const torch::Tensor& x, const torch::Tensor& weight,
                      int64_t stride, int64_t padding) {
   const std::vector<int64_t> strides(3, stride), paddings(3, padding), dilation(3, 1);
+  if (x.device().is_cpu() && x.scalar_type() == torch::kFloat && weight.size(2) == 1 &&
+      weight.size(3) == 1 && weight.size(4) == 1 && stride == 1 && padding == 0) {
+    // A pointwise kernel mixes channels only: per image, out = W x over the
+    // flattened voxels. oneDNN's 1x1x1 kernel took 27-100 ms on the 8- and
+    // 16-channel 1/4 volumes, most of it reordering them to and from its
+    // 16-channel blocks; the product reads the volume once.
+    const torch::Tensor rows = x.contiguous().view({x.size(0), x.size(1), -1});
+    const torch::Tensor kernel = weight.view({weight.size(0), weight.size(1)});
+    std::vector<int64_t> sizes = x.sizes().vec();
+    sizes[1] = weight.size(0);
+    torch::Tensor out = torch::empty(sizes, x.options());
+    const torch::Tensor out_rows = out.view({x.size(0), weight.size(0), -1});
+    for (int64_t b = 0; b < x.size(0); ++b) {
+      torch::Tensor image_out = out_rows[b];
+      at::mm_out(image_out, kernel, rows[b]);
+    }
+    return out;
+  }
   if (x.device().is_cpu() && x.scalar_type() == torch::kFloat && at::hasMKLDNN()) {
     return at::mkldnn_convolution(x.contiguous(), weight, torch::Tensor(), paddings,
                                   strides, dilation, /*groups=*/1);
@@ -69,11 +87,11 @@ BasicConvImpl::BasicConvImpl(int64_t in_channels, int64_t out_channels,
 }
 
 torch::Tensor BasicConvImpl::NormAndActivate(const torch::Tensor& y) const {
-  return torch::leaky_relu(
+  // In place on the norm's fresh result: a volume is 32 MB at 256 x 512.
+  torch::Tensor normalized =
       torch::instance_norm(y, {}, {}, {}, {}, /*use_input_stats=*/true,
-                           /*momentum=*/0.1, /*eps=*/1e-5,
-                           /*cudnn_enabled=*/false),
-      0.01);
+                           /*momentum=*/0.1, /*eps=*/1e-5, /*cudnn_enabled=*/false);
+  return torch::leaky_relu_(normalized, 0.01);
 }
 
 torch::Tensor BasicConvImpl::forward(const torch::Tensor& x) {
