@@ -45,11 +45,11 @@ torch::Tensor Conv3d(const torch::Tensor& x, const torch::Tensor& weight,
   if (x.device().is_cpu() && x.scalar_type() == torch::kFloat && weight.size(2) == 1 &&
       weight.size(3) == 1 && weight.size(4) == 1 && stride == 1 && padding == 0) {
     // A pointwise kernel mixes channels only: per image, out = W x over the
-    // flattened voxels. oneDNN's 1x1x1 kernel took 27-100 ms on the 8- and
-    // 16-channel 1/4 volumes, most of it reordering them to and from its
-    // 16-channel blocks; the product reads the volume once.
+    // flattened voxels. oneDNN reordered the 8- and 16-channel 1/4 volumes to
+    // its 16-channel blocks and back around each call (the final
+    // aggregation's first convolution took 26-104 ms, now 15-16 ms).
     const torch::Tensor rows = x.contiguous().view({x.size(0), x.size(1), -1});
-    const torch::Tensor kernel = weight.view({weight.size(0), weight.size(1)});
+    const torch::Tensor kernel = weight.reshape({weight.size(0), weight.size(1)});
     std::vector<int64_t> sizes = x.sizes().vec();
     sizes[1] = weight.size(0);
     torch::Tensor out = torch::empty(sizes, x.options());

@@ -23,7 +23,9 @@ namespace depth::model {
 
 // Bias-free 3D convolution (cubic kernel). On CPU it calls oneDNN directly:
 // LibTorch's heuristic sends batch-1 volumes with few channels to its
-// unblocked slow_conv3d, about 20x slower.
+// unblocked slow_conv3d, about 20x slower. A pointwise kernel (1 x 1 x 1,
+// stride 1, no padding) on a CPU fp32 volume is a matrix product over the
+// voxels instead; the result is contiguous.
 torch::Tensor Conv3d(const torch::Tensor& x, const torch::Tensor& weight,
                      int64_t stride, int64_t padding);
 

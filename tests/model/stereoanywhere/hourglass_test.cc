@@ -27,7 +27,8 @@ TEST(Conv3dTest, PointwiseKernelEqualsTheConvolution) {
   }
 }
 
-// Other kernels, strides and paddings keep oneDNN's convolution.
+// Cubic kernels, and pointwise ones with a stride or padding (oneDNN's path),
+// give the convolution too.
 TEST(Conv3dTest, CubicKernelsStridedAndPaddedEqualTheConvolution) {
   torch::manual_seed(5);
   torch::InferenceMode inference;
